@@ -1,0 +1,118 @@
+cmake_minimum_required(VERSION 3.25)
+project(toonfem VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Physically based cartoon deformation: co-rotational FEM with squash and stretch")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+option(TOONFEM_BUILD_TESTS  "Build the test suite"                      ON)
+option(TOONFEM_BUILD_BENCH  "Build the benchmarks (Google Benchmark, Bullet peer)" ON)
+option(TOONFEM_BUILD_APPS   "Build the toonfem command line (links gmsh: GPL)" ON)
+option(TOONFEM_BUILD_VIEWER "Build the interactive viewer"              OFF)
+option(TOONFEM_SANITIZE     "Build with address and undefined-behaviour sanitizers" OFF)
+
+if(TOONFEM_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+include(GNUInstallDirs)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(Threads REQUIRED)
+
+set(TOONFEM_WARNINGS -Wall -Wextra -Wpedantic -Wno-maybe-uninitialized -Wno-missing-field-initializers)
+
+# ---- toonfem::core — Eigen only: no GL, no files, no GPL code. -------------------------------
+add_library(toonfem_core
+  src/math/rotation.cpp
+  src/mesh/tet_mesh.cpp
+  src/mesh/primitives.cpp
+  src/fem/material.cpp
+  src/fem/tet_kernels.cpp
+  src/fem/rest_model.cpp
+  src/solve/pcg.cpp
+  src/solve/corotational_system.cpp
+  src/solve/global_rotation_system.cpp
+  src/solve/solvers.cpp
+  src/collide/ground_plane.cpp
+  src/control/squash_stretch_settings.cpp
+  src/world/body.cpp
+  src/world/world.cpp
+  src/world/executor.cpp
+)
+add_library(toonfem::core ALIAS toonfem_core)
+set_target_properties(toonfem_core PROPERTIES EXPORT_NAME core OUTPUT_NAME toonfem_core)
+target_include_directories(toonfem_core PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(toonfem_core PUBLIC Eigen3::Eigen Threads::Threads)
+target_compile_options(toonfem_core PRIVATE ${TOONFEM_WARNINGS})
+target_compile_features(toonfem_core PUBLIC cxx_std_20)
+
+# ---- toonfem::io — mesh files, surfaces (assimp), scenes (JSON), run outputs. ---------------
+find_package(nlohmann_json 3 REQUIRED)
+find_package(assimp REQUIRED)
+add_library(toonfem_io
+  src/io/line_reader.cpp
+  src/io/tetgen.cpp
+  src/io/gmsh_msh.cpp
+  src/io/vtk.cpp
+  src/io/surface.cpp
+  src/io/mesh_file.cpp
+  src/io/atomic_file.cpp
+  src/scene/scene.cpp
+  src/scene/run.cpp
+)
+add_library(toonfem::io ALIAS toonfem_io)
+set_target_properties(toonfem_io PROPERTIES EXPORT_NAME io OUTPUT_NAME toonfem_io)
+target_include_directories(toonfem_io PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(toonfem_io PUBLIC toonfem_core PRIVATE nlohmann_json::nlohmann_json assimp::assimp)
+target_compile_options(toonfem_io PRIVATE ${TOONFEM_WARNINGS})
+
+# ---- toonfem::mesher — surface to tets with gmsh. Linking it makes a binary GPL. -------------
+find_path(GMSH_INCLUDE_DIR gmsh.h)
+find_library(GMSH_LIBRARY NAMES gmsh)
+if(GMSH_INCLUDE_DIR AND GMSH_LIBRARY)
+  add_library(toonfem_mesher src/mesher/gmsh_mesher.cpp)
+  add_library(toonfem::mesher ALIAS toonfem_mesher)
+  target_include_directories(toonfem_mesher PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> PRIVATE ${GMSH_INCLUDE_DIR})
+  target_link_libraries(toonfem_mesher PUBLIC toonfem_core PRIVATE ${GMSH_LIBRARY})
+  target_compile_options(toonfem_mesher PRIVATE ${TOONFEM_WARNINGS})
+  set(TOONFEM_HAVE_GMSH ON)
+else()
+  message(WARNING "gmsh not found: 'toonfem mesh' cannot tetrahedralise surfaces")
+  set(TOONFEM_HAVE_GMSH OFF)
+endif()
+
+if(TOONFEM_BUILD_APPS)
+  add_subdirectory(apps)
+endif()
+if(TOONFEM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(TOONFEM_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+
+# ---- find_package(toonfem) -----------------------------------------------------------------
+include(CMakePackageConfigHelpers)
+install(TARGETS toonfem_core toonfem_io EXPORT toonfemTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/toonfem DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+        PATTERN "mesher" EXCLUDE)
+install(EXPORT toonfemTargets NAMESPACE toonfem:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/toonfem)
+configure_package_config_file(cmake/toonfemConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/toonfemConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/toonfem)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/toonfemConfigVersion.cmake
+  COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/toonfemConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/toonfemConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/toonfem)

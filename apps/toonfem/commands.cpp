@@ -1,0 +1,169 @@
+#include "commands.hpp"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "toonfem/io/mesh_io.hpp"
+#include "toonfem/scene/run.hpp"
+#ifdef TOONFEM_HAVE_GMSH
+#include "toonfem/mesher/tetrahedralize.hpp"
+#endif
+
+namespace toonfem::app {
+namespace {
+
+int bad_input(const Error& e) {
+  std::cerr << "toonfem: error: " << e.message() << "\n";
+  return kExitBadInput;
+}
+
+Tetrahedralizer gmsh_tetrahedralizer() {
+#ifdef TOONFEM_HAVE_GMSH
+  return [](const SurfaceMesh& s, Index tets) -> Result<TetMesh> {
+    mesher::TetrahedralizeOptions o;
+    o.target_tets = tets;
+    return mesher::tetrahedralize_surface(s, o);
+  };
+#else
+  return {};
+#endif
+}
+
+}  // namespace
+
+int mesh_command(const MeshArgs& a) {
+  if (!io::is_tet_mesh_path(a.output)) return bad_input(Error{"output must end in .msh, .node or .vtk", a.output});
+  TetMesh mesh;
+  if (io::is_tet_mesh_path(a.input)) {
+    if (a.tets > 0) return bad_input(Error{"--tets applies to surfaces; the input is already a tet mesh", a.input});
+    auto m = io::read_tet_mesh(a.input);
+    if (!m) return bad_input(m.error());
+    mesh = std::move(*m);
+  } else {
+#ifdef TOONFEM_HAVE_GMSH
+    auto surface = io::read_surface(a.input);
+    if (!surface) return bad_input(surface.error());
+    mesher::TetrahedralizeOptions o;
+    o.target_tets = a.tets > 0 ? static_cast<Index>(a.tets) : 1000;
+    mesher::TetrahedralizeReport report;
+    auto m = mesher::tetrahedralize_surface(*surface, o, &report);
+    if (!m) return bad_input(m.take_error().in_file(a.input));
+    const double ratio = double(m->num_tets()) / o.target_tets;
+    if (ratio < 0.75 || ratio > 1.25) {
+      std::cerr << "toonfem: error: " << a.input << ": gmsh gave " << m->num_tets() << " tets for a target of "
+                << o.target_tets << " after " << report.attempts << " attempts (outside ±25%); nothing written\n";
+      return kExitFailure;
+    }
+    mesh = std::move(*m);
+#else
+    return bad_input(Error{"this build has no gmsh: surfaces cannot be tetrahedralised", a.input});
+#endif
+  }
+  const bool msh22 = a.msh_version == "2.2" && std::filesystem::path(a.output).extension() == ".msh";
+  auto s = msh22 ? io::write_msh(mesh, a.output, io::MshVersion::v22) : io::write_tet_mesh(mesh, a.output);
+  if (!s) return bad_input(s.error());
+  std::cout << "wrote " << a.output << ": " << mesh.num_nodes() << " nodes, " << mesh.num_tets() << " tets, "
+            << mesh.boundary.size() << " boundary faces\n";
+  return kExitOk;
+}
+
+int info_command(const InfoArgs& a) {
+  auto mesh = io::read_tet_mesh(a.mesh);
+  if (!mesh) return bad_input(mesh.error());
+  const MeshQuality q = mesh_quality(*mesh);
+  if (a.json) {
+    nlohmann::json j = {{"file", a.mesh},
+                        {"nodes", q.nodes},
+                        {"tets", q.tets},
+                        {"boundary_faces", q.boundary_faces},
+                        {"volume", q.volume},
+                        {"bbox", {{q.bbox_min.x(), q.bbox_min.y(), q.bbox_min.z()}, {q.bbox_max.x(), q.bbox_max.y(), q.bbox_max.z()}}},
+                        {"tet_volume", {q.min_tet_volume, q.max_tet_volume}},
+                        {"dihedral_deg", {q.min_dihedral_deg, q.max_dihedral_deg}},
+                        {"inverted", q.inverted},
+                        {"degenerate", q.degenerate},
+                        {"unreferenced_nodes", q.unreferenced_nodes},
+                        {"non_manifold_boundary_edges", q.boundary_edges_not_manifold}};
+    std::cout << j.dump(2) << "\n";
+    return kExitOk;
+  }
+  std::printf("%s\n", a.mesh.c_str());
+  std::printf("  nodes %d, tets %d, boundary faces %d\n", q.nodes, q.tets, q.boundary_faces);
+  std::printf("  volume %.6g m^3, bounding box [%.4g %.4g %.4g] .. [%.4g %.4g %.4g]\n", q.volume, q.bbox_min.x(),
+              q.bbox_min.y(), q.bbox_min.z(), q.bbox_max.x(), q.bbox_max.y(), q.bbox_max.z());
+  std::printf("  tet volume %.4g .. %.4g m^3, dihedral angles %.2f .. %.2f deg\n", q.min_tet_volume, q.max_tet_volume,
+              q.min_dihedral_deg, q.max_dihedral_deg);
+  std::printf("  inverted %d, degenerate %d, unreferenced nodes %d, non-manifold boundary edges %d\n", q.inverted,
+              q.degenerate, q.unreferenced_nodes, q.boundary_edges_not_manifold);
+  return kExitOk;
+}
+
+int run_command(const RunArgs& a) {
+  auto scene = load_scene(a.scene);
+  if (!scene) return bad_input(scene.error());
+  RunOptions opt;
+  opt.out_dir = a.out;
+  if (a.duration) opt.duration = *a.duration;
+  if (!a.solver.empty()) opt.solver = *parse_solver_kind(a.solver);
+  opt.threads = a.threads;
+  const bool bar = !a.quiet && ::isatty(STDERR_FILENO);
+  if (bar)
+    opt.progress = [](long done, long total) {
+      const int width = 40, filled = static_cast<int>(width * done / total);
+      std::fprintf(stderr, "\r  [%.*s%*s] %ld/%ld steps", filled, "########################################", width - filled,
+                   "", done, total);
+      if (done == total) std::fprintf(stderr, "\n");
+    };
+  auto summary = run_scene(*scene, opt, gmsh_tetrahedralizer());
+  if (!summary) return bad_input(summary.error());
+  const RunSummary& s = *summary;
+  if (!a.quiet) {
+    std::printf("%s: %s, %ld steps of %.4g s in %.2f s wall (%.3f ms/step: rotations %.3f, forces %.3f, solve %.3f, "
+                "collision %.3f)\n",
+                scene->name.c_str(), s.status.c_str(), s.steps, s.time_step, s.wall_time_s, s.mean_profile.total_ms,
+                s.mean_profile.rotations_ms, s.mean_profile.forces_ms, s.mean_profile.solve_ms, s.mean_profile.collision_ms);
+    for (const BodyRunStats& b : s.bodies)
+      std::printf("  %-12s %5d nodes %6d tets  final box [%.3f %.3f %.3f]..[%.3f %.3f %.3f]  min volume ratio %.3f\n",
+                  b.name.c_str(), b.nodes, b.tets, b.aabb_min.x(), b.aabb_min.y(), b.aabb_min.z(), b.aabb_max.x(),
+                  b.aabb_max.y(), b.aabb_max.z(), b.min_volume_ratio);
+    std::printf("outputs in %s/ (stats.json, trace/, final/)\n", s.out_dir.c_str());
+  }
+  if (s.failed()) {
+    std::cerr << "toonfem: simulation failed: " << s.message << "\n";
+    return kExitFailure;
+  }
+  return kExitOk;
+}
+
+int bench_command(const BenchArgs& a) {
+  auto scene = load_scene(a.scene);
+  if (!scene) return bad_input(scene.error());
+  if (!a.solver.empty())
+    for (BodySpec& b : scene->bodies) b.solver.kind = *parse_solver_kind(a.solver);
+  auto world = build_world(*scene, gmsh_tetrahedralizer(), make_thread_pool_executor(a.threads));
+  if (!world) return bad_input(world.take_error().in_file(scene->source));
+  StepProfile sum;
+  for (long i = 0; i < a.steps; ++i) {
+    if ((*world)->step().failed()) {
+      std::cerr << "toonfem: simulation failed at step " << i << "\n";
+      return kExitFailure;
+    }
+    sum += (*world)->last_profile();
+  }
+  const StepProfile p = sum.scaled(1.0 / a.steps);
+  long tets = 0;
+  for (Index b = 0; b < (*world)->num_bodies(); ++b) tets += (*world)->body(b).rest().num_tets();
+  std::printf("%s: %d bodies, %ld tets, %ld steps, ms per step:\n", scene->name.c_str(), (*world)->num_bodies(), tets, a.steps);
+  std::printf("  external %.4f  control %.4f  rotations %.4f  forces %.4f  solve %.4f  collision %.4f  integrate %.4f  "
+              "total %.4f  (PCG iterations %.1f)\n",
+              p.external_ms, p.control_ms, p.rotations_ms, p.forces_ms, p.solve_ms, p.collision_ms, p.integrate_ms,
+              p.total_ms, double(sum.iterations) / a.steps);
+  return kExitOk;
+}
+
+}  // namespace toonfem::app

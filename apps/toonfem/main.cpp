@@ -1,0 +1,58 @@
+// toonfem: run, mesh, inspect and benchmark cartoon-deformation scenes.
+#include <CLI/CLI.hpp>
+#include <iostream>
+
+#include "commands.hpp"
+
+int main(int argc, char** argv) {
+  using namespace toonfem::app;
+  CLI::App app{"toonfem — physically based cartoon deformation (co-rotational FEM, squash and stretch)"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "toonfem 0.1.0");
+
+  MeshArgs mesh;
+  auto* mesh_cmd = app.add_subcommand("mesh", "Tetrahedralise a surface (OBJ/PLY/STL/OFF/glTF) or convert a tet mesh");
+  mesh_cmd->add_option("input", mesh.input, "surface or tet mesh (.node/.ele/.msh/.vtk)")->required();
+  mesh_cmd->add_option("-o,--output", mesh.output, "output tet mesh; its extension picks the format (.msh, .node, .vtk)")->required();
+  mesh_cmd->add_option("--tets", mesh.tets, "target number of tetrahedra (surfaces; result within ±25%)");
+  mesh_cmd->add_option("--msh-version", mesh.msh_version, "version of a written .msh file: 4.1 or 2.2")->check(CLI::IsMember({"4.1", "2.2"}));
+
+  InfoArgs info;
+  auto* info_cmd = app.add_subcommand("info", "Mesh statistics and quality: counts, volume, bounds, dihedral angles, bad elements");
+  info_cmd->add_option("mesh", info.mesh, "tet mesh (.node/.ele/.msh/.vtk)")->required();
+  info_cmd->add_flag("--json", info.json, "print JSON instead of text");
+
+  RunArgs run;
+  auto* run_cmd = app.add_subcommand("run", "Simulate a scene headless and write stats.json, traces and final nodes");
+  run_cmd->add_option("scene", run.scene, "scene file (JSON)")->required();
+  run_cmd->add_option("--out", run.out, "output folder (default out/<scene name>)");
+  run_cmd->add_option("--duration", run.duration, "simulated time in seconds (overrides the scene)");
+  run_cmd->add_option("--solver", run.solver, "override every body's solver")->check(CLI::IsMember({"element", "global", "hybrid"}));
+  run_cmd->add_option("--threads", run.threads, "worker threads over bodies (results do not depend on it)")->check(CLI::Range(1, 256));
+  run_cmd->add_flag("-q,--quiet", run.quiet, "no progress or summary");
+
+  BenchArgs bench;
+  auto* bench_cmd = app.add_subcommand("bench", "Time a scene's steps and print milliseconds per phase");
+  bench_cmd->add_option("scene", bench.scene, "scene file (JSON)")->required();
+  bench_cmd->add_option("--steps", bench.steps, "steps to time")->check(CLI::Range(1, 1000000));
+  bench_cmd->add_option("--solver", bench.solver, "override every body's solver")->check(CLI::IsMember({"element", "global", "hybrid"}));
+  bench_cmd->add_option("--threads", bench.threads, "worker threads over bodies")->check(CLI::Range(1, 256));
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return kExitBadInput;
+  }
+  if (*mesh_cmd) return mesh_command(mesh);
+  if (*info_cmd) return info_command(info);
+  if (*run_cmd) return run_command(run);
+  if (*bench_cmd) return bench_command(bench);
+  return kExitBadInput;
+}

@@ -1,0 +1,28 @@
+// Per-body squash-and-stretch parameters (DESIGN §4), with units and defaults. The controller
+// that uses them is the squash-and-stretch issue's work; the settings and their validation are
+// part of the scene format already.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "toonfem/math/result.hpp"
+#include "toonfem/math/types.hpp"
+
+namespace toonfem {
+
+struct SquashStretchSettings {
+  Real max_stretch = 1.6;         ///< sm, ≥ 1: stretch factor approached at high speed   (18)
+  Real stretch_rate = 0.25;       ///< sc, s/m, ≥ 0: how fast s approaches sm with speed  (18)
+  Real stretch_threshold = 0.5;   ///< α, m/s, ≥ 0: speed below which there is no stretch (17)
+  Real min_squash = 0.6;          ///< qm, in (0, 1]: strongest squash along the normal
+  Real squash_rate = 0.25;        ///< qc, s/m, ≥ 0
+  Real squash_threshold = 0.5;    ///< αq, m/s, ≥ 0: approach speed that starts a squash
+  Real restitution = 0.8;         ///< e, in [0, 1]: cartoon restitution of a squash's release
+  bool hold_spin = true;          ///< hold the angular velocity during a squash
+  std::vector<std::string> squash_with;  ///< obstacles and bodies whose contacts squash this body
+};
+
+Status validate(const SquashStretchSettings& s);
+
+}  // namespace toonfem

@@ -1,0 +1,48 @@
+// Headless runs of a scene: step it for its duration and write the outputs of DESIGN §10
+// (stats.json, trace/<body>.csv, final/<body>.node), each file written atomically.
+#pragma once
+
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "toonfem/scene/scene.hpp"
+
+namespace toonfem {
+
+struct RunOptions {
+  std::string out_dir;                 ///< default: out/<scene name>
+  std::optional<Real> duration;        ///< overrides the scene's, s
+  std::optional<SolverKind> solver;    ///< overrides every body's solver
+  int threads = 1;                     ///< bodies stepped in parallel (results do not depend on it)
+  /// Called every so often with (steps done, steps total); for progress bars.
+  std::function<void(long, long)> progress;
+};
+
+struct BodyRunStats {
+  std::string name;
+  Index nodes = 0, tets = 0;
+  bool finite = true;
+  Real min_volume_ratio = 1, worst_volume_ratio = 1;  ///< current/rest tet volume, at the end / over the run
+  Real max_penetration = 0, worst_penetration = 0;    ///< m, at the end / over the run
+  Vec3 aabb_min = Vec3::Zero(), aabb_max = Vec3::Zero();
+};
+
+struct RunSummary {
+  std::string status = "ok";           ///< "ok", or "failed" when the state went non-finite
+  std::string message;                 ///< why it failed
+  long steps = 0;
+  Real time_step = 0;
+  double wall_time_s = 0;
+  StepProfile mean_profile;            ///< per step
+  long not_converged_steps = 0;
+  std::vector<BodyRunStats> bodies;
+  std::string out_dir;
+  bool failed() const { return status != "ok"; }
+};
+
+/// Runs the scene and writes its outputs. Errors are input errors (meshes, output folder);
+/// a simulation failure is a RunSummary with status "failed" (outputs are still written).
+Result<RunSummary> run_scene(const Scene& scene, const RunOptions& options, const Tetrahedralizer& tetrahedralize = {});
+
+}  // namespace toonfem

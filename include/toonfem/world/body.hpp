@@ -1,0 +1,59 @@
+// A deformable body: shared rest model + its own state (positions x, velocities v, fixed nodes,
+// user forces) and its solver. Positions and velocities are contiguous 3N vectors.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "toonfem/fem/rest_model.hpp"
+#include "toonfem/solve/solver.hpp"
+
+namespace toonfem {
+
+class Body {
+ public:
+  /// A body at its rest shape, at rest. Places nothing: see place().
+  Body(std::string name, std::shared_ptr<const RestModel> rest, const SolverSettings& solver);
+
+  const std::string& name() const { return name_; }
+  const RestModel& rest() const { return *rest_; }
+  std::shared_ptr<const RestModel> rest_ptr() const { return rest_; }
+  DeformableSolver& solver() { return *solver_; }
+  const DeformableSolver& solver() const { return *solver_; }
+  /// Replaces the solver (e.g. switching ERS ↔ GRS live); the state is kept.
+  void set_solver(const SolverSettings& settings);
+  const SolverSettings& solver_settings() const { return solver_settings_; }
+
+  /// Places the rest shape rigidly, x = R X + t, and sets the rotation warm starts to R.
+  void place(const Mat3& R, const Vec3& translation);
+  /// Rigid velocity field v = v_lin + ω × (x − c), c the current centre of mass.
+  void set_rigid_velocity(const Vec3& linear, const Vec3& angular);
+
+  VecX x;                        ///< positions, 3N, m
+  VecX v;                        ///< velocities, 3N, m/s
+  VecX user_force;               ///< external forces added every step (drags, scripts), 3N, N
+  std::vector<char> fixed;       ///< per node: 1 = pinned (velocity held at zero)
+
+  Index num_nodes() const { return rest_->num_nodes(); }
+  Vec3 center_of_mass() const;
+  Vec3 com_velocity() const;
+  Vec3 linear_momentum() const;
+  Vec3 angular_momentum() const;  ///< about the origin
+  Real kinetic_energy() const;
+  Real elastic_energy() const { return solver_->elastic_energy(x); }
+  /// −Σ mᵢ g·xᵢ, J.
+  Real gravity_potential(const Vec3& gravity) const;
+  Eigen::AlignedBox<Real, 3> bounds() const;
+  /// Smallest current/rest tet volume ratio (negative if any tet is inverted).
+  Real min_volume_ratio() const;
+  bool finite() const { return x.allFinite() && v.allFinite(); }
+
+ private:
+  std::string name_;
+  std::shared_ptr<const RestModel> rest_;
+  SolverSettings solver_settings_;
+  std::unique_ptr<DeformableSolver> solver_;
+};
+
+}  // namespace toonfem

@@ -1,0 +1,104 @@
+// The World owns bodies and obstacles and advances them by one implicit-Euler step in the named
+// phases of DESIGN §7, each timed into a StepProfile. Bodies are independent linear systems and are
+// stepped in parallel through the Executor; the step never throws, it returns a StepStatus.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "toonfem/collide/ground_plane.hpp"
+#include "toonfem/world/body.hpp"
+#include "toonfem/world/executor.hpp"
+
+namespace toonfem {
+
+struct WorldSettings {
+  Vec3 gravity = Vec3(0, -9.81, 0);  ///< m/s²
+  Real time_step = 1.0 / 60.0;       ///< h, s (> 0)
+};
+
+Status validate(const WorldSettings& settings);
+
+/// Milliseconds spent in each phase of one step (or the mean over several), the paper's Table 1
+/// columns. Summed over bodies where bodies run in parallel: the wall time of the phase.
+struct StepProfile {
+  double external_ms = 0;   ///< 1. gravity and user forces
+  double control_ms = 0;    ///< 2. squash-and-stretch control forces
+  double rotations_ms = 0;  ///< 3. element or body rotations
+  double forces_ms = 0;     ///< 4. internal forces and rotated stiffness
+  double solve_ms = 0;      ///< 5. implicit solve
+  double collision_ms = 0;  ///< 6. collision detection and response
+  double integrate_ms = 0;  ///< 7. position update and checks
+  double total_ms = 0;
+  long iterations = 0;      ///< PCG iterations summed over bodies
+  Real worst_residual = 0;  ///< largest relative residual of any body's solve
+
+  StepProfile& operator+=(const StepProfile& o);
+  StepProfile scaled(double factor) const;
+};
+
+enum class StepCode { ok, not_converged, non_finite };
+
+struct StepStatus {
+  StepCode code = StepCode::ok;
+  Index body = -1;          ///< the body concerned, if any
+  std::string message;
+  bool ok() const { return code == StepCode::ok; }
+  /// A non-finite state is a failure; a solve that missed its tolerance is reported but the step kept.
+  bool failed() const { return code == StepCode::non_finite; }
+};
+
+class World {
+ public:
+  explicit World(WorldSettings settings = {}, std::unique_ptr<Executor> executor = nullptr);
+
+  const WorldSettings& settings() const { return settings_; }
+  /// Changing h makes GRS and hybrid refactor G0 at the next step.
+  void set_time_step(Real h) { settings_.time_step = h; }
+  void set_gravity(const Vec3& g) { settings_.gravity = g; }
+
+  Body& add_body(std::string name, std::shared_ptr<const RestModel> rest, const SolverSettings& solver = {});
+  void add_plane(const GroundPlane& plane) { planes_.push_back(plane); }
+
+  Index num_bodies() const { return static_cast<Index>(bodies_.size()); }
+  Body& body(Index i) { return *bodies_[i]; }
+  const Body& body(Index i) const { return *bodies_[i]; }
+  const std::vector<GroundPlane>& planes() const { return planes_; }
+
+  /// Advances every body by h = settings().time_step. A body whose state would become non-finite
+  /// is restored to its state before the step and the status says which.
+  StepStatus step();
+
+  const StepProfile& last_profile() const { return profile_; }
+  const std::vector<SolveReport>& last_solves() const { return solves_; }
+  /// Contacts of the last step, one per (body, obstacle) pair that touched.
+  const std::vector<ContactEvent>& contacts() const { return contacts_; }
+  Real time() const { return time_; }
+  long steps() const { return steps_; }
+
+  /// Deepest penetration of body i into any obstacle at its current positions, m.
+  Real penetration(Index i) const;
+  /// Total energy: kinetic + elastic + gravitational potential, J.
+  Real total_energy() const;
+
+ private:
+  WorldSettings settings_;
+  std::unique_ptr<Executor> executor_;
+  std::vector<std::unique_ptr<Body>> bodies_;
+  std::vector<GroundPlane> planes_;
+
+  // Per-body scratch, reused between steps.
+  struct Scratch {
+    VecX f_ext, f_control, f_in, rhs, v_new, v_keep, x_prev, v_prev;
+    std::vector<ContactEvent> contacts;
+  };
+  std::vector<Scratch> scratch_;
+  std::vector<SolveReport> solves_;
+  std::vector<ContactEvent> contacts_;
+  StepProfile profile_;
+  Real time_ = 0;
+  long steps_ = 0;
+};
+
+}  // namespace toonfem

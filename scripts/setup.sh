@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Installs every Debian package toonfem needs and configures + builds it.
+# Idempotent: safe to run again. The only place dependencies are installed.
+#
+#   scripts/setup.sh            # install packages, configure and build (release preset)
+#   TOONFEM_PRESET=debug scripts/setup.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+PACKAGES=(
+  build-essential cmake ninja-build pkg-config git ca-certificates
+  libeigen3-dev            # toonfem::core: the only dependency of the core
+  nlohmann-json3-dev       # scene files, stats.json
+  libcli11-dev             # command line
+  libassimp-dev            # surface import (OBJ/PLY/STL/OFF/glTF)
+  libgmsh-dev gmsh         # tetrahedralisation (tool layer only: GPL)
+  libgtest-dev libgmock-dev
+  libbenchmark-dev
+  libbullet-dev            # the benchmark peer
+)
+
+need=()
+# The npm client fetches the 'bunny' test mesh; a machine may already have Node.js with npm.
+command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)
+for p in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || need+=("$p")
+done
+if [ ${#need[@]} -gt 0 ]; then
+  echo "setup: installing ${need[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO=sudo
+  $SUDO apt-get update -q
+  $SUDO apt-get install -y -q --no-install-recommends "${need[@]}"
+fi
+
+# The Stanford bunny (public domain, npm package 'bunny'), used by tests and benchmarks, as OBJ.
+if [ ! -f third_party/bunny/bunny.obj ]; then
+  mkdir -p third_party/bunny
+  (cd third_party/bunny && npm install --no-audit --no-fund --silent bunny@1.0.1 >/dev/null)
+  node -e '
+    const b = require("./third_party/bunny/node_modules/bunny");
+    const lines = ["# Stanford bunny (public domain), from the npm package bunny"];
+    for (const p of b.positions) lines.push("v " + p.join(" "));
+    for (const c of b.cells) lines.push("f " + c.map(i => i + 1).join(" "));
+    require("fs").writeFileSync("third_party/bunny/bunny.obj.tmp", lines.join("\n") + "\n");'
+  mv third_party/bunny/bunny.obj.tmp third_party/bunny/bunny.obj
+fi
+
+preset="${TOONFEM_PRESET:-release}"
+cmake --preset "$preset" >/dev/null
+cmake --build --preset "$preset" -j "$(nproc)"

@@ -1,0 +1,127 @@
+// gmsh remeshing of a discrete surface (classifySurfaces + createGeometry, as in gmsh's tutorial
+// t13) followed by a 3D Delaunay mesh; the uniform mesh size h is corrected by (count/target)^(1/3)
+// until the tet count is within tolerance.
+#include <gmsh.h>
+
+#include <cmath>
+#include <mutex>
+#include <numbers>
+
+#include "toonfem/mesher/tetrahedralize.hpp"
+
+namespace toonfem::mesher {
+namespace {
+
+std::mutex gmsh_mutex;  // gmsh has one global model; serialise users in this process
+
+struct GmshSession {
+  GmshSession() {
+    gmsh::initialize(0, nullptr, false);
+    gmsh::option::setNumber("General.Terminal", 0);
+    gmsh::option::setNumber("General.Verbosity", 1);
+  }
+  ~GmshSession() { gmsh::finalize(); }
+};
+
+Result<TetMesh> mesh_once(const SurfaceMesh& s, Real h, Real feature_angle_deg) {
+  gmsh::clear();
+  gmsh::model::add("toonfem");
+  const int surf = gmsh::model::addDiscreteEntity(2);
+  std::vector<std::size_t> node_tags(s.num_vertices());
+  std::vector<double> coords(3 * s.num_vertices());
+  for (Index i = 0; i < s.num_vertices(); ++i) {
+    node_tags[i] = static_cast<std::size_t>(i) + 1;
+    for (int c = 0; c < 3; ++c) coords[3 * i + c] = s.vertices(c, i);
+  }
+  gmsh::model::mesh::addNodes(2, surf, node_tags, coords);
+  std::vector<std::size_t> tri_tags(s.triangles.size()), tri_nodes(3 * s.triangles.size());
+  for (std::size_t t = 0; t < s.triangles.size(); ++t) {
+    tri_tags[t] = t + 1;
+    for (int k = 0; k < 3; ++k) tri_nodes[3 * t + k] = static_cast<std::size_t>(s.triangles[t][k]) + 1;
+  }
+  gmsh::model::mesh::addElementsByType(surf, 2, tri_tags, tri_nodes);
+  gmsh::model::mesh::removeDuplicateNodes();
+  gmsh::model::mesh::classifySurfaces(feature_angle_deg * std::numbers::pi / 180.0, true, true, std::numbers::pi);
+  gmsh::model::mesh::createGeometry();
+  gmsh::vectorpair surfaces;
+  gmsh::model::getEntities(surfaces, 2);
+  std::vector<int> tags;
+  for (const auto& [dim, tag] : surfaces) tags.push_back(tag);
+  const int loop = gmsh::model::geo::addSurfaceLoop(tags);
+  gmsh::model::geo::addVolume({loop});
+  gmsh::model::geo::synchronize();
+  gmsh::option::setNumber("Mesh.MeshSizeMin", h * 0.5);
+  gmsh::option::setNumber("Mesh.MeshSizeMax", h);
+  gmsh::option::setNumber("Mesh.MeshSizeFromCurvature", 0);
+  gmsh::option::setNumber("Mesh.MeshSizeExtendFromBoundary", 1);
+  gmsh::option::setNumber("Mesh.Algorithm3D", 1);
+  gmsh::option::setNumber("Mesh.Optimize", 1);
+  gmsh::model::mesh::generate(3);
+
+  std::vector<std::size_t> elem_tags, elem_nodes, all_tags;
+  gmsh::model::mesh::getElementsByType(4, elem_tags, elem_nodes);
+  if (elem_tags.empty()) return Error{"gmsh produced no tetrahedra (is the surface closed and free of self-intersections?)"};
+  std::vector<double> all_coords, param;
+  gmsh::model::mesh::getNodes(all_tags, all_coords, param, -1, -1, true, false);
+  std::size_t max_tag = 0;
+  for (std::size_t t : all_tags) max_tag = std::max(max_tag, t);
+  std::vector<Index> index(max_tag + 1, -1);
+  Matrix3X nodes(3, all_tags.size());
+  for (std::size_t i = 0; i < all_tags.size(); ++i) {
+    index[all_tags[i]] = static_cast<Index>(i);
+    nodes.col(i) = Vec3(all_coords[3 * i], all_coords[3 * i + 1], all_coords[3 * i + 2]);
+  }
+  std::vector<Tet> tets(elem_tags.size());
+  for (std::size_t e = 0; e < elem_tags.size(); ++e)
+    for (int k = 0; k < 4; ++k) tets[e][k] = index[elem_nodes[4 * e + k]];
+  auto mesh = make_tet_mesh(std::move(nodes), std::move(tets));
+  if (!mesh) return mesh;
+  return remove_unreferenced_nodes(*mesh);
+}
+
+}  // namespace
+
+Result<TetMesh> tetrahedralize_surface(const SurfaceMesh& s, const TetrahedralizeOptions& opt,
+                                       TetrahedralizeReport* report) {
+  if (s.triangles.empty()) return Error{"the surface has no triangles"};
+  if (opt.target_tets < 4) return Error{"target tet count must be at least 4", "", 0, "tets"};
+  if (const Index open = open_edge_count(s); open > 0)
+    return Error{"the surface is not closed (" + std::to_string(open) +
+                 " edges are used by only one triangle); a lattice cage is needed for open surfaces"};
+  const Real volume = std::abs(enclosed_volume(s));
+  if (!(volume > 0)) return Error{"the surface encloses no volume"};
+
+  std::lock_guard lock(gmsh_mutex);
+  GmshSession session;
+  // Delaunay meshes of size h hold about 6√2·V/h³ · 0.7 tets; the loop corrects the estimate.
+  Real h = std::cbrt(0.7 * 6 * std::numbers::sqrt2 * volume / opt.target_tets);
+  Result<TetMesh> best = Error{"no mesh"};
+  Real best_err = 1e300;
+  TetrahedralizeReport rep;
+  for (int attempt = 1; attempt <= opt.max_attempts; ++attempt) {
+    Result<TetMesh> mesh = Error{"gmsh failed"};
+    try {
+      mesh = mesh_once(s, h, opt.feature_angle_deg);
+    } catch (...) {
+      std::string last;
+      gmsh::logger::getLastError(last);
+      return Error{"gmsh failed: " + (last.empty() ? std::string("unknown error") : last)};
+    }
+    if (!mesh) return mesh;
+    const Real count = mesh->num_tets();
+    const Real err = std::abs(count / opt.target_tets - 1);
+    rep.attempts = attempt;
+    if (err < best_err) {
+      best_err = err;
+      best = std::move(mesh);
+      rep.mesh_size = h;
+    }
+    if (err <= opt.tolerance) break;
+    h *= std::cbrt(count / opt.target_tets);
+  }
+  rep.within_tolerance = best_err <= opt.tolerance;
+  if (report) *report = rep;
+  return best;
+}
+
+}  // namespace toonfem::mesher

@@ -1,0 +1,125 @@
+#include "toonfem/scene/run.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "toonfem/io/mesh_io.hpp"
+
+namespace toonfem {
+namespace {
+
+using json = nlohmann::json;
+
+json vec(const Vec3& v) { return json::array({v.x(), v.y(), v.z()}); }
+
+/// JSON has no NaN or infinity: non-finite figures are written as null.
+json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+std::string stats_json(const RunSummary& s) {
+  const StepProfile& p = s.mean_profile;
+  json j;
+  j["status"] = s.status;
+  if (!s.message.empty()) j["message"] = s.message;
+  j["steps"] = s.steps;
+  j["time_step"] = s.time_step;
+  j["wall_time_s"] = s.wall_time_s;
+  j["profile_ms"] = {{"external", p.external_ms}, {"control", p.control_ms},   {"rotations", p.rotations_ms},
+                     {"forces", p.forces_ms},     {"solve", p.solve_ms},       {"collision", p.collision_ms},
+                     {"integrate", p.integrate_ms}, {"total", p.total_ms}};
+  j["solver"] = {{"mean_iterations", s.steps ? double(p.iterations) : 0.0}, {"not_converged_steps", s.not_converged_steps}};
+  j["bodies"] = json::array();
+  for (const BodyRunStats& b : s.bodies)
+    j["bodies"].push_back({{"name", b.name},
+                           {"nodes", b.nodes},
+                           {"tets", b.tets},
+                           {"finite", b.finite},
+                           {"min_volume_ratio", number(b.min_volume_ratio)},
+                           {"max_penetration", number(b.max_penetration)},
+                           {"final_aabb", json::array({vec(b.aabb_min), vec(b.aabb_max)})},
+                           {"worst_volume_ratio", number(b.worst_volume_ratio)},
+                           {"worst_penetration", number(b.worst_penetration)}});
+  return j.dump(2) + "\n";
+}
+
+}  // namespace
+
+Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const Tetrahedralizer& tetrahedralize) {
+  Scene scene = scene_in;
+  if (opt.duration) {
+    if (!(*opt.duration > 0)) return Error{"duration must be positive", "", 0, "--duration"};
+    scene.duration = *opt.duration;
+  }
+  if (opt.solver)
+    for (BodySpec& b : scene.bodies) b.solver.kind = *opt.solver;
+  auto built = build_world(scene, tetrahedralize, make_thread_pool_executor(opt.threads));
+  if (!built) return built.take_error().in_file(scene.source);
+  World& world = **built;
+
+  RunSummary summary;
+  summary.out_dir = opt.out_dir.empty() ? (std::filesystem::path("out") / scene.name).string() : opt.out_dir;
+  summary.time_step = scene.world.time_step;
+  const long total_steps = std::max<long>(1, std::lround(scene.duration / scene.world.time_step));
+  const Index nb = world.num_bodies();
+  summary.bodies.resize(nb);
+  std::vector<std::ostringstream> traces(nb);
+  for (Index b = 0; b < nb; ++b) {
+    traces[b].precision(9);
+    traces[b] << "t,com_x,com_y,com_z,vel_x,vel_y,vel_z,ext_x,ext_y,ext_z,kinetic,elastic,stretch,squash,phase\n";
+    BodyRunStats& st = summary.bodies[b];
+    st.name = world.body(b).name();
+    st.nodes = world.body(b).num_nodes();
+    st.tets = world.body(b).rest().num_tets();
+    st.worst_volume_ratio = world.body(b).min_volume_ratio();
+    st.worst_penetration = world.penetration(b);
+  }
+
+  const auto start = std::chrono::steady_clock::now();
+  StepProfile sum;
+  for (long step = 0; step < total_steps; ++step) {
+    const StepStatus status = world.step();
+    sum += world.last_profile();
+    ++summary.steps;
+    if (status.code == StepCode::not_converged) ++summary.not_converged_steps;
+    for (Index b = 0; b < nb; ++b) {
+      const Body& body = world.body(b);
+      BodyRunStats& st = summary.bodies[b];
+      st.worst_volume_ratio = std::min(st.worst_volume_ratio, body.min_volume_ratio());
+      st.worst_penetration = std::max(st.worst_penetration, world.penetration(b));
+      const Vec3 c = body.center_of_mass(), v = body.com_velocity(), ext = body.bounds().sizes();
+      traces[b] << world.time() << ',' << c.x() << ',' << c.y() << ',' << c.z() << ',' << v.x() << ',' << v.y() << ','
+                << v.z() << ',' << ext.x() << ',' << ext.y() << ',' << ext.z() << ',' << body.kinetic_energy() << ','
+                << body.elastic_energy() << ",1,1,free\n";
+    }
+    if (opt.progress && (step % 30 == 0 || step + 1 == total_steps)) opt.progress(step + 1, total_steps);
+    if (status.failed()) {
+      summary.status = "failed";
+      summary.message = status.message;
+      summary.bodies[status.body].finite = false;
+      break;
+    }
+  }
+  summary.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  summary.mean_profile = sum.scaled(1.0 / std::max<long>(1, summary.steps));
+
+  namespace fs = std::filesystem;
+  for (Index b = 0; b < nb; ++b) {
+    const Body& body = world.body(b);
+    BodyRunStats& st = summary.bodies[b];
+    st.finite = st.finite && body.finite();
+    st.min_volume_ratio = body.min_volume_ratio();
+    st.max_penetration = world.penetration(b);
+    st.aabb_min = body.bounds().min();
+    st.aabb_max = body.bounds().max();
+    const fs::path dir(summary.out_dir);
+    if (auto s = io::write_file_atomic((dir / "trace" / (st.name + ".csv")).string(), traces[b].str()); !s) return s.take_error();
+    if (auto s = io::write_tetgen_nodes((dir / "final" / (st.name + ".node")).string(), body.x); !s) return s.take_error();
+  }
+  if (auto s = io::write_file_atomic((fs::path(summary.out_dir) / "stats.json").string(), stats_json(summary)); !s)
+    return s.take_error();
+  return summary;
+}
+
+}  // namespace toonfem

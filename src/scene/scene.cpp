@@ -1,0 +1,445 @@
+// Scene parsing: a strict reader over nlohmann::json objects that records which keys were used,
+// so unknown keys are reported by name, and every value error names its key path.
+#include "toonfem/scene/scene.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "toonfem/io/mesh_io.hpp"
+#include "toonfem/math/rotation.hpp"
+#include "toonfem/mesh/primitives.hpp"
+
+namespace toonfem {
+namespace {
+
+using json = nlohmann::json;
+
+class ObjectReader {
+ public:
+  ObjectReader(const json& j, std::string path) : j_(j), path_(std::move(path)) {}
+
+  Status check_object() const {
+    if (!j_.is_object()) return err("", "must be an object");
+    return Ok{};
+  }
+  bool has(const std::string& key) const { return j_.contains(key); }
+  const json& raw(const std::string& key) {
+    used_.insert(key);
+    return j_.at(key);
+  }
+  std::string path(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
+  Error err(const std::string& key, const std::string& reason) const {
+    return Error{reason, "", 0, key.empty() ? path_ : path(key)};
+  }
+
+  Status number(const std::string& key, Real& out) {
+    if (!has(key)) return Ok{};
+    const json& v = raw(key);
+    if (!v.is_number()) return err(key, "must be a number");
+    out = v.get<Real>();
+    if (!std::isfinite(out)) return err(key, "must be finite");
+    return Ok{};
+  }
+  Status integer(const std::string& key, Index& out) {
+    if (!has(key)) return Ok{};
+    const json& v = raw(key);
+    if (!v.is_number_integer()) return err(key, "must be a whole number");
+    out = v.get<Index>();
+    return Ok{};
+  }
+  Status boolean(const std::string& key, bool& out) {
+    if (!has(key)) return Ok{};
+    const json& v = raw(key);
+    if (!v.is_boolean()) return err(key, "must be true or false");
+    out = v.get<bool>();
+    return Ok{};
+  }
+  Status string(const std::string& key, std::string& out) {
+    if (!has(key)) return Ok{};
+    const json& v = raw(key);
+    if (!v.is_string()) return err(key, "must be a string");
+    out = v.get<std::string>();
+    return Ok{};
+  }
+  Status vec3(const std::string& key, Vec3& out) {
+    if (!has(key)) return Ok{};
+    const json& v = raw(key);
+    if (!v.is_array() || v.size() != 3) return err(key, "must be an array of three numbers");
+    for (int i = 0; i < 3; ++i) {
+      if (!v[i].is_number()) return err(key, "must be an array of three numbers");
+      out[i] = v[i].get<Real>();
+    }
+    if (!out.allFinite()) return err(key, "must be finite");
+    return Ok{};
+  }
+  Status strings(const std::string& key, std::vector<std::string>& out) {
+    if (!has(key)) return Ok{};
+    const json& v = raw(key);
+    if (!v.is_array()) return err(key, "must be an array of strings");
+    out.clear();
+    for (const json& s : v) {
+      if (!s.is_string()) return err(key, "must be an array of strings");
+      out.push_back(s.get<std::string>());
+    }
+    return Ok{};
+  }
+  Status require(const std::string& key) const {
+    if (!has(key)) return err(key, "is required");
+    return Ok{};
+  }
+  /// Every key not read is an error.
+  Status finish() const {
+    for (auto it = j_.begin(); it != j_.end(); ++it)
+      if (!used_.count(it.key())) return Error{"unknown key", "", 0, path(it.key())};
+    return Ok{};
+  }
+
+ private:
+  const json& j_;
+  std::string path_;
+  std::set<std::string> used_;
+};
+
+#define TRY(expr)                         \
+  do {                                    \
+    if (auto _s = (expr); !_s) return _s.take_error(); \
+  } while (0)
+
+Status positive(const ObjectReader& r, const std::string& key, Real v) {
+  if (!(v > 0)) return r.err(key, "must be positive (got " + std::to_string(v) + ")");
+  return Ok{};
+}
+
+Result<Material> parse_material(ObjectReader r) {
+  TRY(r.check_object());
+  Material m;
+  TRY(r.number("young_modulus", m.young_modulus));
+  TRY(r.number("poisson_ratio", m.poisson_ratio));
+  TRY(r.number("density", m.density));
+  TRY(r.number("mass_damping", m.mass_damping));
+  TRY(r.number("stiffness_damping", m.stiffness_damping));
+  TRY(r.finish());
+  if (auto s = validate(m); !s) return r.err(s.error().field, s.error().reason);
+  return m;
+}
+
+Result<SquashStretchSettings> parse_squash_stretch(ObjectReader r) {
+  TRY(r.check_object());
+  SquashStretchSettings s;
+  TRY(r.number("max_stretch", s.max_stretch));
+  TRY(r.number("stretch_rate", s.stretch_rate));
+  TRY(r.number("stretch_threshold", s.stretch_threshold));
+  TRY(r.number("min_squash", s.min_squash));
+  TRY(r.number("squash_rate", s.squash_rate));
+  TRY(r.number("squash_threshold", s.squash_threshold));
+  TRY(r.number("restitution", s.restitution));
+  TRY(r.boolean("hold_spin", s.hold_spin));
+  TRY(r.strings("squash_with", s.squash_with));
+  TRY(r.finish());
+  if (auto v = validate(s); !v) return r.err(v.error().field, v.error().reason);
+  return s;
+}
+
+Result<PrimitiveSpec> parse_primitive(ObjectReader r) {
+  TRY(r.check_object());
+  PrimitiveSpec p;
+  TRY(r.require("shape"));
+  TRY(r.string("shape", p.shape));
+  TRY(r.integer("tets", p.tets));
+  if (p.tets < 1) return r.err("tets", "must be at least 1");
+  if (p.shape == "sphere") {
+    TRY(r.number("radius", p.radius));
+    TRY(positive(r, "radius", p.radius));
+  } else if (p.shape == "box") {
+    TRY(r.vec3("size", p.size));
+    if (!(p.size.minCoeff() > 0)) return r.err("size", "must be positive in every direction");
+  } else {
+    return r.err("shape", "unknown primitive '" + p.shape + "' (expected sphere or box)");
+  }
+  TRY(r.finish());
+  return p;
+}
+
+Result<SolverSettings> parse_solver(ObjectReader& r) {
+  SolverSettings s;
+  std::string name = std::string(to_string(s.kind));
+  TRY(r.string("solver", name));
+  auto kind = parse_solver_kind(name);
+  if (!kind) return r.err("solver", kind.error().reason);
+  s.kind = *kind;
+  if (r.has("solver_settings")) {
+    ObjectReader o(r.raw("solver_settings"), r.path("solver_settings"));
+    TRY(o.check_object());
+    TRY(o.number("tolerance", s.pcg.tolerance));
+    TRY(o.integer("max_iterations", s.pcg.max_iterations));
+    TRY(o.finish());
+    if (!(s.pcg.tolerance > 0 && s.pcg.tolerance < 1)) return o.err("tolerance", "must be in (0, 1)");
+    if (s.pcg.max_iterations < 1) return o.err("max_iterations", "must be at least 1");
+  }
+  return s;
+}
+
+Result<BodySpec> parse_body(ObjectReader r, const std::string& base_dir) {
+  TRY(r.check_object());
+  BodySpec b;
+  TRY(r.require("name"));
+  TRY(r.string("name", b.name));
+  if (b.name.empty() || b.name.find_first_of("/\\") != std::string::npos || b.name == "." || b.name == "..")
+    return r.err("name", "must be a non-empty name usable as a file name");
+  if (r.has("mesh") == r.has("primitive")) return r.err("", "needs exactly one of 'mesh' and 'primitive'");
+  if (r.has("mesh")) {
+    TRY(r.string("mesh", b.mesh));
+    b.mesh = (std::filesystem::path(base_dir) / b.mesh).lexically_normal().string();
+    TRY(r.integer("tets", b.mesh_tets));
+    if (r.has("tets") && b.mesh_tets < 4) return r.err("tets", "must be at least 4");
+  } else {
+    auto p = parse_primitive(ObjectReader(r.raw("primitive"), r.path("primitive")));
+    if (!p) return p.take_error();
+    b.primitive = *p;
+  }
+  if (r.has("surface")) {
+    TRY(r.string("surface", b.surface));
+    b.surface = (std::filesystem::path(base_dir) / b.surface).lexically_normal().string();
+  }
+  TRY(r.vec3("position", b.position));
+  TRY(r.vec3("rotation_deg", b.rotation_deg));
+  TRY(r.number("scale", b.scale));
+  TRY(positive(r, "scale", b.scale));
+  TRY(r.vec3("velocity", b.velocity));
+  TRY(r.vec3("angular_velocity", b.angular_velocity));
+  if (r.has("material")) {
+    auto m = parse_material(ObjectReader(r.raw("material"), r.path("material")));
+    if (!m) return m.take_error();
+    b.material = *m;
+  }
+  auto solver = parse_solver(r);
+  if (!solver) return solver.take_error();
+  b.solver = *solver;
+  if (r.has("fixed")) {
+    ObjectReader f(r.raw("fixed"), r.path("fixed"));
+    TRY(f.check_object());
+    TRY(f.require("inside_box"));
+    ObjectReader box(f.raw("inside_box"), f.path("inside_box"));
+    TRY(box.check_object());
+    FixedBox fb;
+    TRY(box.require("min"));
+    TRY(box.require("max"));
+    TRY(box.vec3("min", fb.min));
+    TRY(box.vec3("max", fb.max));
+    TRY(box.finish());
+    TRY(f.finish());
+    if ((fb.max - fb.min).minCoeff() < 0) return box.err("max", "must be ≥ min in every direction");
+    b.fixed = fb;
+  }
+  if (r.has("squash_stretch")) {
+    auto s = parse_squash_stretch(ObjectReader(r.raw("squash_stretch"), r.path("squash_stretch")));
+    if (!s) return s.take_error();
+    b.squash_stretch = *s;
+  }
+  TRY(r.finish());
+  return b;
+}
+
+Result<GroundPlane> parse_obstacle(ObjectReader r) {
+  TRY(r.check_object());
+  GroundPlane p;
+  std::string type;
+  TRY(r.require("name"));
+  TRY(r.string("name", p.name));
+  TRY(r.require("type"));
+  TRY(r.string("type", type));
+  if (type != "plane")
+    return r.err("type", "obstacle type '" + type + "' is not available yet (this build simulates 'plane' obstacles)");
+  TRY(r.vec3("normal", p.normal));
+  TRY(r.number("offset", p.offset));
+  TRY(r.number("friction", p.friction));
+  TRY(r.number("restitution", p.restitution));
+  TRY(r.finish());
+  if (auto s = validate(p); !s) return r.err(s.error().field, s.error().reason);
+  p.normal.normalize();
+  return p;
+}
+
+Status parse_camera(ObjectReader r, CameraSpec& c) {
+  TRY(r.check_object());
+  TRY(r.vec3("position", c.position));
+  TRY(r.vec3("target", c.target));
+  TRY(r.number("fov_deg", c.fov_deg));
+  TRY(r.finish());
+  if (!(c.fov_deg > 1 && c.fov_deg < 179)) return r.err("fov_deg", "must be between 1 and 179 degrees");
+  if ((c.position - c.target).norm() < 1e-9) return r.err("target", "must differ from the camera position");
+  return Ok{};
+}
+
+Status parse_output(ObjectReader r, OutputSpec& o) {
+  TRY(r.check_object());
+  TRY(r.boolean("video", o.video));
+  TRY(r.integer("fps", o.fps));
+  TRY(r.integer("width", o.width));
+  TRY(r.integer("height", o.height));
+  TRY(r.boolean("frames", o.frames));
+  TRY(r.strings("export", o.exports));
+  TRY(r.finish());
+  if (o.fps < 1 || o.fps > 1000) return r.err("fps", "must be between 1 and 1000");
+  if (o.width < 16 || o.width > 8192) return r.err("width", "must be between 16 and 8192 pixels");
+  if (o.height < 16 || o.height > 8192) return r.err("height", "must be between 16 and 8192 pixels");
+  for (const std::string& e : o.exports)
+    if (e != "obj" && e != "pc2" && e != "gltf" && e != "vtk")
+      return r.err("export", "unknown export '" + e + "' (expected obj, pc2, gltf or vtk)");
+  return Ok{};
+}
+
+int line_of_byte(const std::string& text, std::size_t byte) {
+  int line = 1;
+  for (std::size_t i = 0; i < std::min(byte, text.size()); ++i) line += text[i] == '\n';
+  return line;
+}
+
+}  // namespace
+
+Result<Scene> parse_scene(const std::string& text, const std::string& name, const std::string& base_dir) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    std::string what = e.what();
+    const auto colon = what.rfind(": ");
+    return Error{"invalid JSON: " + (colon != std::string::npos ? what.substr(colon + 2) : what), name,
+                 line_of_byte(text, e.byte)};
+  }
+  const auto in_file = [&](Error e) { return std::move(e).in_file(name); };
+  ObjectReader r(j, "");
+  if (auto s = r.check_object(); !s) return in_file(Error{"a scene must be a JSON object"});
+  Scene scene;
+  scene.source = name;
+  scene.name = std::filesystem::path(name).stem().string();
+  if (auto s = r.string("name", scene.name); !s) return in_file(s.take_error());
+  if (scene.name.empty() || scene.name.find_first_of("/\\") != std::string::npos)
+    return in_file(r.err("name", "must be a non-empty name usable as a folder name"));
+  if (auto s = r.number("duration", scene.duration); !s) return in_file(s.take_error());
+  if (!(scene.duration > 0)) return in_file(r.err("duration", "must be a positive number of seconds"));
+  if (auto s = r.number("time_step", scene.world.time_step); !s) return in_file(s.take_error());
+  if (!(scene.world.time_step > 0 && scene.world.time_step <= 1))
+    return in_file(r.err("time_step", "must be in (0, 1] seconds"));
+  if (scene.duration / scene.world.time_step > 1e8) return in_file(r.err("duration", "needs more than 10⁸ steps"));
+  if (auto s = r.vec3("gravity", scene.world.gravity); !s) return in_file(s.take_error());
+  if (!r.has("bodies")) return in_file(r.err("bodies", "is required"));
+  const json& bodies = r.raw("bodies");
+  if (!bodies.is_array() || bodies.empty()) return in_file(r.err("bodies", "must be a non-empty array"));
+  std::set<std::string> names;
+  for (std::size_t i = 0; i < bodies.size(); ++i) {
+    auto b = parse_body(ObjectReader(bodies[i], "bodies[" + std::to_string(i) + "]"), base_dir);
+    if (!b) return in_file(b.take_error());
+    if (!names.insert(b->name).second)
+      return in_file(Error{"body name '" + b->name + "' is used twice", "", 0, "bodies[" + std::to_string(i) + "].name"});
+    scene.bodies.push_back(std::move(*b));
+  }
+  if (r.has("obstacles")) {
+    const json& obstacles = r.raw("obstacles");
+    if (!obstacles.is_array()) return in_file(r.err("obstacles", "must be an array"));
+    for (std::size_t i = 0; i < obstacles.size(); ++i) {
+      auto o = parse_obstacle(ObjectReader(obstacles[i], "obstacles[" + std::to_string(i) + "]"));
+      if (!o) return in_file(o.take_error());
+      if (!names.insert(o->name).second)
+        return in_file(Error{"name '" + o->name + "' is used twice", "", 0, "obstacles[" + std::to_string(i) + "].name"});
+      scene.planes.push_back(*o);
+    }
+  }
+  for (std::size_t i = 0; i < scene.bodies.size(); ++i)
+    if (scene.bodies[i].squash_stretch)
+      for (const std::string& other : scene.bodies[i].squash_stretch->squash_with)
+        if (!names.count(other))
+          return in_file(Error{"names '" + other + "', which is no body or obstacle of this scene", "", 0,
+                               "bodies[" + std::to_string(i) + "].squash_stretch.squash_with"});
+  if (r.has("camera"))
+    if (auto s = parse_camera(ObjectReader(r.raw("camera"), "camera"), scene.camera); !s) return in_file(s.take_error());
+  if (r.has("output"))
+    if (auto s = parse_output(ObjectReader(r.raw("output"), "output"), scene.output); !s) return in_file(s.take_error());
+  if (auto s = r.finish(); !s) return in_file(s.take_error());
+  return scene;
+}
+
+Result<Scene> load_scene(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Error{"cannot open scene file", path};
+  std::ostringstream s;
+  s << in.rdbuf();
+  return parse_scene(s.str(), path, std::filesystem::path(path).parent_path().string());
+}
+
+Result<TetMesh> body_mesh(const BodySpec& spec, const Tetrahedralizer& tetrahedralize) {
+  if (spec.primitive) {
+    const PrimitiveSpec& p = *spec.primitive;
+    auto mesh = p.shape == "box" ? make_box_mesh(p.size, p.tets) : make_sphere_mesh(p.radius, p.tets);
+    if (!mesh) return mesh.take_error().at_field("primitive");
+    return mesh;
+  }
+  if (io::is_tet_mesh_path(spec.mesh)) {
+    auto mesh = io::read_tet_mesh(spec.mesh);
+    if (!mesh) return mesh;
+    return remove_unreferenced_nodes(*mesh);
+  }
+  auto surface = io::read_surface(spec.mesh);
+  if (!surface) return surface.take_error();
+  if (!tetrahedralize)
+    return Error{"a surface mesh needs tetrahedralising, and this program has no tetrahedraliser; "
+                 "convert it with 'toonfem mesh' first", spec.mesh};
+  auto mesh = tetrahedralize(*surface, spec.mesh_tets > 0 ? spec.mesh_tets : 1000);
+  if (!mesh) return mesh.take_error().in_file(spec.mesh);
+  return mesh;
+}
+
+Result<std::unique_ptr<World>> build_world(const Scene& scene, const Tetrahedralizer& tetrahedralize,
+                                           std::unique_ptr<Executor> executor) {
+  if (auto s = validate(scene.world); !s) return s.take_error();
+  auto world = std::make_unique<World>(scene.world, std::move(executor));
+  // Bodies with the same mesh source, scale and material share one rest model.
+  std::map<std::string, std::shared_ptr<const RestModel>> cache;
+  for (std::size_t i = 0; i < scene.bodies.size(); ++i) {
+    const BodySpec& spec = scene.bodies[i];
+    const std::string where = "bodies[" + std::to_string(i) + "]";
+    std::ostringstream key;
+    key.precision(17);
+    if (spec.primitive)
+      key << "primitive:" << spec.primitive->shape << ':' << spec.primitive->radius << ':' << spec.primitive->size.transpose()
+          << ':' << spec.primitive->tets;
+    else
+      key << "file:" << spec.mesh << ':' << spec.mesh_tets;
+    const Material& m = spec.material;
+    key << '|' << spec.scale << '|' << m.young_modulus << ',' << m.poisson_ratio << ',' << m.density << ','
+        << m.mass_damping << ',' << m.stiffness_damping;
+    std::shared_ptr<const RestModel>& rest = cache[key.str()];
+    if (!rest) {
+      auto mesh = body_mesh(spec, tetrahedralize);
+      if (!mesh) return mesh.take_error().at_field(where);
+      TetMesh scaled = spec.scale == 1.0 ? std::move(*mesh) : transformed(*mesh, spec.scale * Mat3::Identity(), Vec3::Zero());
+      auto model = RestModel::create(std::move(scaled), spec.material);
+      if (!model) return model.take_error().at_field(where);
+      rest = *model;
+    }
+    Body& body = world->add_body(spec.name, rest, spec.solver);
+    body.place(rotation_from_euler_deg(spec.rotation_deg), spec.position);
+    body.set_rigid_velocity(spec.velocity, spec.angular_velocity);
+    if (spec.fixed) {
+      Index count = 0;
+      for (Index n = 0; n < body.num_nodes(); ++n) {
+        const Vec3 p = node(body.x, n);
+        const bool inside = (p.array() >= spec.fixed->min.array()).all() && (p.array() <= spec.fixed->max.array()).all();
+        body.fixed[n] = inside;
+        if (inside) {
+          node(body.v, n).setZero();
+          ++count;
+        }
+      }
+      if (count == 0) return Error{"the box contains no node of the body", "", 0, where + ".fixed.inside_box"};
+    }
+  }
+  for (const GroundPlane& p : scene.planes) world->add_plane(p);
+  return world;
+}
+
+}  // namespace toonfem

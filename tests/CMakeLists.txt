@@ -1,0 +1,35 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+add_executable(toonfem_tests
+  test_main.cpp
+  math/test_rotation.cpp
+  mesh/test_tet_mesh.cpp
+  fem/test_tet_kernels.cpp
+  solve/test_solvers.cpp
+  world/test_dynamics.cpp
+  world/test_cantilever.cpp
+  io/test_mesh_io.cpp
+  scene/test_scene.cpp
+)
+find_package(nlohmann_json 3 REQUIRED)
+target_link_libraries(toonfem_tests PRIVATE toonfem::core toonfem::io GTest::gtest nlohmann_json::nlohmann_json)
+target_include_directories(toonfem_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
+target_compile_definitions(toonfem_tests PRIVATE
+  TOONFEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TOONFEM_BINARY_DIR="${PROJECT_BINARY_DIR}")
+if(TOONFEM_HAVE_GMSH)
+  target_sources(toonfem_tests PRIVATE mesher/test_tetrahedralize.cpp)
+  target_link_libraries(toonfem_tests PRIVATE toonfem::mesher)
+endif()
+target_compile_options(toonfem_tests PRIVATE ${TOONFEM_WARNINGS})
+gtest_discover_tests(toonfem_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# The command line, end to end: exit codes and outputs.
+if(TOONFEM_BUILD_APPS)
+  find_package(nlohmann_json 3 REQUIRED)
+  add_executable(toonfem_cli_tests test_main.cpp cli/test_cli.cpp)
+  target_link_libraries(toonfem_cli_tests PRIVATE GTest::gtest nlohmann_json::nlohmann_json)
+  target_compile_definitions(toonfem_cli_tests PRIVATE TOONFEM_EXE="$<TARGET_FILE:toonfem>"
+    TOONFEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TOONFEM_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  add_dependencies(toonfem_cli_tests toonfem)
+  gtest_discover_tests(toonfem_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endif()

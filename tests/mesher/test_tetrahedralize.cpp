@@ -1,0 +1,59 @@
+// gmsh tetrahedralisation of real closed surfaces to a target count.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "toonfem/io/mesh_io.hpp"
+#include "toonfem/mesh/primitives.hpp"
+#include "toonfem/mesher/tetrahedralize.hpp"
+
+namespace toonfem {
+namespace {
+
+const std::string kBunny = std::string(TOONFEM_SOURCE_DIR) + "/third_party/bunny/bunny.obj";
+
+TEST(Tetrahedralize, StanfordBunnyToTargetCounts) {
+  ASSERT_TRUE(std::filesystem::exists(kBunny)) << "run scripts/setup.sh: it fetches the npm 'bunny' mesh";
+  auto surface = io::read_surface(kBunny);
+  ASSERT_TRUE(surface.ok()) << surface.error().message();
+  EXPECT_EQ(surface->num_vertices(), 1839);
+  ASSERT_EQ(open_edge_count(*surface), 0);
+  // Coarse remeshing cuts convex detail (ears): the volume lost shrinks with the element size.
+  for (auto [target, volume_tolerance] : {std::pair<Index, Real>{1100, 0.07}, {4300, 0.04}}) {
+    mesher::TetrahedralizeReport report;
+    mesher::TetrahedralizeOptions opt;
+    opt.target_tets = target;
+    auto mesh = mesher::tetrahedralize_surface(*surface, opt, &report);
+    ASSERT_TRUE(mesh.ok()) << mesh.error().message();
+    EXPECT_NEAR(Real(mesh->num_tets()) / target, 1.0, 0.25) << mesh->num_tets() << " tets";
+    const MeshQuality q = mesh_quality(*mesh);
+    EXPECT_EQ(q.inverted, 0);
+    EXPECT_EQ(q.unreferenced_nodes, 0);
+    EXPECT_EQ(q.boundary_edges_not_manifold, 0);
+    EXPECT_NEAR(q.volume / std::abs(enclosed_volume(*surface)), 1.0, volume_tolerance);
+    std::printf("bunny: target %d -> %d tets in %d attempts, dihedral %.1f..%.1f deg\n", target, mesh->num_tets(),
+                report.attempts, q.min_dihedral_deg, q.max_dihedral_deg);
+  }
+}
+
+TEST(Tetrahedralize, SphereSurfaceToThePapersCount) {
+  auto ball = make_sphere_mesh(0.5, 4000);
+  const SurfaceMesh s{ball->nodes, ball->boundary};
+  mesher::TetrahedralizeOptions opt;
+  opt.target_tets = 107;
+  auto mesh = mesher::tetrahedralize_surface(s, opt);
+  ASSERT_TRUE(mesh.ok()) << mesh.error().message();
+  EXPECT_NEAR(Real(mesh->num_tets()) / 107, 1.0, 0.25);
+}
+
+TEST(Tetrahedralize, OpenSurfaceIsRejectedWithAReason) {
+  auto box = make_box_mesh_cells(Vec3::Ones(), {1, 1, 1});
+  SurfaceMesh open{box->nodes, box->boundary};
+  open.triangles.pop_back();
+  auto r = mesher::tetrahedralize_surface(open);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().reason.find("not closed"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace toonfem

@@ -1,0 +1,186 @@
+// Scene files: a valid scene builds the world it describes; every bad key or value is an error
+// naming it; every example scene in scenes/ loads and runs.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "toonfem/scene/run.hpp"
+
+namespace toonfem {
+namespace {
+
+namespace fs = std::filesystem;
+
+const char* kScene = R"({
+  "name": "t", "duration": 0.5, "time_step": 0.01, "gravity": [0, -9.81, 0],
+  "bodies": [{"name": "ball", "primitive": {"shape": "sphere", "radius": 0.25, "tets": 156},
+              "position": [0, 1, 0], "velocity": [1, 0, 0], "solver": "element",
+              "material": {"young_modulus": 2e5, "poisson_ratio": 0.25, "density": 500},
+              "squash_stretch": {"max_stretch": 1.5, "squash_with": ["ground"]}}],
+  "obstacles": [{"name": "ground", "type": "plane", "normal": [0, 2, 0], "offset": 0, "friction": 0.3}]
+})";
+
+Error parse_error(const std::string& text) {
+  auto r = parse_scene(text, "bad.json", ".");
+  EXPECT_FALSE(r.ok()) << text;
+  return r.ok() ? Error{} : r.error();
+}
+
+nlohmann::json base() { return nlohmann::json::parse(kScene); }
+
+TEST(Scene, ParsesEveryKeyAndBuildsTheWorld) {
+  auto scene = parse_scene(kScene, "t.json", ".");
+  ASSERT_TRUE(scene.ok()) << scene.error().message();
+  EXPECT_EQ(scene->name, "t");
+  EXPECT_DOUBLE_EQ(scene->world.time_step, 0.01);
+  ASSERT_EQ(scene->bodies.size(), 1u);
+  const BodySpec& b = scene->bodies[0];
+  EXPECT_EQ(b.solver.kind, SolverKind::element);
+  EXPECT_DOUBLE_EQ(b.material.young_modulus, 2e5);
+  ASSERT_TRUE(b.squash_stretch.has_value());
+  EXPECT_DOUBLE_EQ(b.squash_stretch->max_stretch, 1.5);
+  EXPECT_DOUBLE_EQ(b.squash_stretch->min_squash, 0.6);  // default
+  ASSERT_EQ(scene->planes.size(), 1u);
+  EXPECT_DOUBLE_EQ(scene->planes[0].normal.y(), 1.0);  // normalised
+  auto world = build_world(*scene);
+  ASSERT_TRUE(world.ok()) << world.error().message();
+  const Body& body = (*world)->body(0);
+  EXPECT_NEAR(body.center_of_mass().y(), 1.0, 1e-12);
+  EXPECT_NEAR(body.com_velocity().x(), 1.0, 1e-12);
+  EXPECT_NEAR(body.rest().total_mass, 500 * mesh_quality(body.rest().mesh).volume, 1e-9);
+}
+
+TEST(Scene, UnknownKeysAreErrorsNamingThem) {
+  auto j = base();
+  j["bodies"][0]["material"]["youngs_modulus"] = 1;
+  EXPECT_EQ(parse_error(j.dump()).field, "bodies[0].material.youngs_modulus");
+  j = base();
+  j["colour"] = "red";
+  EXPECT_EQ(parse_error(j.dump()).field, "colour");
+  j = base();
+  j["obstacles"][0]["nromal"] = {0, 1, 0};
+  EXPECT_EQ(parse_error(j.dump()).field, "obstacles[0].nromal");
+  j = base();
+  j["bodies"][0]["squash_stretch"]["stretchiness"] = 2;
+  EXPECT_EQ(parse_error(j.dump()).field, "bodies[0].squash_stretch.stretchiness");
+}
+
+TEST(Scene, BadValuesAreErrorsNamingTheField) {
+  const auto field_of = [](auto edit) {
+    auto j = base();
+    edit(j);
+    return parse_error(j.dump());
+  };
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["material"]["poisson_ratio"] = 0.7; }).field,
+            "bodies[0].material.poisson_ratio");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["material"]["density"] = -3; }).field, "bodies[0].material.density");
+  EXPECT_EQ(field_of([](auto& j) { j["time_step"] = 0; }).field, "time_step");
+  EXPECT_EQ(field_of([](auto& j) { j["duration"] = "long"; }).field, "duration");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["solver"] = "magic"; }).field, "bodies[0].solver");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["position"] = {1, 2}; }).field, "bodies[0].position");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["squash_stretch"]["min_squash"] = 0; }).field,
+            "bodies[0].squash_stretch.min_squash");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["squash_stretch"]["squash_with"] = {"wall"}; }).field,
+            "bodies[0].squash_stretch.squash_with");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["primitive"]["shape"] = "torus"; }).field, "bodies[0].primitive.shape");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["name"] = "a/b"; }).field, "bodies[0].name");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"].push_back(j["bodies"][0]); }).field, "bodies[1].name");
+  EXPECT_EQ(field_of([](auto& j) { j["obstacles"][0]["type"] = "teapot"; }).field, "obstacles[0].type");
+  EXPECT_EQ(field_of([](auto& j) { j["obstacles"][0]["normal"] = {0, 0, 0}; }).field, "obstacles[0].normal");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["mesh"] = "x.msh"; }).field, "bodies[0]");  // both mesh and primitive
+  EXPECT_EQ(field_of([](auto& j) { j["output"] = {{"export", {"fbx"}}}; }).field, "output.export");
+  EXPECT_EQ(field_of([](auto& j) { j.erase("bodies"); }).field, "bodies");
+}
+
+TEST(Scene, InvalidJsonNamesTheLine) {
+  const Error e = parse_error("{\n  \"name\": \"x\",\n  \"duration\": ,\n}");
+  EXPECT_EQ(e.file, "bad.json");
+  EXPECT_EQ(e.line, 3);
+  EXPECT_NE(e.reason.find("invalid JSON"), std::string::npos);
+}
+
+TEST(Scene, MissingMeshFileIsAnInputError) {
+  auto j = base();
+  j["bodies"][0].erase("primitive");
+  j["bodies"][0]["mesh"] = "does_not_exist.msh";
+  auto scene = parse_scene(j.dump(), "t.json", "/tmp");
+  ASSERT_TRUE(scene.ok());
+  auto world = build_world(*scene);
+  ASSERT_FALSE(world.ok());
+  EXPECT_NE(world.error().file.find("does_not_exist.msh"), std::string::npos) << world.error().message();
+}
+
+TEST(Scene, FixedBoxPinsNodesAndEmptyBoxIsAnError) {
+  auto j = base();
+  j["bodies"][0]["fixed"] = {{"inside_box", {{"min", {-1, 0.9, -1}}, {"max", {1, 1.0, 1}}}}};
+  auto scene = parse_scene(j.dump(), "t.json", ".");
+  ASSERT_TRUE(scene.ok()) << scene.error().message();
+  auto world = build_world(*scene);
+  ASSERT_TRUE(world.ok());
+  Body& body = (*world)->body(0);
+  std::vector<Vec3> pinned;
+  for (Index i = 0; i < body.num_nodes(); ++i)
+    if (body.fixed[i]) pinned.push_back(node(body.x, i));
+  ASSERT_FALSE(pinned.empty());
+  for (int n = 0; n < 30; ++n) (*world)->step();
+  Index k = 0;
+  for (Index i = 0; i < body.num_nodes(); ++i)
+    if (body.fixed[i]) EXPECT_EQ(Vec3(node(body.x, i)), pinned[k++]);
+  j["bodies"][0]["fixed"]["inside_box"]["min"] = {5, 5, 5};
+  j["bodies"][0]["fixed"]["inside_box"]["max"] = {6, 6, 6};
+  auto empty = build_world(parse_scene(j.dump(), "t.json", ".").value());
+  ASSERT_FALSE(empty.ok());
+  EXPECT_EQ(empty.error().field, "bodies[0].fixed.inside_box");
+}
+
+TEST(Run, WritesStatsTracesAndFinalNodes) {
+  auto scene = parse_scene(kScene, "t.json", ".");
+  ASSERT_TRUE(scene.ok());
+  const fs::path out = fs::path(TOONFEM_BINARY_DIR) / "test_run";
+  fs::remove_all(out);
+  RunOptions opt;
+  opt.out_dir = out.string();
+  auto summary = run_scene(*scene, opt);
+  ASSERT_TRUE(summary.ok()) << summary.error().message();
+  EXPECT_EQ(summary->status, "ok");
+  EXPECT_EQ(summary->steps, 50);
+  std::ifstream stats(out / "stats.json");
+  const auto j = nlohmann::json::parse(stats);
+  for (const char* key : {"status", "steps", "time_step", "wall_time_s", "profile_ms", "bodies"}) EXPECT_TRUE(j.contains(key)) << key;
+  for (const char* key : {"rotations", "forces", "solve", "collision", "total"}) EXPECT_TRUE(j["profile_ms"].contains(key)) << key;
+  const auto& b = j["bodies"][0];
+  for (const char* key : {"name", "nodes", "tets", "finite", "min_volume_ratio", "max_penetration", "final_aabb",
+                          "worst_volume_ratio", "worst_penetration"})
+    EXPECT_TRUE(b.contains(key)) << key;
+  EXPECT_EQ(b["finite"], true);
+  std::ifstream trace(out / "trace" / "ball.csv");
+  std::string header, line;
+  std::getline(trace, header);
+  EXPECT_EQ(header, "t,com_x,com_y,com_z,vel_x,vel_y,vel_z,ext_x,ext_y,ext_z,kinetic,elastic,stretch,squash,phase");
+  int rows = 0;
+  while (std::getline(trace, line)) ++rows;
+  EXPECT_EQ(rows, 50);
+  EXPECT_TRUE(fs::exists(out / "final" / "ball.node"));
+}
+
+TEST(Scene, EveryExampleSceneLoadsAndRunsAShortTime) {
+  int count = 0;
+  for (const auto& entry : fs::directory_iterator(fs::path(TOONFEM_SOURCE_DIR) / "scenes")) {
+    if (entry.path().extension() != ".json") continue;
+    ++count;
+    auto scene = load_scene(entry.path().string());
+    ASSERT_TRUE(scene.ok()) << scene.error().message();
+    RunOptions opt;
+    opt.duration = 0.25;
+    opt.out_dir = (fs::path(TOONFEM_BINARY_DIR) / "test_scenes" / scene->name).string();
+    auto summary = run_scene(*scene, opt);
+    ASSERT_TRUE(summary.ok()) << summary.error().message();
+    EXPECT_EQ(summary->status, "ok") << entry.path();
+  }
+  EXPECT_GE(count, 3);
+}
+
+}  // namespace
+}  // namespace toonfem

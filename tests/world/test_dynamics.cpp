@@ -1,0 +1,172 @@
+// Whole-body dynamics: free fall, momentum, energy, stability over stiffness and time step,
+// recovery from a crushed state, determinism.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "test_util.hpp"
+#include "toonfem/world/world.hpp"
+
+namespace toonfem {
+namespace {
+
+using test::kAllSolvers;
+
+class Dynamics : public ::testing::TestWithParam<SolverKind> {
+ protected:
+  SolverSettings solver() const { return SolverSettings{GetParam()}; }
+};
+
+TEST_P(Dynamics, FreeFallMatchesImplicitEulerClosedForm) {
+  Material m;
+  m.mass_damping = 0;
+  World world;
+  Body& body = world.add_body("ball", test::sphere_model(0.5, 156, m), solver());
+  body.set_rigid_velocity(Vec3(1, 2, 0), Vec3::Zero());
+  const Vec3 c0 = body.center_of_mass(), v0 = body.com_velocity(), g = world.settings().gravity;
+  const Real h = world.settings().time_step;
+  for (int n = 1; n <= 120; ++n) {
+    ASSERT_TRUE(world.step().ok());
+    // v(n) = v0 + n h g;  x(n) = x0 + n h v0 + h² g n(n+1)/2
+    const Vec3 expected = c0 + n * h * v0 + h * h * g * (n * (n + 1) / 2.0);
+    ASSERT_LT((body.center_of_mass() - expected).norm(), 1e-9) << "step " << n;
+    ASSERT_LT((body.com_velocity() - (v0 + n * h * g)).norm(), 1e-9);
+  }
+  EXPECT_LT(body.elastic_energy(), 1e-12);  // a uniform field deforms nothing
+}
+
+TEST_P(Dynamics, LinearMomentumIsConservedWithoutGravityOrContact) {
+  World world(WorldSettings{Vec3::Zero(), 1.0 / 60});
+  Body& body = world.add_body("ball", test::sphere_model(), solver());
+  std::mt19937 rng(21);
+  body.x += test::random_perturbation(body.x.size(), 0.03, rng);
+  body.v = test::random_perturbation(body.v.size(), 1.0, rng);
+  const Vec3 p0 = body.linear_momentum();
+  for (int n = 0; n < 300; ++n) ASSERT_FALSE(world.step().failed());
+  EXPECT_LT((body.linear_momentum() - p0).norm(), 1e-10 * (1 + p0.norm()));
+}
+
+TEST_P(Dynamics, AngularMomentumOfAFreeDeformedSpinningBody) {
+  // GRS removes the spurious torque of its single rotation exactly; per-element rotations are
+  // torque-free at each state, and implicit Euler's use of x(n) in the update leaves a small
+  // drift that shrinks with h.
+  World world(WorldSettings{Vec3::Zero(), 1.0 / 60});
+  Body& body = world.add_body("ball", test::sphere_model(), solver());
+  for (Index i = 0; i < body.num_nodes(); ++i) node(body.x, i).x() *= 1.2;
+  body.set_rigid_velocity(Vec3(0.3, 0, 0), Vec3(1, 2, 3));
+  const Vec3 L0 = body.angular_momentum();
+  for (int n = 0; n < 300; ++n) ASSERT_FALSE(world.step().failed());
+  const Real drift = (body.angular_momentum() - L0).norm() / L0.norm();
+  if (GetParam() == SolverKind::global)
+    EXPECT_LT(drift, 1e-9);
+  else
+    EXPECT_LT(drift, 0.05);
+  std::printf("%s: relative angular momentum drift over 300 steps %.2e\n", std::string(to_string(GetParam())).c_str(), drift);
+}
+
+TEST_P(Dynamics, EnergyNeverGrowsWithoutDampingOrInput) {
+  Material m;
+  m.mass_damping = 0;
+  m.stiffness_damping = 0;
+  World world(WorldSettings{Vec3::Zero(), 1.0 / 60});
+  Body& body = world.add_body("ball", test::sphere_model(0.5, 384, m), solver());
+  body.solver().prepare(1.0 / 60, body.fixed);
+  for (Index i = 0; i < body.num_nodes(); ++i) node(body.x, i).y() *= 1.3;  // stretched and spinning
+  body.set_rigid_velocity(Vec3(0.5, 0, 0), Vec3(0, 0, 3));
+  Real previous = world.total_energy();
+  const Real initial = previous;
+  for (int n = 0; n < 400; ++n) {
+    ASSERT_FALSE(world.step().failed());
+    const Real e = world.total_energy();
+    ASSERT_LE(e, previous * (1 + 1e-6) + 1e-9) << "step " << n;
+    previous = e;
+  }
+  EXPECT_LT(previous, initial);
+}
+
+TEST_P(Dynamics, CrushedFlatSphereRecoversItsRestVolume) {
+  World world(WorldSettings{Vec3::Zero(), 1.0 / 60});
+  auto rest = test::sphere_model(0.5, 384);
+  Body& body = world.add_body("ball", rest, solver());
+  for (Index i = 0; i < body.num_nodes(); ++i) node(body.x, i).y() = 0;  // every tet flat
+  for (int n = 0; n < 600; ++n) ASSERT_FALSE(world.step().failed()) << "step " << n;
+  const MeshQuality q = mesh_quality(rest->mesh, body.x);
+  const Real rest_volume = mesh_quality(rest->mesh).volume;
+  EXPECT_NEAR(q.volume / rest_volume, 1.0, 0.01);
+  EXPECT_EQ(q.inverted, 0);
+}
+
+TEST_P(Dynamics, SameInputGivesBitIdenticalStatesWithAnyThreadCount) {
+  const auto run = [&](int threads) {
+    World world(WorldSettings{}, make_thread_pool_executor(threads));
+    GroundPlane ground;
+    world.add_plane(ground);
+    for (int b = 0; b < 3; ++b) {
+      Body& body = world.add_body("b" + std::to_string(b), test::sphere_model(0.3, 156), solver());
+      body.place(Mat3::Identity(), Vec3(b, 1 + 0.5 * b, 0));
+      body.set_rigid_velocity(Vec3(0, -1, 0), Vec3(0, 0, b));
+    }
+    for (int n = 0; n < 90; ++n) world.step();
+    std::vector<VecX> xs;
+    for (Index b = 0; b < world.num_bodies(); ++b) xs.push_back(world.body(b).x);
+    return xs;
+  };
+  const auto a = run(1), b = run(2), c = run(1);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i], b[i]);
+    EXPECT_EQ(a[i], c[i]);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Solvers, Dynamics, ::testing::ValuesIn(kAllSolvers),
+                         [](const auto& info) { return std::string(to_string(info.param)); });
+
+struct StabilityCase {
+  Real young_modulus;
+  Real h;
+  SolverKind solver;
+};
+
+class Stability : public ::testing::TestWithParam<StabilityCase> {};
+
+TEST_P(Stability, DroppedSphereStaysFiniteAndComesToRest) {
+  const StabilityCase c = GetParam();
+  Material m;
+  m.young_modulus = c.young_modulus;
+  World world(WorldSettings{Vec3(0, -9.81, 0), c.h});
+  world.add_plane(GroundPlane{});
+  Body& body = world.add_body("ball", test::sphere_model(0.5, 156, m), SolverSettings{c.solver});
+  body.place(Mat3::Identity(), Vec3(0, 1.5, 0));
+  const int steps = static_cast<int>(std::lround(6.0 / c.h));
+  Real max_speed = 0;
+  for (int n = 0; n < steps; ++n) {
+    const StepStatus s = world.step();
+    ASSERT_FALSE(s.failed()) << s.message;
+    ASSERT_TRUE(body.finite());
+  }
+  for (Index i = 0; i < body.num_nodes(); ++i) max_speed = std::max(max_speed, node(body.v, i).norm());
+  EXPECT_LT(max_speed, 0.05) << "still moving after 6 s";
+  EXPECT_LT(world.penetration(0), 1e-6);
+  // Below about ρ g r ≈ 5 kPa a ball cannot carry its own weight and spreads into a puddle on the
+  // ground (finite and at rest is then all there is to ask); stiffer balls stand. Where a soft
+  // ball comes to rest depends on how its impact spread the footprint that friction then holds.
+  if (c.young_modulus >= 1e7) EXPECT_GT(body.center_of_mass().y(), 0.45);
+  else if (c.young_modulus >= 1e5) EXPECT_GT(body.center_of_mass().y(), 0.25);
+}
+
+std::vector<StabilityCase> stability_cases() {
+  std::vector<StabilityCase> cases;
+  for (Real E : {1e3, 1e5, 1e7, 1e9})
+    for (Real h : {1.0 / 30, 1.0 / 60, 1.0 / 240})
+      for (SolverKind s : kAllSolvers) cases.push_back({E, h, s});
+  return cases;
+}
+
+INSTANTIATE_TEST_SUITE_P(StiffnessAndStep, Stability, ::testing::ValuesIn(stability_cases()), [](const auto& info) {
+  const StabilityCase& c = info.param;
+  return std::string(to_string(c.solver)) + "_E1e" + std::to_string(std::lround(std::log10(c.young_modulus))) + "_hz" +
+         std::to_string(std::lround(1 / c.h));
+});
+
+}  // namespace
+}  // namespace toonfem
