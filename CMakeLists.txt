@@ -36,6 +36,7 @@ add_library(toonfem_core
   src/fem/tet_kernels.cpp
   src/fem/rest_model.cpp
   src/solve/pcg.cpp
+  src/solve/constraints.cpp
   src/solve/corotational_system.cpp
   src/solve/global_rotation_system.cpp
   src/solve/solvers.cpp

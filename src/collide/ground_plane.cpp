@@ -15,37 +15,16 @@ Status validate(const GroundPlane& p) {
   return Ok{};
 }
 
-bool resolve_plane_contact(const GroundPlane& plane, const VecX& x, const VecX& mass, Real h, VecX& v_move,
-                           VecX& v_keep, ContactEvent& ev) {
+std::vector<PlaneContact> find_plane_contacts(const GroundPlane& plane, const VecX& x, const VecX& v, Real h) {
   const Vec3 n = plane.normal.normalized();
-  const Index count = static_cast<Index>(mass.size());
-  ev = ContactEvent{};
-  ev.obstacle = plane.name;
-  ev.normal = n;
-  for (Index i = 0; i < count; ++i) {
-    const Vec3 xi = node(x, i);
-    const Vec3 vi = node(v_move, i);
-    const Real depth = plane.offset - n.dot(xi + h * vi);  // > 0: predicted below the plane
-    if (depth <= 0) continue;
-    const Real vn = n.dot(vi);
-    const Real vn_land = (plane.offset - n.dot(xi)) / h;  // lands exactly on the plane
-    const Real dvn = vn_land - vn;                          // > 0
-    Vec3 vt = vi - vn * n;
-    const Real vt_norm = vt.norm();
-    const Real friction_dv = plane.friction * dvn;
-    vt = (vt_norm <= friction_dv) ? Vec3::Zero() : Vec3(vt * (1 - friction_dv / vt_norm));
-    node(v_move, i) = vt + vn_land * n;
-    const Real vn_out = (vn < 0) ? -plane.restitution * vn : 0.0;
-    node(v_keep, i) = vt + vn_out * n;
-    ev.point += xi;
-    ev.approach_speed = std::max(ev.approach_speed, -vn);
-    ev.impulse += mass[i] * (vn_out - vn);
-    ev.max_penetration = std::max(ev.max_penetration, depth);
-    ++ev.nodes;
+  std::vector<PlaneContact> out;
+  for (Index i = 0; i < x.size() / 3; ++i) {
+    const Real height = n.dot(node(x, i)) - plane.offset;
+    const Real vn = n.dot(node(v, i));
+    const Real depth = -(height + h * vn);
+    if (depth > 0) out.push_back({i, depth, -vn, -height / h});
   }
-  if (ev.nodes == 0) return false;
-  ev.point /= ev.nodes;
-  return true;
+  return out;
 }
 
 Real plane_penetration(const GroundPlane& plane, const VecX& x) {

@@ -3,7 +3,9 @@
 // until the tet count is within tolerance.
 #include <gmsh.h>
 
+#include <algorithm>
 #include <cmath>
+#include <map>
 #include <mutex>
 #include <numbers>
 
@@ -22,6 +24,32 @@ struct GmshSession {
   }
   ~GmshSession() { gmsh::finalize(); }
 };
+
+/// Splits every triangle into four at its edge midpoints (the surface itself is unchanged).
+/// gmsh's reparametrisation of a discrete surface needs enough triangles to classify; on a
+/// surface of a handful of triangles (a tetrahedron, a 12-triangle cube) it never returns.
+SurfaceMesh subdivide(const SurfaceMesh& s) {
+  std::map<std::pair<Index, Index>, Index> midpoint;
+  std::vector<Vec3> points(s.vertices.cols());
+  for (Index i = 0; i < s.num_vertices(); ++i) points[i] = s.vertices.col(i);
+  const auto mid = [&](Index a, Index b) {
+    const auto key = std::minmax(a, b);
+    auto [it, inserted] = midpoint.try_emplace({key.first, key.second}, static_cast<Index>(points.size()));
+    if (inserted) points.push_back(0.5 * (points[a] + points[b]));
+    return it->second;
+  };
+  SurfaceMesh out;
+  for (const Tri& t : s.triangles) {
+    const Index ab = mid(t[0], t[1]), bc = mid(t[1], t[2]), ca = mid(t[2], t[0]);
+    out.triangles.push_back({t[0], ab, ca});
+    out.triangles.push_back({ab, t[1], bc});
+    out.triangles.push_back({ca, bc, t[2]});
+    out.triangles.push_back({ab, bc, ca});
+  }
+  out.vertices.resize(3, points.size());
+  for (std::size_t i = 0; i < points.size(); ++i) out.vertices.col(i) = points[i];
+  return out;
+}
 
 Result<TetMesh> mesh_once(const SurfaceMesh& s, Real h, Real feature_angle_deg) {
   gmsh::clear();
@@ -91,6 +119,9 @@ Result<TetMesh> tetrahedralize_surface(const SurfaceMesh& s, const Tetrahedraliz
   const Real volume = std::abs(enclosed_volume(s));
   if (!(volume > 0)) return Error{"the surface encloses no volume"};
 
+  SurfaceMesh input = s;
+  while (input.triangles.size() < 2000) input = subdivide(input);
+
   std::lock_guard lock(gmsh_mutex);
   GmshSession session;
   // Delaunay meshes of size h hold about 6√2·V/h³ · 0.7 tets; the loop corrects the estimate.
@@ -101,7 +132,7 @@ Result<TetMesh> tetrahedralize_surface(const SurfaceMesh& s, const Tetrahedraliz
   for (int attempt = 1; attempt <= opt.max_attempts; ++attempt) {
     Result<TetMesh> mesh = Error{"gmsh failed"};
     try {
-      mesh = mesh_once(s, h, opt.feature_angle_deg);
+      mesh = mesh_once(input, h, opt.feature_angle_deg);
     } catch (...) {
       std::string last;
       gmsh::logger::getLastError(last);

@@ -25,14 +25,6 @@ Result<SolverKind> parse_solver_kind(std::string_view name) {
 
 namespace {
 
-std::vector<char> dof_flags(const std::vector<char>& fixed_nodes) {
-  std::vector<char> dofs;
-  if (std::find(fixed_nodes.begin(), fixed_nodes.end(), 1) == fixed_nodes.end()) return dofs;
-  dofs.resize(3 * fixed_nodes.size());
-  for (std::size_t i = 0; i < fixed_nodes.size(); ++i) dofs[3 * i] = dofs[3 * i + 1] = dofs[3 * i + 2] = fixed_nodes[i];
-  return dofs;
-}
-
 /// An inexact PCG solution does not conserve linear momentum, while the exact one does: with
 /// 1ᵀK = 0 (K annihilates translations) and Σ f_in = 0, summing G v = b over nodes gives
 /// (1 + hα) Σ mᵢ vᵢ = Σ bᵢ. For a free body the uniform velocity shift that restores this is the
@@ -48,6 +40,10 @@ void restore_linear_momentum(const RestModel& rest, Real h, const VecX& rhs, Vec
   for (Index i = 0; i < rest.num_nodes(); ++i) node(v, i) += dv;
 }
 
+RotationExtraction body_rotation(const SolverSettings& s) {
+  return {s.rotation.max_iterations, std::max(s.rotation.tolerance, s.body_rotation_tolerance)};
+}
+
 class ElementRotationSolver : public DeformableSolver {
  public:
   ElementRotationSolver(std::shared_ptr<const RestModel> rest, const SolverSettings& s)
@@ -55,16 +51,17 @@ class ElementRotationSolver : public DeformableSolver {
   SolverKind kind() const override { return SolverKind::element; }
   void prepare(Real h, const std::vector<char>& fixed_nodes) override {
     h_ = h;
-    fixed_dofs_ = dof_flags(fixed_nodes);
+    pinned_ = fixed_nodes;
   }
   void update_rotations(const VecX& x) override { ers_.update_rotations(x, settings_.rotation); }
   void internal_forces(const VecX& x, VecX& f) override { ers_.assemble(x, h_, f); }
-  SolveReport solve(const VecX& rhs, VecX& v) override {
+  using DeformableSolver::solve;
+  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c) override {
     const VecX inv_diag = ers_.diagonal().cwiseInverse();
     const auto A = [&](const VecX& in, VecX& out) { ers_.apply(in, out); };
     const auto jacobi = [&](const VecX& in, VecX& out) { out = inv_diag.cwiseProduct(in); };
-    const PcgReport r = pcg_solve(A, jacobi, rhs, v, fixed_dofs_, settings_.pcg);
-    if (fixed_dofs_.empty()) restore_linear_momentum(*rest_, h_, rhs, v);
+    const PcgReport r = pcg_solve(A, jacobi, rhs, v, c, settings_.pcg);
+    if (c.empty()) restore_linear_momentum(*rest_, h_, rhs, v);
     return {r.iterations, r.relative_residual, r.converged, 0};
   }
   Mat3 element_rotation(Index e) const override { return ers_.rotation(e); }
@@ -75,7 +72,6 @@ class ElementRotationSolver : public DeformableSolver {
  protected:
   SolverSettings settings_;
   detail::CorotationalSystem ers_;
-  std::vector<char> fixed_dofs_;
   Real h_ = 0;
 };
 
@@ -85,18 +81,34 @@ class GlobalRotationSolver : public DeformableSolver {
       : DeformableSolver(std::move(rest)), settings_(s), grs_(*rest_) {}
   SolverKind kind() const override { return SolverKind::global; }
   void prepare(Real h, const std::vector<char>& fixed_nodes) override {
+    pinned_ = fixed_nodes;
     factorizations_ += grs_.prepare(h, fixed_nodes) ? 1 : 0;
   }
-  void update_rotations(const VecX& x) override { grs_.update_rotation(x, settings_.rotation); }
+  void update_rotations(const VecX& x) override { grs_.update_rotation(x, body_rotation(settings_)); }
   void internal_forces(const VecX& x, VecX& f) override {
     grs_.internal_forces(x, f);
     x_ = x;
     f_in_ = f;
   }
-  SolveReport solve(const VecX& rhs, VecX& v) override {
-    grs_.solve_conserving_momentum(x_, f_in_, rhs, v);
+  using DeformableSolver::solve;
+  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c) override {
     SolveReport r{0, 0, grs_.factored(), factorizations_};
     factorizations_ = 0;
+    if (c.normals.empty()) {
+      grs_.solve_conserving_momentum(x_, f_in_, rhs, v);
+      return r;
+    }
+    // Contacts: solve G v = rhs under the contact constraints by PCG, preconditioned by the
+    // factorisation itself (it differs from G⁻¹ only on the few constrained nodes, so a few
+    // iterations suffice). The contact impulses change the momentum legitimately, so the spin
+    // correction of the free solve does not apply here.
+    const VecX& corrected_rhs = rhs;
+    const auto A = [&](const VecX& in, VecX& out) { grs_.apply(in, out); };
+    const auto preconditioner = [&](const VecX& in, VecX& out) { grs_.solve(in, out); };
+    const PcgReport p = pcg_solve(A, preconditioner, corrected_rhs, v, c, settings_.pcg);
+    r.iterations = p.iterations;
+    r.relative_residual = p.relative_residual;
+    r.converged = r.converged && p.converged;
     return r;
   }
   Mat3 element_rotation(Index) const override { return grs_.rotation(); }
@@ -122,13 +134,14 @@ class HybridSolver : public ElementRotationSolver {
   }
   void update_rotations(const VecX& x) override {
     ElementRotationSolver::update_rotations(x);
-    grs_.update_rotation(x, settings_.rotation);
+    grs_.update_rotation(x, body_rotation(settings_));
   }
-  SolveReport solve(const VecX& rhs, VecX& v) override {
+  using DeformableSolver::solve;
+  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c) override {
     const auto A = [&](const VecX& in, VecX& out) { ers_.apply(in, out); };
     const auto preconditioner = [&](const VecX& in, VecX& out) { grs_.solve(in, out); };  // Rg G0⁻¹ Rgᵀ
-    const PcgReport r = pcg_solve(A, preconditioner, rhs, v, fixed_dofs_, settings_.pcg);
-    if (fixed_dofs_.empty()) restore_linear_momentum(*rest_, h_, rhs, v);
+    const PcgReport r = pcg_solve(A, preconditioner, rhs, v, c, settings_.pcg);
+    if (c.empty()) restore_linear_momentum(*rest_, h_, rhs, v);
     SolveReport report{r.iterations, r.relative_residual, r.converged && grs_.factored(), factorizations_};
     factorizations_ = 0;
     return report;

@@ -68,7 +68,7 @@ TEST(Cantilever, AllSolversAgreeAtSmallLoad) {
   const Real ers = tip_deflection(beam, 2, SolverKind::element);
   const Real hyb = tip_deflection(beam, 2, SolverKind::hybrid);
   const Real grs = tip_deflection(beam, 2, SolverKind::global);
-  EXPECT_NEAR(hyb / ers, 1.0, 1e-6);
+  EXPECT_NEAR(hyb / ers, 1.0, 1e-4);  // both to PCG tolerance 1e-10 on a system of condition ~1e9
   EXPECT_NEAR(grs / ers, 1.0, 0.01);  // one body rotation is exact only in the small-load limit
 }
 

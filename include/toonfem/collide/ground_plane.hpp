@@ -1,8 +1,10 @@
-// The infinite plane obstacle {p : n·p = offset} with Coulomb friction. Node-level response at the
-// velocity level with position correction: a node whose predicted position x + h v lies below the
-// plane gets the normal velocity that lands it on the plane, its tangential velocity reduced by
-// μ times the normal velocity change (Coulomb, clamped at sticking), and leaves the step with
-// normal velocity zero (or −e·vn with restitution e) so the position correction adds no energy.
+// The infinite plane obstacle {p : n·p = offset} with Coulomb friction. A node whose predicted
+// position x + h v lies below the plane becomes a velocity constraint of the implicit solve: its
+// normal velocity is prescribed so that it lands on the plane (World::step re-solves with the
+// constraints; see solve/constraints.hpp for why the constraint must be inside the solve). Then
+// its tangential velocity is reduced by μ times the constraint's normal impulse per unit mass
+// (Coulomb, clamped at sticking), and it leaves the step with normal velocity zero (or −e·vn with
+// restitution e), so the landing adds no energy.
 #pragma once
 
 #include <string>
@@ -35,11 +37,16 @@ struct ContactEvent {
   Real max_penetration = 0;       ///< deepest predicted penetration resolved, m
 };
 
-/// Resolves node contacts of one body against the plane for the step's predicted positions.
-/// v_solve: velocities from the solve, in: used for positions (x += h v_move); v_keep: what the
-/// body carries into the next step. Returns true and fills event if any node touched.
-bool resolve_plane_contact(const GroundPlane& plane, const VecX& x, const VecX& mass, Real h, VecX& v_move,
-                           VecX& v_keep, ContactEvent& event);
+/// A node predicted below the plane this step.
+struct PlaneContact {
+  Index node = -1;
+  Real depth = 0;        ///< predicted penetration, m
+  Real approach = 0;     ///< −n·v of the unconstrained solve, m/s
+  Real landing = 0;      ///< n·v that puts the node on the plane, m/s
+};
+
+/// Nodes of x whose predicted positions x + h v lie below the plane.
+std::vector<PlaneContact> find_plane_contacts(const GroundPlane& plane, const VecX& x, const VecX& v, Real h);
 
 /// Deepest penetration of any node below the plane at positions x, m (0 if none).
 Real plane_penetration(const GroundPlane& plane, const VecX& x);

@@ -12,8 +12,8 @@
 namespace toonfem {
 
 struct RotationExtraction {
-  int max_iterations = 20;   ///< cap on fixed-point iterations (warm-started: usually 1–3)
-  Real tolerance = 1e-12;    ///< stop when the update angle is below this (radians)
+  int max_iterations = 20;   ///< cap on fixed-point iterations (warm-started: usually 0–3)
+  Real tolerance = 1e-10;    ///< stop when the update angle is below this, radians
 };
 
 /// Updates q in place so that R(q) is the rotation closest to A (polar rotation where det A > 0).

@@ -15,6 +15,7 @@
 
 #include "toonfem/fem/rest_model.hpp"
 #include "toonfem/math/rotation.hpp"
+#include "toonfem/solve/constraints.hpp"
 #include "toonfem/solve/pcg.hpp"
 
 namespace toonfem {
@@ -28,7 +29,12 @@ Result<SolverKind> parse_solver_kind(std::string_view name);
 struct SolverSettings {
   SolverKind kind = SolverKind::global;
   PcgSettings pcg;                ///< ERS and hybrid: relative tolerance and iteration cap
-  RotationExtraction rotation;    ///< Müller et al. 2016 iteration controls
+  RotationExtraction rotation;    ///< Müller et al. 2016 iteration controls (element rotations)
+  /// GRS body rotation Rg: updated only when it is off by more than this, radians. The deadband
+  /// cuts a feedback loop in which a stiff body's round-off-level deformation moves its (lagged,
+  /// explicitly treated) body rotation, which deforms it further: seen as a slow exponential
+  /// blow-up of a resting GRS body at E = 1e9 Pa. 1e-6 rad is far below anything visible.
+  Real body_rotation_tolerance = 1e-6;
 };
 
 /// What one solve did, for the StepProfile and for callers that check convergence.
@@ -53,8 +59,11 @@ class DeformableSolver {
   /// Phase 4: internal elastic forces f (3N) at x, and for ERS/hybrid the rotated stiffness into
   /// the system matrix G = (1 + hα)M + (hβ + h²)K.
   virtual void internal_forces(const VecX& x, VecX& f) = 0;
-  /// Phase 5: solves G v = rhs; v holds v(n) on entry (warm start), v(n+1) on exit. Fixed DOFs → 0.
-  virtual SolveReport solve(const VecX& rhs, VecX& v) = 0;
+  /// Phase 5: solves G v = rhs under the velocity constraints (pinned nodes, which must match those
+  /// given to prepare(), and contact normals); v holds a warm start on entry, v(n+1) on exit.
+  virtual SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& constraints) = 0;
+  /// Solve with only the pinned nodes of prepare().
+  SolveReport solve(const VecX& rhs, VecX& v) { return solve(rhs, v, VelocityConstraints{pinned_, {}}); }
 
   /// Rotation used for element e in the last update_rotations (Rg for every element under GRS).
   virtual Mat3 element_rotation(Index e) const = 0;
@@ -69,6 +78,7 @@ class DeformableSolver {
  protected:
   explicit DeformableSolver(std::shared_ptr<const RestModel> rest) : rest_(std::move(rest)) {}
   std::shared_ptr<const RestModel> rest_;
+  std::vector<char> pinned_;  ///< the fixed nodes given to prepare()
 };
 
 std::unique_ptr<DeformableSolver> make_solver(std::shared_ptr<const RestModel> rest,

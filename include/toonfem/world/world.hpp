@@ -59,7 +59,10 @@ class World {
   void set_gravity(const Vec3& g) { settings_.gravity = g; }
 
   Body& add_body(std::string name, std::shared_ptr<const RestModel> rest, const SolverSettings& solver = {});
-  void add_plane(const GroundPlane& plane) { planes_.push_back(plane); }
+  void add_plane(const GroundPlane& plane) {
+    planes_.push_back(plane);
+    planes_.back().normal.normalize();
+  }
 
   Index num_bodies() const { return static_cast<Index>(bodies_.size()); }
   Body& body(Index i) { return *bodies_[i]; }
@@ -87,6 +90,10 @@ class World {
   std::unique_ptr<Executor> executor_;
   std::vector<std::unique_ptr<Body>> bodies_;
   std::vector<GroundPlane> planes_;
+
+  /// Phase 6 for body b: predicted plane crossings become normal-velocity constraints of a
+  /// re-solve; then Coulomb friction, restitution and the contact events.
+  void respond_to_contacts(Index b, Real h);
 
   // Per-body scratch, reused between steps.
   struct Scratch {

@@ -1,0 +1,32 @@
+// Velocity constraints inside the implicit solve (Baraff & Witkin 1998 "filter" style): pinned
+// nodes (v = 0) and contact nodes whose normal velocity is prescribed (n·v = target). A post-solve
+// projection of contacts fails for stiff bodies: the solve relaxes a deformation by moving the
+// light contact nodes, the projection undoes it, and the deformation stays locked in. With the
+// constraint inside the solve, the rest of the body moves instead.
+#pragma once
+
+#include <vector>
+
+#include "toonfem/math/types.hpp"
+
+namespace toonfem {
+
+struct NormalConstraint {
+  Index node = -1;
+  Vec3 normal = Vec3::UnitY();  ///< unit
+  Real velocity = 0;            ///< prescribed n·v, m/s
+};
+
+struct VelocityConstraints {
+  std::vector<char> fixed_nodes;          ///< per node (may be empty: none fixed)
+  std::vector<NormalConstraint> normals;  ///< at most one per node
+
+  bool empty() const { return normals.empty() && !any_fixed(); }
+  bool any_fixed() const;
+  /// v ← S v: removes the constrained components.
+  void project(VecX& v) const;
+  /// v ← S v + z: sets the constrained components to their prescribed values.
+  void impose(VecX& v) const;
+};
+
+}  // namespace toonfem
