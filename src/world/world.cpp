@@ -107,7 +107,10 @@ StepStatus World::step() {
       // Warm start: v(n) plus the external impulse, exact for uniform fields such as gravity.
       s.v_new = body.v;
       for (Index i = 0; i < body.num_nodes(); ++i) node(s.v_new, i) += (h / body.rest().mass[i]) * node(s.f_ext, i);
-      solves_[b] = body.solver().solve(s.rhs, s.v_new, VelocityConstraints{body.fixed, {}});
+      // Contacts predicted from the warm start enter this solve, so that usually one solve is all a
+      // step needs; phase 6 corrects the set.
+      find_contacts(b, h);
+      solves_[b] = body.solver().solve(s.rhs, s.v_new, contact_constraints(b));
     });
   }
   {  // 6. collision at the predicted positions x + h v(n+1): contacts become constraints of a re-solve
@@ -148,74 +151,95 @@ StepStatus World::step() {
   return status;
 }
 
+void World::find_contacts(Index b, Real h) {
+  Body& body = *bodies_[b];
+  Scratch& s = scratch_[b];
+  s.hits.clear();
+  s.slot.assign(body.num_nodes(), -1);
+  s.released.assign(body.num_nodes(), 0);
+  add_new_contacts(b, h);
+}
+
+bool World::add_new_contacts(Index b, Real h) {
+  Body& body = *bodies_[b];
+  Scratch& s = scratch_[b];
+  bool added = false;
+  // One constraint per node: the deepest plane it is predicted to cross.
+  for (Index p = 0; p < static_cast<Index>(planes_.size()); ++p)
+    for (const PlaneContact& c : find_plane_contacts(planes_[p], body.x, s.v_new, h)) {
+      if (body.fixed[c.node] || s.released[c.node]) continue;
+      Index& k = s.slot[c.node];
+      if (k < 0) {
+        k = static_cast<Index>(s.hits.size());
+        s.hits.push_back({c, p});
+        added = true;
+      } else if (c.depth > s.hits[k].contact.depth && s.hits[k].plane != p) {
+        s.hits[k] = {c, p};
+      }
+    }
+  return added;
+}
+
+VelocityConstraints World::contact_constraints(Index b) const {
+  const Scratch& s = scratch_[b];
+  VelocityConstraints c{bodies_[b]->fixed, {}};
+  for (const Scratch::Hit& hit : s.hits) c.normals.push_back({hit.contact.node, planes_[hit.plane].normal, hit.contact.landing});
+  return c;
+}
+
 void World::respond_to_contacts(Index b, Real h) {
   Body& body = *bodies_[b];
   Scratch& s = scratch_[b];
   s.contacts.clear();
-  s.v_keep = s.v_new;
-  // One constraint per node: the deepest plane it is predicted to cross.
-  struct Hit { PlaneContact c; Index plane; };
-  std::vector<Hit> hits;
-  std::vector<Index> slot(body.num_nodes(), -1);
-  for (Index p = 0; p < static_cast<Index>(planes_.size()); ++p)
-    for (const PlaneContact& c : find_plane_contacts(planes_[p], body.x, s.v_new, h)) {
-      if (body.fixed[c.node]) continue;
-      if (slot[c.node] < 0) {
-        slot[c.node] = static_cast<Index>(hits.size());
-        hits.push_back({c, p});
-      } else if (c.depth > hits[slot[c.node]].c.depth) {
-        hits[slot[c.node]] = {c, p};
+  auto& hits = s.hits;
+  auto& slot = s.slot;
+  std::vector<Real> impulse;
+  VecX Gv;
+  // Active set: a contact whose normal impulse pulls (adhesion) is released and not taken back
+  // within the step, which rules out cycling; every node the new solution drives into a plane is
+  // added; solve again while the set changes (a few passes at most).
+  bool need_solve = add_new_contacts(b, h);
+  constexpr int kPasses = 4;
+  for (int pass = 0; pass < kPasses; ++pass) {
+    if (need_solve) {
+      const SolveReport r = body.solver().solve(s.rhs, s.v_new, contact_constraints(b));
+      solves_[b].iterations += r.iterations;
+      solves_[b].converged = solves_[b].converged && r.converged;
+      solves_[b].relative_residual = std::max(solves_[b].relative_residual, r.relative_residual);
+      need_solve = false;
+      if (pass < kPasses - 1 && add_new_contacts(b, h)) {
+        need_solve = true;
+        continue;
       }
     }
-  if (hits.empty()) return;
-
-  VelocityConstraints constraints{body.fixed, {}};
-  VecX Gv;
-  std::vector<Real> impulse;
-  // Active set: re-solve with the contacts as constraints; add every node the new solution drives
-  // into a plane; when none is added, release the one contact that pulls hardest (adhesion) and
-  // solve again. A released node is not taken back within the step, which rules out cycling;
-  // what is left crossing a plane at the end gets the position fallback below.
-  std::vector<char> released(body.num_nodes(), 0);
-  constexpr int kPasses = 12;
-  for (int pass = 0; pass < kPasses; ++pass) {
-    constraints.normals.clear();
-    for (const Hit& hit : hits) constraints.normals.push_back({hit.c.node, planes_[hit.plane].normal, hit.c.landing});
-    const SolveReport r = body.solver().solve(s.rhs, s.v_new, constraints);
-    solves_[b].iterations += r.iterations;
-    solves_[b].converged = solves_[b].converged && r.converged;
-    solves_[b].relative_residual = std::max(solves_[b].relative_residual, r.relative_residual);
+    if (hits.empty()) break;
     body.solver().apply_system(s.v_new, Gv);
     impulse.assign(hits.size(), 0);
+    std::size_t kept = 0;
     for (std::size_t k = 0; k < hits.size(); ++k) {
-      const Index i = hits[k].c.node;
+      const Index i = hits[k].contact.node;
       // G v = rhs + λ n on a constrained node: λ is the normal impulse the plane applies (> 0 pushes).
-      impulse[k] = planes_[hits[k].plane].normal.dot(Vec3(node(Gv, i) - node(s.rhs, i)));
+      const Real lambda = planes_[hits[k].plane].normal.dot(Vec3(node(Gv, i) - node(s.rhs, i)));
+      if (lambda < 0 && pass < kPasses - 1) {
+        slot[i] = -1;
+        s.released[i] = 1;
+        continue;
+      }
+      hits[kept] = hits[k];
+      impulse[kept] = lambda;
+      slot[i] = static_cast<Index>(kept);
+      ++kept;
     }
-    if (pass == kPasses - 1) break;
-    bool added = false;
-    for (Index p = 0; p < static_cast<Index>(planes_.size()); ++p)
-      for (const PlaneContact& c : find_plane_contacts(planes_[p], body.x, s.v_new, h))
-        if (!body.fixed[c.node] && slot[c.node] < 0 && !released[c.node]) {
-          slot[c.node] = static_cast<Index>(hits.size());
-          hits.push_back({c, p});
-          impulse.push_back(0);
-          added = true;
-        }
-    if (added) continue;
-    const auto worst = std::min_element(impulse.begin(), impulse.end());
-    if (worst == impulse.end() || *worst >= 0) break;
-    const std::size_t k = static_cast<std::size_t>(worst - impulse.begin());
-    slot[hits[k].c.node] = -1;
-    released[hits[k].c.node] = 1;
-    hits.erase(hits.begin() + static_cast<std::ptrdiff_t>(k));
-    impulse.erase(worst);
-    for (std::size_t j = 0; j < hits.size(); ++j) slot[hits[j].c.node] = static_cast<Index>(j);
+    need_solve = kept < hits.size();
+    hits.resize(kept);
+    impulse.resize(kept);
+    if (!need_solve) break;
   }
+  impulse.resize(hits.size(), 0);
   // Whatever the passes left crossing a plane lands on it (position correction, no bounce).
   for (Index p = 0; p < static_cast<Index>(planes_.size()); ++p)
     for (const PlaneContact& c : find_plane_contacts(planes_[p], body.x, s.v_new, h))
-      if (!body.fixed[c.node] && slot[c.node] < 0) {
+      if (!body.fixed[c.node] && (slot[c.node] < 0 || s.released[c.node])) {
         node(s.v_new, c.node) += (c.landing + c.approach) * planes_[p].normal;
         slot[c.node] = static_cast<Index>(hits.size());
         hits.push_back({c, p});
@@ -229,7 +253,7 @@ void World::respond_to_contacts(Index b, Real h) {
   std::vector<ContactEvent> events(planes_.size());
   for (std::size_t k = 0; k < hits.size(); ++k) {
     const GroundPlane& plane = planes_[hits[k].plane];
-    const Index i = hits[k].c.node;
+    const Index i = hits[k].contact.node;
     const Vec3 n = plane.normal;
     const Real m = body.rest().mass[i];
     const Vec3 vi = node(s.v_new, i);
@@ -239,13 +263,13 @@ void World::respond_to_contacts(Index b, Real h) {
     const Real friction_dv = plane.friction * std::max<Real>(impulse[k], 0) / m;  // Coulomb: |Δvt| ≤ μ λ / m
     vt = (vt_norm <= friction_dv) ? Vec3::Zero() : Vec3(vt * (1 - friction_dv / vt_norm));
     node(s.v_new, i) = vt + vn * n;
-    const Real approach = hits[k].c.approach;
+    const Real approach = hits[k].contact.approach;
     node(s.v_keep, i) = vt + (approach > 0 ? plane.restitution * approach : 0.0) * n;
     ContactEvent& ev = events[hits[k].plane];
     ev.point += node(body.x, i);
     ev.approach_speed = std::max(ev.approach_speed, approach);
     ev.impulse += std::max<Real>(impulse[k], 0);
-    ev.max_penetration = std::max(ev.max_penetration, hits[k].c.depth);
+    ev.max_penetration = std::max(ev.max_penetration, hits[k].contact.depth);
     ++ev.nodes;
   }
   for (std::size_t p = 0; p < planes_.size(); ++p) {

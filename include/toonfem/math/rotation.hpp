@@ -12,8 +12,13 @@
 namespace toonfem {
 
 struct RotationExtraction {
-  int max_iterations = 20;   ///< cap on fixed-point iterations (warm-started: usually 0–3)
-  Real tolerance = 1e-10;    ///< stop when the update angle is below this, radians
+  int max_iterations = 8;    ///< cap per call; warm-started from the last step it continues there
+  /// Stop when the update angle is below this, radians. The rotation is thereby held until it is
+  /// off by more than this: a deadband that cuts a feedback loop in which a stiff body's
+  /// round-off-level deformation moves its (lagged, explicitly treated) rotations, which deform
+  /// it further, seen as a slow exponential blow-up of resting bodies at E = 1e9 Pa with 1e-10.
+  /// 1e-7 rad is far below anything visible; tests of exact invariants ask for less.
+  Real tolerance = 1e-7;
 };
 
 /// Updates q in place so that R(q) is the rotation closest to A (polar rotation where det A > 0).

@@ -91,14 +91,26 @@ class World {
   std::vector<std::unique_ptr<Body>> bodies_;
   std::vector<GroundPlane> planes_;
 
-  /// Phase 6 for body b: predicted plane crossings become normal-velocity constraints of a
-  /// re-solve; then Coulomb friction, restitution and the contact events.
+  /// Starts body b's contact set: nodes whose positions x + h v_new cross a plane.
+  void find_contacts(Index b, Real h);
+  /// Adds the nodes v_new now drives into a plane (not released ones); true if any was added.
+  bool add_new_contacts(Index b, Real h);
+  VelocityConstraints contact_constraints(Index b) const;
+  /// Phase 6 for body b: corrects the contact set of the solve (adds crossings, releases pulling
+  /// contacts, re-solves), then Coulomb friction, restitution and the contact events.
   void respond_to_contacts(Index b, Real h);
 
   // Per-body scratch, reused between steps.
   struct Scratch {
     VecX f_ext, f_control, f_in, rhs, v_new, v_keep, x_prev, v_prev;
     std::vector<ContactEvent> contacts;
+    struct Hit {
+      PlaneContact contact;
+      Index plane;
+    };
+    std::vector<Hit> hits;        // the contact constraints of this step
+    std::vector<Index> slot;      // per node: index into hits, or −1
+    std::vector<char> released;   // per node: released within this step
   };
   std::vector<Scratch> scratch_;
   std::vector<SolveReport> solves_;
