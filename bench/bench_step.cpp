@@ -9,6 +9,7 @@
 #include <benchmark/benchmark.h>
 #include <dlfcn.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -176,12 +177,16 @@ void print_table() {
     double ms[3];
     int k = 0;
     for (SolverKind kind : {SolverKind::element, SolverKind::global, SolverKind::hybrid}) ms[k++] = mean_profile(m, kind, kMeasured).total_ms;
-    double peer_ms[2] = {0, 0};
+    double peer_ms[2] = {std::nan(""), std::nan("")};
     for (std::size_t p = 0; p < peers.size() && p < 2; ++p) {
       const BulletPeerOutput out = run_peer(peers[p], m, kMeasured);
-      peer_ms[p] = out.finite ? out.ms_per_step : -1;
-      std::fprintf(stderr, "  %s on %s: mean node height at the end %.3f m%s\n", peers[p].name.c_str(), m.name.c_str(),
-                   out.mean_height, out.finite ? "" : " (non-finite)");
+      // The peer must have simulated the same drop: a body that never left its start is no peer.
+      const Real start = m.rest->mesh.nodes.row(1).mean() + m.drop_height - m.rest->mesh.nodes.row(1).minCoeff();
+      const bool moved = std::abs(out.mean_height - start) > 0.05;
+      peer_ms[p] = (out.finite && moved) ? out.ms_per_step : std::nan("");
+      std::fprintf(stderr, "  %s on %s: mean node height %.3f m at the start, %.3f m at the end%s\n", peers[p].name.c_str(),
+                   m.name.c_str(), start, out.mean_height,
+                   !out.finite ? " (non-finite)" : moved ? "" : " (it did not fall: no valid comparison)");
     }
     std::string paper_text = "-";
     for (const auto& [key, value] : paper)

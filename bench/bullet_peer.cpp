@@ -16,15 +16,30 @@
 #include <BulletSoftBody/btSoftBodyRigidBodyCollisionConfiguration.h>
 
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <memory>
 
 #include "bullet_peer.hpp"
+
+namespace {
+/// Bullet's implicit mode runs Newton iterations whose count and tolerance are protected members;
+/// one Newton step per time step is the linearly implicit Euler step toonfem takes.
+struct PeerSolver : btDeformableBodySolver {
+  void one_newton_step() {
+    m_maxNewtonIterations = 1;
+    m_newtonTolerance = 0;
+  }
+  int newton_iterations() const { return m_maxNewtonIterations; }
+  btScalar newton_tolerance() const { return m_newtonTolerance; }
+};
+}  // namespace
 
 extern "C" int toonfem_bullet_peer_run(const BulletPeerInput* in, BulletPeerOutput* out) {
   auto config = std::make_unique<btSoftBodyRigidBodyCollisionConfiguration>();
   auto dispatcher = std::make_unique<btCollisionDispatcher>(config.get());
   auto broadphase = std::make_unique<btDbvtBroadphase>();
-  auto deformable_solver = std::make_unique<btDeformableBodySolver>();
+  auto deformable_solver = std::make_unique<PeerSolver>();
   auto constraint_solver = std::make_unique<btDeformableMultiBodyConstraintSolver>();
   constraint_solver->setDeformableSolver(deformable_solver.get());
   auto world = std::make_unique<btDeformableMultiBodyDynamicsWorld>(dispatcher.get(), broadphase.get(), constraint_solver.get(),
@@ -59,6 +74,7 @@ extern "C" int toonfem_bullet_peer_run(const BulletPeerInput* in, BulletPeerOutp
   body->m_cfg.kDF = 0.5;
   body->m_cfg.collisions = btSoftBody::fCollision::SDF_RD | btSoftBody::fCollision::SDF_RDN;
   body->m_sleepingThreshold = 0;
+  body->setActivationState(DISABLE_DEACTIVATION);
   const double E = in->young_modulus, nu = in->poisson_ratio;
   const double mu = E / (2 * (1 + nu)), lambda = E * nu / ((1 + nu) * (1 - 2 * nu));
   btDeformableGravityForce gravity_force(gravity);
@@ -66,10 +82,20 @@ extern "C" int toonfem_bullet_peer_run(const BulletPeerInput* in, BulletPeerOutp
                                             btScalar(in->stiffness_damping));
   world->addForce(body, &gravity_force);
   world->addForce(body, &elastic);
-  world->setImplicit(true);
+  world->setImplicit(std::getenv("TOONFEM_PEER_EXPLICIT") == nullptr);
   world->setLineSearch(false);
   world->setUseProjection(false);
+  if (std::getenv("TOONFEM_PEER_DEBUG"))
+    std::fprintf(stderr, "peer: Newton iterations %d tolerance %g\n", deformable_solver->newton_iterations(), double(deformable_solver->newton_tolerance()));
+  if (!std::getenv("TOONFEM_PEER_DEFAULT_NEWTON")) deformable_solver->one_newton_step();
 
+  if (std::getenv("TOONFEM_PEER_DEBUG")) {
+    world->stepSimulation(btScalar(in->time_step), 1, btScalar(in->time_step));
+    const btSoftBody::Node& n0 = body->m_nodes[0];
+    std::fprintf(stderr, "peer: node0 x %g %g %g v %g %g %g im %g, tetras %d, softbodies %d\n", double(n0.m_x.x()), double(n0.m_x.y()),
+                 double(n0.m_x.z()), double(n0.m_v.x()), double(n0.m_v.y()), double(n0.m_v.z()), double(n0.m_im),
+                 body->m_tetras.size(), world->getSoftBodyArray().size());
+  }
   for (int i = 0; i < in->warmup_steps; ++i) world->stepSimulation(btScalar(in->time_step), 1, btScalar(in->time_step));
   const auto start = std::chrono::steady_clock::now();
   for (int i = 0; i < in->steps; ++i) world->stepSimulation(btScalar(in->time_step), 1, btScalar(in->time_step));
