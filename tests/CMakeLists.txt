@@ -33,3 +33,8 @@ if(TOONFEM_BUILD_APPS)
   add_dependencies(toonfem_cli_tests toonfem)
   gtest_discover_tests(toonfem_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endif()
+
+# The README's library example.
+add_executable(toonfem_hello_world ${PROJECT_SOURCE_DIR}/examples/hello_world.cpp)
+target_link_libraries(toonfem_hello_world PRIVATE toonfem::core)
+add_test(NAME example.hello_world COMMAND toonfem_hello_world)
