@@ -102,10 +102,9 @@ class GlobalRotationSolver : public DeformableSolver {
     // factorisation itself (it differs from G⁻¹ only on the few constrained nodes, so a few
     // iterations suffice). The contact impulses change the momentum legitimately, so the spin
     // correction of the free solve does not apply here.
-    const VecX& corrected_rhs = rhs;
     const auto A = [&](const VecX& in, VecX& out) { grs_.apply(in, out); };
     const auto preconditioner = [&](const VecX& in, VecX& out) { grs_.solve(in, out); };
-    const PcgReport p = pcg_solve(A, preconditioner, corrected_rhs, v, c, settings_.pcg);
+    const PcgReport p = pcg_solve(A, preconditioner, rhs, v, c, settings_.pcg);
     r.iterations = p.iterations;
     r.relative_residual = p.relative_residual;
     r.converged = r.converged && p.converged;
