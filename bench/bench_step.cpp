@@ -76,18 +76,29 @@ const std::vector<BenchMesh>& meshes() {
   return all;
 }
 
-std::unique_ptr<World> drop_world(const BenchMesh& m, SolverKind kind) {
-  auto world = std::make_unique<World>(WorldSettings{Vec3(0, -9.81, 0), kTimeStep});
-  world->add_plane(GroundPlane{"ground", Vec3::UnitY(), 0.0, 0.5, 0.0});
+enum class Scenario { drop, free };
+
+/// drop: the body falls onto the ground and comes to rest there (contacts every step once down);
+/// free: no gravity, no ground, the body spins while it rings from a 20% stretch (no contacts).
+std::unique_ptr<World> make_world(const BenchMesh& m, SolverKind kind, Scenario scenario = Scenario::drop) {
+  const bool drop = scenario == Scenario::drop;
+  auto world = std::make_unique<World>(WorldSettings{drop ? Vec3(0, -9.81, 0) : Vec3::Zero(), kTimeStep});
+  if (drop) world->add_plane(GroundPlane{"ground", Vec3::UnitY(), 0.0, 0.5, 0.0});
   Body& body = world->add_body(m.name, m.rest, SolverSettings{kind});
   const Real lowest = m.rest->mesh.nodes.row(1).minCoeff();
   body.place(Mat3::Identity(), Vec3(0, m.drop_height - lowest, 0));
+  if (!drop) {
+    for (Index i = 0; i < body.num_nodes(); ++i) body.x[3 * i + 1] *= 1.2;
+    body.set_rigid_velocity(Vec3::Zero(), Vec3(0.5, 2.0, 0.0));
+  }
   return world;
 }
 
+std::unique_ptr<World> drop_world(const BenchMesh& m, SolverKind kind) { return make_world(m, kind, Scenario::drop); }
+
 /// The same drop for every solver and the peer: warm-up steps, then the measured ones.
-StepProfile mean_profile(const BenchMesh& m, SolverKind kind, int steps) {
-  auto world = drop_world(m, kind);
+StepProfile mean_profile(const BenchMesh& m, SolverKind kind, int steps, Scenario scenario = Scenario::drop) {
+  auto world = make_world(m, kind, scenario);
   for (int i = 0; i < kWarmup; ++i) world->step();
   StepProfile sum;
   for (int i = 0; i < steps; ++i) {
@@ -182,11 +193,14 @@ void print_table() {
       const BulletPeerOutput out = run_peer(peers[p], m, kMeasured);
       // The peer must have simulated the same drop: a body that never left its start is no peer.
       const Real start = m.rest->mesh.nodes.row(1).mean() + m.drop_height - m.rest->mesh.nodes.row(1).minCoeff();
-      const bool moved = std::abs(out.mean_height - start) > 0.05;
-      peer_ms[p] = (out.finite && moved) ? out.ms_per_step : std::nan("");
+      const bool moved = std::abs(out.mean_height - start) > 0.05, above = out.mean_height > 0;
+      peer_ms[p] = (out.finite && moved && above) ? out.ms_per_step : std::nan("");
       std::fprintf(stderr, "  %s on %s: mean node height %.3f m at the start, %.3f m at the end%s\n", peers[p].name.c_str(),
                    m.name.c_str(), start, out.mean_height,
-                   !out.finite ? " (non-finite)" : moved ? "" : " (it did not fall: no valid comparison)");
+                   !out.finite ? " (non-finite)"
+                   : !moved    ? " (it did not fall: no valid comparison)"
+                   : !above    ? " (it fell through the ground: no valid comparison)"
+                               : "");
     }
     std::string paper_text = "-";
     for (const auto& [key, value] : paper)
@@ -194,6 +208,15 @@ void print_table() {
     std::printf("%-12s %6d | %8.3f %8.3f %8.3f | %8.3f %8.3f | %9.3f %9.3f %9.3f | %s\n", m.name.c_str(), m.rest->num_tets(), ms[0],
                 ms[1], ms[2], peer_ms[0], peer_ms[1], ms[0] / peer_ms[0], ms[2] / peer_ms[0], ms[1] / peer_ms[0],
                 paper_text.c_str());
+  }
+  std::printf("\nthe same without contacts (no gravity, no ground; the body spins and rings from a 20%% stretch):\n");
+  std::printf("%-12s %6s | %8s %8s %8s\n", "mesh", "tets", "element", "global", "hybrid");
+  for (const BenchMesh& m : meshes()) {
+    double ms[3];
+    int k = 0;
+    for (SolverKind kind : {SolverKind::element, SolverKind::global, SolverKind::hybrid})
+      ms[k++] = mean_profile(m, kind, kMeasured, Scenario::free).total_ms;
+    std::printf("%-12s %6d | %8.3f %8.3f %8.3f\n", m.name.c_str(), m.rest->num_tets(), ms[0], ms[1], ms[2]);
   }
   std::printf("targets for ~1100 tets on this machine: element <= 1.5 ms, hybrid <= 1.0 ms, global <= 0.15 ms\n");
 }

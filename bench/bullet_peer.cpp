@@ -84,10 +84,12 @@ extern "C" int toonfem_bullet_peer_run(const BulletPeerInput* in, BulletPeerOutp
   world->addForce(body, &elastic);
   world->setImplicit(std::getenv("TOONFEM_PEER_EXPLICIT") == nullptr);
   world->setLineSearch(false);
-  world->setUseProjection(false);
+  // Bullet 3.24 moves nothing in implicit mode without the Baraff–Witkin contact projection (its
+  // Lagrange-multiplier contact path leaves the velocity at zero); with it, the body falls at g.
+  world->setUseProjection(true);
   if (std::getenv("TOONFEM_PEER_DEBUG"))
     std::fprintf(stderr, "peer: Newton iterations %d tolerance %g\n", deformable_solver->newton_iterations(), double(deformable_solver->newton_tolerance()));
-  if (!std::getenv("TOONFEM_PEER_DEFAULT_NEWTON")) deformable_solver->one_newton_step();
+  deformable_solver->one_newton_step();
 
   if (std::getenv("TOONFEM_PEER_DEBUG")) {
     world->stepSimulation(btScalar(in->time_step), 1, btScalar(in->time_step));

@@ -16,7 +16,13 @@ int extract_rotation(const Mat3& A, Quat& q, const RotationExtraction& settings)
     const Vec3 omega = num / (den + 1.0e-9);
     const Real w = omega.norm();
     if (w < settings.tolerance) break;
-    q = Quat(Eigen::AngleAxis<Real>(w, omega / w)) * q;
+    if (w < 1e-2) {
+      // exp(ω) to second order: one normalisation instead of sin and cos
+      const Vec3 half = 0.5 * omega;
+      q = Quat(1 - 0.5 * half.squaredNorm(), half.x(), half.y(), half.z()) * q;
+    } else {
+      q = Quat(Eigen::AngleAxis<Real>(w, omega / w)) * q;
+    }
     q.normalize();
   }
   return it;

@@ -34,6 +34,10 @@ ElementPattern::ElementPattern(const RestModel& rest) {
   }
   diagonal.resize(n);
   for (Index i = 0; i < n; ++i) diagonal[i] = find(i, i);
+  node_block.resize(rest.num_nodes());
+  for (Index i = 0; i < rest.num_nodes(); ++i)
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) node_block[i][3 * r + c] = find(3 * i + r, 3 * i + c);
 }
 
 void ElementPattern::scatter(Index e, const Mat12& K, Real scale) {
@@ -74,10 +78,14 @@ void CorotationalSystem::assemble(const VecX& x, Real h, VecX& f) {
   }
 }
 
-VecX CorotationalSystem::diagonal() const {
-  VecX d(pattern_.diagonal.size());
-  for (std::size_t i = 0; i < pattern_.diagonal.size(); ++i) d[i] = pattern_.matrix.valuePtr()[pattern_.diagonal[i]];
-  return d;
+void CorotationalSystem::inverse_diagonal_blocks(std::vector<Mat3>& out) const {
+  out.resize(pattern_.node_block.size());
+  const Real* values = pattern_.matrix.valuePtr();
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    Mat3 B;
+    for (int k = 0; k < 9; ++k) B(k / 3, k % 3) = values[pattern_.node_block[i][k]];
+    out[i] = B.inverse();  // SPD: the mass term alone makes it invertible
+  }
 }
 
 Real CorotationalSystem::energy(const VecX& x, const RotationExtraction& settings) const {

@@ -18,6 +18,7 @@ class ElementPattern {
   SparseMatrix matrix;                  ///< values zero after construction
   std::vector<std::array<int, 144>> slot;  ///< per tet: value index of entry (3a+r, 3b+c), row-major 12×12
   std::vector<int> diagonal;            ///< value index of (i, i) for each DOF
+  std::vector<std::array<int, 9>> node_block;  ///< value indices of each node's 3×3 diagonal block
   void scatter(Index e, const Mat12& Ke, Real scale);  ///< matrix += scale · Ke at tet e
 };
 
@@ -30,8 +31,8 @@ class CorotationalSystem {
   void assemble(const VecX& x, Real h, VecX& f);
   void apply(const VecX& in, VecX& out) const { out.noalias() = pattern_.matrix * in; }
   const SparseMatrix& system() const { return pattern_.matrix; }
-  /// Diagonal of G, for the Jacobi preconditioner.
-  VecX diagonal() const;
+  /// Inverses of G's 3×3 diagonal blocks, for the block-Jacobi preconditioner.
+  void inverse_diagonal_blocks(std::vector<Mat3>& out) const;
   Mat3 rotation(Index e) const { return rotations_[e].toRotationMatrix(); }
   void reset_rotations(const Mat3& R) { std::fill(rotations_.begin(), rotations_.end(), Quat(R)); }
   /// Elastic energy Σ ½ uᵀ Ke u at x, with each element's rotation extracted from x.

@@ -57,9 +57,12 @@ class ElementRotationSolver : public DeformableSolver {
   void internal_forces(const VecX& x, VecX& f) override { ers_.assemble(x, h_, f); }
   using DeformableSolver::solve;
   SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c) override {
-    const VecX inv_diag = ers_.diagonal().cwiseInverse();
+    ers_.inverse_diagonal_blocks(block_inverse_);
     const auto A = [&](const VecX& in, VecX& out) { ers_.apply(in, out); };
-    const auto jacobi = [&](const VecX& in, VecX& out) { out = inv_diag.cwiseProduct(in); };
+    const auto jacobi = [&](const VecX& in, VecX& out) {  // block Jacobi: one 3×3 block per node
+      out.resize(in.size());
+      for (std::size_t i = 0; i < block_inverse_.size(); ++i) out.segment<3>(3 * i) = block_inverse_[i] * in.segment<3>(3 * i);
+    };
     const PcgReport r = pcg_solve(A, jacobi, rhs, v, c, settings_.pcg);
     if (c.empty()) restore_linear_momentum(*rest_, h_, rhs, v);
     return {r.iterations, r.relative_residual, r.converged, 0};
@@ -73,6 +76,7 @@ class ElementRotationSolver : public DeformableSolver {
   SolverSettings settings_;
   detail::CorotationalSystem ers_;
   Real h_ = 0;
+  std::vector<Mat3> block_inverse_;
 };
 
 class GlobalRotationSolver : public DeformableSolver {
@@ -104,7 +108,9 @@ class GlobalRotationSolver : public DeformableSolver {
     // correction of the free solve does not apply here.
     const auto A = [&](const VecX& in, VecX& out) { grs_.apply(in, out); };
     const auto preconditioner = [&](const VecX& in, VecX& out) { grs_.solve(in, out); };
-    const PcgReport p = pcg_solve(A, preconditioner, rhs, v, c, settings_.pcg);
+    PcgSettings contact_pcg = settings_.pcg;
+    contact_pcg.tolerance = std::max(contact_pcg.tolerance, settings_.global_contact_tolerance);
+    const PcgReport p = pcg_solve(A, preconditioner, rhs, v, c, contact_pcg);
     r.iterations = p.iterations;
     r.relative_residual = p.relative_residual;
     r.converged = r.converged && p.converged;

@@ -154,9 +154,22 @@ StepStatus World::step() {
 void World::find_contacts(Index b, Real h) {
   Body& body = *bodies_[b];
   Scratch& s = scratch_[b];
-  s.hits.clear();
+  // Last step's contacts that still touch (within a contact skin) start the set too: a resting
+  // body then keeps one stable set and needs a single solve per step.
+  std::vector<Scratch::Hit> previous;
+  previous.swap(s.hits);
   s.slot.assign(body.num_nodes(), -1);
   s.released.assign(body.num_nodes(), 0);
+  constexpr Real kSkin = 1e-4;  // m
+  for (const Scratch::Hit& old : previous) {
+    const GroundPlane& plane = planes_[old.plane];
+    const Index i = old.contact.node;
+    const Real height = plane.normal.dot(node(body.x, i)) - plane.offset;
+    if (height > kSkin || body.fixed[i]) continue;
+    const Real vn = plane.normal.dot(node(s.v_new, i));
+    s.slot[i] = static_cast<Index>(s.hits.size());
+    s.hits.push_back({PlaneContact{i, std::max<Real>(0, -(height + h * vn)), -vn, -height / h}, old.plane});
+  }
   add_new_contacts(b, h);
 }
 

@@ -35,6 +35,10 @@ struct SolverSettings {
   /// explicitly treated) body rotation, which deforms it further: seen as a slow exponential
   /// blow-up of a resting GRS body at E = 1e9 Pa. 1e-6 rad is far below anything visible.
   Real body_rotation_tolerance = 1e-6;
+  /// GRS only: relative PCG tolerance of its solves under contact constraints. The constrained
+  /// velocities are met exactly whatever it is; it sets how precisely the rest of the body
+  /// responds, which GRS approximates anyway. Looser is faster (1e-2: ~4 iterations, not ~12).
+  Real global_contact_tolerance = 1e-2;
 };
 
 /// What one solve did, for the StepProfile and for callers that check convergence.
