@@ -50,6 +50,7 @@ int mesh_command(const MeshArgs& a) {
     if (!surface) return bad_input(surface.error());
     mesher::TetrahedralizeOptions o;
     o.target_tets = a.tets > 0 ? static_cast<Index>(a.tets) : 1000;
+    o.timeout_s = a.timeout_s;
     mesher::TetrahedralizeReport report;
     auto m = mesher::tetrahedralize_surface(*surface, o, &report);
     if (!m) return bad_input(m.take_error().in_file(a.input));

@@ -9,7 +9,7 @@ namespace toonfem::app {
 
 constexpr int kExitOk = 0, kExitFailure = 1, kExitBadInput = 2;
 
-struct MeshArgs { std::string input, output; long tets = 0; std::string msh_version = "4.1"; };
+struct MeshArgs { std::string input, output; long tets = 0; std::string msh_version = "4.1"; double timeout_s = 300; };
 struct InfoArgs { std::string mesh; bool json = false; };
 struct RunArgs { std::string scene, out, solver; std::optional<double> duration; int threads = 1; bool quiet = false; };
 struct BenchArgs { std::string scene, solver; long steps = 300; int threads = 1; };

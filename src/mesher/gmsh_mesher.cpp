@@ -3,8 +3,16 @@
 // until the tet count is within tolerance.
 #include <gmsh.h>
 
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <map>
 #include <mutex>
 #include <numbers>
@@ -109,21 +117,12 @@ Result<TetMesh> mesh_once(const SurfaceMesh& s, Real h, Real feature_angle_deg) 
 
 }  // namespace
 
-Result<TetMesh> tetrahedralize_surface(const SurfaceMesh& s, const TetrahedralizeOptions& opt,
-                                       TetrahedralizeReport* report) {
-  if (s.triangles.empty()) return Error{"the surface has no triangles"};
-  if (opt.target_tets < 4) return Error{"target tet count must be at least 4", "", 0, "tets"};
-  if (const Index open = open_edge_count(s); open > 0)
-    return Error{"the surface is not closed (" + std::to_string(open) +
-                 " edges are used by only one triangle); a lattice cage is needed for open surfaces"};
-  const Real volume = std::abs(enclosed_volume(s));
-  if (!(volume > 0)) return Error{"the surface encloses no volume"};
+namespace {
 
-  SurfaceMesh input = s;
-  while (input.triangles.size() < 2000) input = subdivide(input);
-
+Result<TetMesh> mesh_to_target(const SurfaceMesh& input, const TetrahedralizeOptions& opt, TetrahedralizeReport* report) {
   std::lock_guard lock(gmsh_mutex);
   GmshSession session;
+  const Real volume = std::abs(enclosed_volume(input));
   // Delaunay meshes of size h hold about 6√2·V/h³ · 0.7 tets; the loop corrects the estimate.
   Real h = std::cbrt(0.7 * 6 * std::numbers::sqrt2 * volume / opt.target_tets);
   Result<TetMesh> best = Error{"no mesh"};
@@ -153,6 +152,120 @@ Result<TetMesh> tetrahedralize_surface(const SurfaceMesh& s, const Tetrahedraliz
   rep.within_tolerance = best_err <= opt.tolerance;
   if (report) *report = rep;
   return best;
+}
+
+// The child's answer on the pipe: 'E' + message, or 'M' + report + nodes + tets (native layout).
+template <class T>
+void put(std::string& out, const T& v) { out.append(reinterpret_cast<const char*>(&v), sizeof v); }
+template <class T>
+bool get(const std::string& in, std::size_t& at, T& v) {
+  if (at + sizeof v > in.size()) return false;
+  std::memcpy(&v, in.data() + at, sizeof v);
+  at += sizeof v;
+  return true;
+}
+
+std::string serialise(const Result<TetMesh>& mesh, const TetrahedralizeReport& rep) {
+  std::string out;
+  if (!mesh) {
+    out = "E" + mesh.error().reason;
+    return out;
+  }
+  out = "M";
+  put(out, rep);
+  put(out, static_cast<std::int64_t>(mesh->num_nodes()));
+  put(out, static_cast<std::int64_t>(mesh->num_tets()));
+  out.append(reinterpret_cast<const char*>(mesh->nodes.data()), sizeof(Real) * mesh->nodes.size());
+  out.append(reinterpret_cast<const char*>(mesh->tets.data()), sizeof(Tet) * mesh->tets.size());
+  return out;
+}
+
+Result<TetMesh> deserialise(const std::string& in, TetrahedralizeReport* report) {
+  if (in[0] == 'E') return Error{in.substr(1)};
+  std::size_t at = 1;
+  TetrahedralizeReport rep;
+  std::int64_t nodes = 0, tets = 0;
+  if (in[0] != 'M' || !get(in, at, rep) || !get(in, at, nodes) || !get(in, at, tets) ||
+      in.size() != at + sizeof(Real) * 3 * nodes + sizeof(Tet) * tets)
+    return Error{"the gmsh process returned a truncated mesh"};
+  Matrix3X X(3, nodes);
+  std::memcpy(X.data(), in.data() + at, sizeof(Real) * 3 * nodes);
+  std::vector<Tet> t(tets);
+  std::memcpy(t.data(), in.data() + at + sizeof(Real) * 3 * nodes, sizeof(Tet) * tets);
+  if (report) *report = rep;
+  return make_tet_mesh(std::move(X), std::move(t));
+}
+
+}  // namespace
+
+Result<TetMesh> tetrahedralize_surface(const SurfaceMesh& s, const TetrahedralizeOptions& opt,
+                                       TetrahedralizeReport* report) {
+  if (s.triangles.empty()) return Error{"the surface has no triangles"};
+  if (opt.target_tets < 4) return Error{"target tet count must be at least 4", "", 0, "tets"};
+  if (const Index open = open_edge_count(s); open > 0)
+    return Error{"the surface is not closed (" + std::to_string(open) +
+                 " edges are used by only one triangle); a lattice cage is needed for open surfaces"};
+  const Real volume = std::abs(enclosed_volume(s));
+  if (!(volume > 0)) return Error{"the surface encloses no volume"};
+
+  SurfaceMesh input = s;
+  while (input.triangles.size() < 2000) input = subdivide(input);
+
+  if (!opt.isolate) return mesh_to_target(input, opt, report);
+
+  // In a child process: gmsh can loop forever or abort on inputs it cannot handle; the parent
+  // gives it opt.timeout_s, then kills it, and returns an error instead of hanging or crashing.
+  int fds[2];
+  if (::pipe(fds) != 0) return Error{"cannot create a pipe for the gmsh process"};
+  const pid_t child = ::fork();
+  if (child < 0) {
+    ::close(fds[0]);
+    ::close(fds[1]);
+    return Error{"cannot start the gmsh process"};
+  }
+  if (child == 0) {
+    ::close(fds[0]);
+    TetrahedralizeReport rep;
+    Result<TetMesh> mesh = Error{"gmsh failed"};
+    try {
+      mesh = mesh_to_target(input, opt, &rep);
+    } catch (...) {
+      mesh = Error{"gmsh failed with an exception"};
+    }
+    const std::string bytes = serialise(mesh, rep);
+    std::size_t done = 0;
+    while (done < bytes.size()) {
+      const ssize_t n = ::write(fds[1], bytes.data() + done, bytes.size() - done);
+      if (n <= 0) break;
+      done += static_cast<std::size_t>(n);
+    }
+    ::_exit(0);
+  }
+  ::close(fds[1]);
+  std::string bytes;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(opt.timeout_s);
+  bool timed_out = false;
+  for (;;) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now()).count();
+    if (left <= 0) {
+      timed_out = true;
+      break;
+    }
+    pollfd p{fds[0], POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(std::min<long long>(left, 1000))) <= 0) continue;
+    char buf[65536];
+    const ssize_t n = ::read(fds[0], buf, sizeof buf);
+    if (n <= 0) break;  // EOF: the child is done
+    bytes.append(buf, static_cast<std::size_t>(n));
+  }
+  ::close(fds[0]);
+  if (timed_out) ::kill(child, SIGKILL);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  if (timed_out)
+    return Error{"gmsh did not finish within " + std::to_string(static_cast<int>(opt.timeout_s)) + " s (stopped)"};
+  if (!WIFEXITED(status) || bytes.empty()) return Error{"gmsh crashed on this surface"};
+  return deserialise(bytes, report);
 }
 
 }  // namespace toonfem::mesher

@@ -57,3 +57,20 @@ TEST(Tetrahedralize, OpenSurfaceIsRejectedWithAReason) {
 
 }  // namespace
 }  // namespace toonfem
+
+namespace toonfem {
+namespace {
+
+TEST(Tetrahedralize, ARunawayGmshIsStoppedWithAnError) {
+  auto surface = io::read_surface(kBunny);
+  ASSERT_TRUE(surface.ok()) << surface.error().message();
+  mesher::TetrahedralizeOptions opt;
+  opt.target_tets = 200000;  // takes gmsh far longer than the time it is given
+  opt.timeout_s = 0.5;
+  auto mesh = mesher::tetrahedralize_surface(*surface, opt);
+  ASSERT_FALSE(mesh.ok());
+  EXPECT_NE(mesh.error().reason.find("did not finish"), std::string::npos) << mesh.error().message();
+}
+
+}  // namespace
+}  // namespace toonfem

@@ -12,6 +12,10 @@ struct TetrahedralizeOptions {
   Index target_tets = 1000;      ///< aim; the result is accepted within ±tolerance of it
   Real tolerance = 0.10;         ///< relative (0.1 = ±10%); `toonfem mesh` promises ±25%
   int max_attempts = 8;          ///< mesh-size corrections before giving the closest result
+  /// Run gmsh in a child process, stopped after timeout_s: gmsh may loop or abort on surfaces it
+  /// cannot handle, and a caller must get an error instead.
+  bool isolate = true;
+  Real timeout_s = 300;          ///< s
   Real feature_angle_deg = 60;   ///< surface patches are split at sharper dihedral angles (smaller
                                  ///< values make many small patches that keep coarse meshes fine)
 };
