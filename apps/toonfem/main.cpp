@@ -14,7 +14,8 @@ int main(int argc, char** argv) {
   auto* mesh_cmd = app.add_subcommand("mesh", "Tetrahedralise a surface (OBJ/PLY/STL/OFF/glTF) or convert a tet mesh");
   mesh_cmd->add_option("input", mesh.input, "surface or tet mesh (.node/.ele/.msh/.vtk)")->required();
   mesh_cmd->add_option("-o,--output", mesh.output, "output tet mesh; its extension picks the format (.msh, .node, .vtk)")->required();
-  mesh_cmd->add_option("--tets", mesh.tets, "target number of tetrahedra (surfaces; result within ±25%)");
+  mesh_cmd->add_option("--tets", mesh.tets, "target number of tetrahedra (surfaces; result within ±25%)")
+      ->check(CLI::Range(4L, 5'000'000L));
   mesh_cmd->add_option("--timeout", mesh.timeout_s, "seconds gmsh may take before it is stopped")->check(CLI::Range(1.0, 86400.0));
   mesh_cmd->add_option("--msh-version", mesh.msh_version, "version of a written .msh file: 4.1 or 2.2")->check(CLI::IsMember({"4.1", "2.2"}));
 

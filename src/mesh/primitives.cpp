@@ -68,6 +68,8 @@ Result<TetMesh> make_box_mesh_cells(const Vec3& size, const std::array<Index, 3>
   if (!(size.minCoeff() > 0) || !size.allFinite())
     return Error{"box size must be positive in every direction", "", 0, "size"};
   if (*std::min_element(n.begin(), n.end()) < 1) return Error{"a box needs at least one cell each way"};
+  if (6.0 * n[0] * n[1] * n[2] > kMaxPrimitiveTets)
+    return Error{"at most " + std::to_string(kMaxPrimitiveTets) + " tets", "", 0, "tets"};
   const auto id = [&](Index i, Index j, Index k) { return i + (n[0] + 1) * (j + (n[1] + 1) * k); };
   Matrix3X nodes(3, (n[0] + 1) * (n[1] + 1) * (n[2] + 1));
   for (Index k = 0; k <= n[2]; ++k)
@@ -90,6 +92,8 @@ Result<TetMesh> make_box_mesh_cells(const Vec3& size, const std::array<Index, 3>
 
 Result<TetMesh> make_box_mesh(const Vec3& size, Index target_tets) {
   if (target_tets < 6) return Error{"a box needs at least 6 tets", "", 0, "tets"};
+  if (target_tets > kMaxPrimitiveTets)
+    return Error{"at most " + std::to_string(kMaxPrimitiveTets) + " tets", "", 0, "tets"};
   if (!(size.minCoeff() > 0) || !size.allFinite())
     return Error{"box size must be positive in every direction", "", 0, "size"};
   // Cubical cells of edge c: 6 · V / c³ = target.
@@ -201,6 +205,8 @@ Result<TetMesh> ogrid_ball(Real radius, Index m, Index L) {
 Result<TetMesh> make_sphere_mesh(Real radius, Index target_tets) {
   if (!(radius > 0) || !std::isfinite(radius)) return Error{"sphere radius must be positive", "", 0, "radius"};
   if (target_tets < 1) return Error{"tets must be positive", "", 0, "tets"};
+  if (target_tets > kMaxPrimitiveTets)
+    return Error{"at most " + std::to_string(kMaxPrimitiveTets) + " tets", "", 0, "tets"};
   // The candidate nearest the target in ratio: geodesic shells for coarse balls (2 ≤ f ≤ 4 keeps
   // the inner tets' height-to-base ratio, about f / 1.1, below 4; L ≤ 3), O-grids (m ≥ 3,
   // m/2 ≤ L ≤ m) for the rest. Geodesic shells resolve the surface better at low counts.

@@ -150,7 +150,8 @@ Result<PrimitiveSpec> parse_primitive(ObjectReader r) {
   TRY(r.require("shape"));
   TRY(r.string("shape", p.shape));
   TRY(r.integer("tets", p.tets));
-  if (p.tets < 1) return r.err("tets", "must be at least 1");
+  if (p.tets < 1 || p.tets > kMaxPrimitiveTets)
+    return r.err("tets", "must be between 1 and " + std::to_string(kMaxPrimitiveTets));
   if (p.shape == "sphere") {
     TRY(r.number("radius", p.radius));
     TRY(positive(r, "radius", p.radius));
@@ -195,7 +196,8 @@ Result<BodySpec> parse_body(ObjectReader r, const std::string& base_dir) {
     TRY(r.string("mesh", b.mesh));
     b.mesh = (std::filesystem::path(base_dir) / b.mesh).lexically_normal().string();
     TRY(r.integer("tets", b.mesh_tets));
-    if (r.has("tets") && b.mesh_tets < 4) return r.err("tets", "must be at least 4");
+    if (r.has("tets") && (b.mesh_tets < 4 || b.mesh_tets > kMaxPrimitiveTets))
+      return r.err("tets", "must be between 4 and " + std::to_string(kMaxPrimitiveTets));
   } else {
     auto p = parse_primitive(ObjectReader(r.raw("primitive"), r.path("primitive")));
     if (!p) return p.take_error();

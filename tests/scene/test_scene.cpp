@@ -92,6 +92,7 @@ TEST(Scene, BadValuesAreErrorsNamingTheField) {
   EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["mesh"] = "x.msh"; }).field, "bodies[0]");  // both mesh and primitive
   EXPECT_EQ(field_of([](auto& j) { j["output"] = {{"export", {"fbx"}}}; }).field, "output.export");
   EXPECT_EQ(field_of([](auto& j) { j.erase("bodies"); }).field, "bodies");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["primitive"]["tets"] = 1000000000; }).field, "bodies[0].primitive.tets");
 }
 
 TEST(Scene, InvalidJsonNamesTheLine) {

@@ -6,6 +6,9 @@
 
 namespace toonfem {
 
+/// Largest element count the primitives build (about 5 GB of rest model): beyond it is a typo.
+inline constexpr Index kMaxPrimitiveTets = 5'000'000;
+
 /// Ball of the given radius centred at the origin, with the element count nearest target_tets
 /// (in ratio) among two families: coarse geodesic shells around a centre node (80, 180, 320, 560,
 /// 720, 1280, 2240 tets) and "O-grids" (an inner cube of m³ hexahedra and six caps of m×m×L hexahedra, each
