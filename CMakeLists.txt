@@ -42,6 +42,7 @@ add_library(toonfem_core
   src/solve/solvers.cpp
   src/collide/ground_plane.cpp
   src/control/squash_stretch_settings.cpp
+  src/control/deformation_control.cpp
   src/world/body.cpp
   src/world/world.cpp
   src/world/executor.cpp

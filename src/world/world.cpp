@@ -2,6 +2,8 @@
 // whole, so StepProfile columns are wall times of phases (the paper's Table 1 columns).
 #include "toonfem/world/world.hpp"
 
+#include "toonfem/control/deformation_control.hpp"
+
 #include <chrono>
 #include <algorithm>
 #include <cmath>
@@ -81,7 +83,8 @@ StepStatus World::step() {
       for (Index i = 0; i < body.num_nodes(); ++i) node(s.f_ext, i) += body.rest().mass[i] * g;
     });
   }
-  {  // 2. control forces (squash and stretch): none yet, so fc = 0 and the solver is plain FEM
+  {  // 2. control: the control strain of each body is set by the user or by the controller
+     //    (squash and stretch, when it lands); its forces follow the rotations, after phase 3
     PhaseTimer timer(prof.control_ms);
     executor_->parallel_for(nb, [&](Index b) { scratch_[b].f_control.setZero(bodies_[b]->x.size()); });
   }
@@ -91,6 +94,19 @@ StepStatus World::step() {
       Body& body = *bodies_[b];
       body.solver().prepare(h, body.fixed);
       body.solver().update_rotations(body.x);
+    });
+  }
+  {  // 2 (cont.). control forces (15)(16) with this step's rotations, the same the elastic forces
+     //    use: with last step's, a rotating body's control forces lag its elastic forces by ω h,
+     //    which pumps energy into strongly controlled bodies. Net force zero; net torque removed
+     //    on free bodies (momentum correction).
+    PhaseTimer timer(prof.control_ms);
+    executor_->parallel_for(nb, [&](Index b) {
+      Body& body = *bodies_[b];
+      if (body.control_strain.empty()) return;
+      VecX& fc = scratch_[b].f_control;
+      add_control_forces(body.rest(), body.solver(), body.control_strain, fc);
+      if (std::find(body.fixed.begin(), body.fixed.end(), 1) == body.fixed.end()) remove_net_torque(body.rest().mass, body.x, fc);
     });
   }
   {  // 4. internal forces and rotated stiffness

@@ -34,6 +34,9 @@ class Body {
   VecX v;                        ///< velocities, 3N, m/s
   VecX user_force;               ///< external forces added every step (drags, scripts), 3N, N
   std::vector<char> fixed;       ///< per node: 1 = pinned (velocity held at zero)
+  /// Deformation control (control/deformation_control.hpp): one Voigt strain per element in its
+  /// rest frame, or one for all; empty = none, and the step is exactly plain FEM.
+  std::vector<Vec6> control_strain;
 
   Index num_nodes() const { return rest_->num_nodes(); }
   Vec3 center_of_mass() const;
