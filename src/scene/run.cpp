@@ -29,7 +29,7 @@ std::string stats_json(const RunSummary& s) {
   j["profile_ms"] = {{"external", p.external_ms}, {"control", p.control_ms},   {"rotations", p.rotations_ms},
                      {"forces", p.forces_ms},     {"solve", p.solve_ms},       {"collision", p.collision_ms},
                      {"integrate", p.integrate_ms}, {"total", p.total_ms}};
-  j["solver"] = {{"mean_iterations", s.steps ? double(p.iterations) : 0.0}, {"not_converged_steps", s.not_converged_steps}};
+  j["solver"] = {{"mean_iterations", s.mean_iterations}, {"not_converged_steps", s.not_converged_steps}};
   j["bodies"] = json::array();
   for (const BodyRunStats& b : s.bodies)
     j["bodies"].push_back({{"name", b.name},
@@ -103,6 +103,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   }
   summary.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   summary.mean_profile = sum.scaled(1.0 / std::max<long>(1, summary.steps));
+  summary.mean_iterations = double(sum.iterations) / std::max<long>(1, summary.steps);
 
   namespace fs = std::filesystem;
   for (Index b = 0; b < nb; ++b) {

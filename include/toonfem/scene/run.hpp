@@ -35,6 +35,7 @@ struct RunSummary {
   Real time_step = 0;
   double wall_time_s = 0;
   StepProfile mean_profile;            ///< per step
+  double mean_iterations = 0;          ///< PCG iterations per step, summed over bodies
   long not_converged_steps = 0;
   std::vector<BodyRunStats> bodies;
   std::string out_dir;
