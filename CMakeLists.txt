@@ -43,6 +43,7 @@ add_library(toonfem_core
   src/collide/ground_plane.cpp
   src/control/squash_stretch_settings.cpp
   src/control/deformation_control.cpp
+  src/control/stretch.cpp
   src/world/body.cpp
   src/world/world.cpp
   src/world/executor.cpp

@@ -426,6 +426,7 @@ Result<std::unique_ptr<World>> build_world(const Scene& scene, const Tetrahedral
     Body& body = world->add_body(spec.name, rest, spec.solver);
     body.place(rotation_from_euler_deg(spec.rotation_deg), spec.position);
     body.set_rigid_velocity(spec.velocity, spec.angular_velocity);
+    body.squash_stretch = spec.squash_stretch;
     if (spec.fixed) {
       Index count = 0;
       for (Index n = 0; n < body.num_nodes(); ++n) {

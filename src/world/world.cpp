@@ -2,6 +2,7 @@
 // whole, so StepProfile columns are wall times of phases (the paper's Table 1 columns).
 #include "toonfem/world/world.hpp"
 
+#include "solve/global_rotation_system.hpp"
 #include "toonfem/control/deformation_control.hpp"
 
 #include <chrono>
@@ -86,7 +87,11 @@ StepStatus World::step() {
   {  // 2. control: the control strain of each body is set by the user or by the controller
      //    (squash and stretch, when it lands); its forces follow the rotations, after phase 3
     PhaseTimer timer(prof.control_ms);
-    executor_->parallel_for(nb, [&](Index b) { scratch_[b].f_control.setZero(bodies_[b]->x.size()); });
+    executor_->parallel_for(nb, [&](Index b) {
+      Body& body = *bodies_[b];
+      scratch_[b].f_control.setZero(body.x.size());
+      if (body.squash_stretch) update_stretch(*body.squash_stretch, h, body, body.stretch_state);
+    });
   }
   {  // 3. rotations
     PhaseTimer timer(prof.rotations_ms);
@@ -127,6 +132,19 @@ StepStatus World::step() {
       // step needs; phase 6 corrects the set.
       find_contacts(b, h);
       solves_[b] = body.solver().solve(s.rhs, s.v_new, contact_constraints(b));
+      // A controlled body is prestressed, and the linearised step's h²K, which annihilates spins
+      // of the rotated rest shape but not of the deformed one, spins a free controlled body up
+      // (a stretched ball in flight gained angular momentum without bound). Momentum correction:
+      // only external forces change its angular momentum (control forces' torque is removed).
+      const bool controlled = std::any_of(body.control_strain.begin(), body.control_strain.end(),
+                                          [](const Vec6& xi) { return !xi.isZero(0); });
+      if (controlled && s.hits.empty() && !body.solver_has_pins()) {
+        Vec3 target = Vec3::Zero();
+        for (Index i = 0; i < body.num_nodes(); ++i)
+          target += Vec3(node(body.x, i)).cross(Vec3(node(s.rhs, i) - h * node(s.f_in, i)));
+        detail::restore_angular_momentum(body.rest().mass, body.x,
+                                         target / (1 + h * body.rest().material.mass_damping), s.v_new);
+      }
     });
   }
   {  // 6. collision at the predicted positions x + h v(n+1): contacts become constraints of a re-solve

@@ -6,6 +6,11 @@
 #include <string>
 #include <vector>
 
+#include <algorithm>
+#include <optional>
+
+#include "toonfem/control/squash_stretch_settings.hpp"
+#include "toonfem/control/stretch.hpp"
 #include "toonfem/fem/rest_model.hpp"
 #include "toonfem/solve/solver.hpp"
 
@@ -37,6 +42,10 @@ class Body {
   /// Deformation control (control/deformation_control.hpp): one Voigt strain per element in its
   /// rest frame, or one for all; empty = none, and the step is exactly plain FEM.
   std::vector<Vec6> control_strain;
+  /// Squash-and-stretch settings; when set, the world's controller writes control_strain every
+  /// step (velocity-driven stretch; the squash on impact is still to come).
+  std::optional<SquashStretchSettings> squash_stretch;
+  StretchState stretch_state;
 
   Index num_nodes() const { return rest_->num_nodes(); }
   Vec3 center_of_mass() const;
@@ -51,6 +60,7 @@ class Body {
   /// Smallest current/rest tet volume ratio (negative if any tet is inverted).
   Real min_volume_ratio() const;
   bool finite() const { return x.allFinite() && v.allFinite(); }
+  bool solver_has_pins() const { return std::find(fixed.begin(), fixed.end(), 1) != fixed.end(); }
 
  private:
   std::string name_;
