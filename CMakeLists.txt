@@ -44,6 +44,7 @@ add_library(toonfem_core
   src/control/squash_stretch_settings.cpp
   src/control/deformation_control.cpp
   src/control/stretch.cpp
+  src/control/squash.cpp
   src/world/body.cpp
   src/world/world.cpp
   src/world/executor.cpp

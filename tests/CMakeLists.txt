@@ -12,6 +12,7 @@ add_executable(toonfem_tests
   scene/test_scene.cpp
   control/test_deformation_control.cpp
   control/test_stretch.cpp
+  control/test_squash.cpp
 )
 find_package(nlohmann_json 3 REQUIRED)
 target_link_libraries(toonfem_tests PRIVATE toonfem::core toonfem::io GTest::gtest nlohmann_json::nlohmann_json)

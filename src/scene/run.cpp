@@ -91,7 +91,8 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
       const Vec3 c = body.center_of_mass(), v = body.com_velocity(), ext = body.bounds().sizes();
       traces[b] << world.time() << ',' << c.x() << ',' << c.y() << ',' << c.z() << ',' << v.x() << ',' << v.y() << ','
                 << v.z() << ',' << ext.x() << ',' << ext.y() << ',' << ext.z() << ',' << body.kinetic_energy() << ','
-                << body.elastic_energy() << ',' << body.stretch_state.stretch << ",1,free\n";
+                << body.elastic_energy() << ',' << (body.squash_state.phase == SquashPhase::free ? body.stretch_state.stretch : 1.0)
+                << ',' << body.squash_state.current << ',' << to_string(body.squash_state.phase) << '\n';
     }
     if (opt.progress && (step % 30 == 0 || step + 1 == total_steps)) opt.progress(step + 1, total_steps);
     if (status.failed()) {

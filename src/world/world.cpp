@@ -89,8 +89,18 @@ StepStatus World::step() {
     PhaseTimer timer(prof.control_ms);
     executor_->parallel_for(nb, [&](Index b) {
       Body& body = *bodies_[b];
-      scratch_[b].f_control.setZero(body.x.size());
-      if (body.squash_stretch) update_stretch(*body.squash_stretch, h, body, body.stretch_state);
+      Scratch& s = scratch_[b];
+      s.f_control.setZero(body.x.size());
+      s.f_momentum.setZero(body.x.size());
+      if (!body.squash_stretch) return;
+      // Last step's contacts of this body are the squash's trigger; squash overrides stretch.
+      std::vector<ContactEvent> mine;
+      for (const ContactEvent& ev : contacts_)
+        if (ev.body == b) mine.push_back(ev);
+      if (update_squash(*body.squash_stretch, body.squash_timing, h, mine, body, body.squash_state, s.f_momentum))
+        body.stretch_state.initialised = false;  // the stretch starts afresh from the outgoing velocity
+      else
+        update_stretch(*body.squash_stretch, h, body, body.stretch_state);
     });
   }
   {  // 3. rotations
@@ -123,7 +133,7 @@ StepStatus World::step() {
     executor_->parallel_for(nb, [&](Index b) {
       Body& body = *bodies_[b];
       Scratch& s = scratch_[b];
-      s.rhs = h * (s.f_in + s.f_ext + s.f_control);
+      s.rhs = h * (s.f_in + s.f_ext + s.f_control + s.f_momentum);
       for (Index i = 0; i < body.num_nodes(); ++i) node(s.rhs, i) += body.rest().mass[i] * node(body.v, i);
       // Warm start: v(n) plus the external impulse, exact for uniform fields such as gravity.
       s.v_new = body.v;

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <optional>
 
+#include "toonfem/control/squash.hpp"
 #include "toonfem/control/squash_stretch_settings.hpp"
 #include "toonfem/control/stretch.hpp"
 #include "toonfem/fem/rest_model.hpp"
@@ -46,6 +47,8 @@ class Body {
   /// step (velocity-driven stretch; the squash on impact is still to come).
   std::optional<SquashStretchSettings> squash_stretch;
   StretchState stretch_state;
+  SquashTiming squash_timing;
+  SquashState squash_state;
 
   Index num_nodes() const { return rest_->num_nodes(); }
   Vec3 center_of_mass() const;

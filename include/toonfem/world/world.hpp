@@ -102,7 +102,7 @@ class World {
 
   // Per-body scratch, reused between steps.
   struct Scratch {
-    VecX f_ext, f_control, f_in, rhs, v_new, v_keep, x_prev, v_prev;
+    VecX f_ext, f_control, f_momentum, f_in, rhs, v_new, v_keep, x_prev, v_prev;
     std::vector<ContactEvent> contacts;
     struct Hit {
       PlaneContact contact;
