@@ -82,6 +82,22 @@ TEST_P(StretchSolvers, ABodyAtRestIsNotStretched) {
   EXPECT_TRUE(body.control_strain.empty());
 }
 
+TEST_P(StretchSolvers, MomentumOfAFreeSpinningStretchedBodyIsUnchangedOver1000Steps) {
+  // Control forces have no net force and their torque is removed; the momentum correction of
+  // controlled bodies removes what the linearised step would add. Tolerance: round-off over 1000
+  // steps of sums over a few hundred nodes, 1e-9 of the momentum.
+  World world(WorldSettings{Vec3::Zero(), 1.0 / 60});
+  Body& body = world.add_body("ball", test::sphere_model(0.5, 320), SolverSettings{GetParam()});
+  body.set_rigid_velocity(Vec3(4, 0, 1), Vec3(0.5, 2, 1));
+  body.squash_stretch = SquashStretchSettings{};
+  const Vec3 p0 = body.linear_momentum(), L0 = body.angular_momentum() - body.center_of_mass().cross(p0);
+  for (int n = 0; n < 1000; ++n) ASSERT_FALSE(world.step().failed());
+  const Vec3 p = body.linear_momentum(), L = body.angular_momentum() - body.center_of_mass().cross(p);
+  EXPECT_GT(body.stretch_state.stretch, 1.2);
+  EXPECT_LT((p - p0).norm(), 1e-9 * p0.norm());
+  EXPECT_LT((L - L0).norm(), 1e-9 * L0.norm()) << "L0 " << L0.transpose() << " L " << L.transpose();
+}
+
 INSTANTIATE_TEST_SUITE_P(Solvers, StretchSolvers, ::testing::ValuesIn(test::kAllSolvers),
                          [](const auto& info) { return std::string(to_string(info.param)); });
 
