@@ -76,18 +76,22 @@ const std::vector<BenchMesh>& meshes() {
   return all;
 }
 
-enum class Scenario { drop, free };
+enum class Scenario { drop, free, stretch };
 
 /// drop: the body falls onto the ground and comes to rest there (contacts every step once down);
 /// free: no gravity, no ground, the body spins while it rings from a 20% stretch (no contacts).
 std::unique_ptr<World> make_world(const BenchMesh& m, SolverKind kind, Scenario scenario = Scenario::drop) {
   const bool drop = scenario == Scenario::drop;
+  const bool stretch = scenario == Scenario::stretch;
   auto world = std::make_unique<World>(WorldSettings{drop ? Vec3(0, -9.81, 0) : Vec3::Zero(), kTimeStep});
   if (drop) world->add_plane(GroundPlane{"ground", Vec3::UnitY(), 0.0, 0.5, 0.0});
   Body& body = world->add_body(m.name, m.rest, SolverSettings{kind});
   const Real lowest = m.rest->mesh.nodes.row(1).minCoeff();
   body.place(Mat3::Identity(), Vec3(0, m.drop_height - lowest, 0));
-  if (!drop) {
+  if (stretch) {
+    body.set_rigid_velocity(Vec3(4.0, 1.0, 0.0), Vec3(0.5, 2.0, 0.0));  // flying and spinning, stretched
+    body.squash_stretch = SquashStretchSettings{};
+  } else if (!drop) {
     for (Index i = 0; i < body.num_nodes(); ++i) body.x[3 * i + 1] *= 1.2;
     body.set_rigid_velocity(Vec3::Zero(), Vec3(0.5, 2.0, 0.0));
   }
@@ -217,6 +221,20 @@ void print_table() {
     for (SolverKind kind : {SolverKind::element, SolverKind::global, SolverKind::hybrid})
       ms[k++] = mean_profile(m, kind, kMeasured, Scenario::free).total_ms;
     std::printf("%-12s %6d | %8.3f %8.3f %8.3f\n", m.name.c_str(), m.rest->num_tets(), ms[0], ms[1], ms[2]);
+  }
+  // The paper's "stretch force computation" column: the control phase of a stretched body in flight.
+  const std::map<std::string, std::pair<double, double>> paper_stretch = {{"sphere", {0.06, 0.08}}, {"bunny_1", {1.06, 1.24}}};
+  std::printf("\nstretch force computation (the control phase, ms per step; a body flying stretched, no gravity):\n");
+  std::printf("%-12s %6s | %8s %8s %8s | %s\n", "mesh", "tets", "element", "global", "hybrid", "paper GRS / ERS stretch");
+  for (const BenchMesh& m : meshes()) {
+    double ms[3];
+    int k = 0;
+    for (SolverKind kind : {SolverKind::element, SolverKind::global, SolverKind::hybrid})
+      ms[k++] = mean_profile(m, kind, kMeasured, Scenario::stretch).control_ms;
+    std::string paper_text = "-";
+    for (const auto& [key, value] : paper_stretch)
+      if (m.name.rfind(key, 0) == 0) paper_text = std::to_string(value.first).substr(0, 4) + " / " + std::to_string(value.second).substr(0, 4);
+    std::printf("%-12s %6d | %8.4f %8.4f %8.4f | %s\n", m.name.c_str(), m.rest->num_tets(), ms[0], ms[1], ms[2], paper_text.c_str());
   }
   std::printf("targets for ~1100 tets on this machine: element <= 1.5 ms, hybrid <= 1.0 ms, global <= 0.15 ms\n");
 }

@@ -20,4 +20,25 @@ Status validate(const SquashStretchSettings& s) {
   return Ok{};
 }
 
+Result<SquashStretchSettings> squash_stretch_preset(const std::string& name) {
+  SquashStretchSettings s;
+  if (name == "subtle") {
+    s.max_stretch = 1.2, s.stretch_rate = 0.15, s.stretch_threshold = 1.0;
+    s.min_squash = 0.85, s.squash_rate = 0.2, s.squash_threshold = 1.0, s.restitution = 0.85;
+  } else if (name == "classic") {
+    // the defaults
+  } else if (name == "rubbery") {
+    s.max_stretch = 1.9, s.stretch_rate = 0.4, s.stretch_threshold = 0.3;
+    s.min_squash = 0.45, s.squash_rate = 0.4, s.squash_threshold = 0.3, s.restitution = 0.9;
+  } else if (name == "jelly") {
+    s.max_stretch = 2.2, s.stretch_rate = 0.5, s.stretch_threshold = 0.2;
+    s.min_squash = 0.35, s.squash_rate = 0.6, s.squash_threshold = 0.2, s.restitution = 0.4;
+  } else {
+    return Error{"unknown preset '" + name + "' (expected subtle, classic, rubbery or jelly)", "", 0, "preset"};
+  }
+  return s;
+}
+
+std::vector<std::string> squash_stretch_preset_names() { return {"subtle", "classic", "rubbery", "jelly"}; }
+
 }  // namespace toonfem

@@ -130,6 +130,13 @@ Result<Material> parse_material(ObjectReader r) {
 Result<SquashStretchSettings> parse_squash_stretch(ObjectReader r) {
   TRY(r.check_object());
   SquashStretchSettings s;
+  if (r.has("preset")) {  // a named style; the other keys override its values
+    std::string name;
+    TRY(r.string("preset", name));
+    auto preset = squash_stretch_preset(name);
+    if (!preset) return r.err("preset", preset.error().reason);
+    s = *preset;
+  }
   TRY(r.number("max_stretch", s.max_stretch));
   TRY(r.number("stretch_rate", s.stretch_rate));
   TRY(r.number("stretch_threshold", s.stretch_threshold));

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "toonfem/control/squash_stretch_settings.hpp"
 #include "toonfem/scene/run.hpp"
 
 namespace toonfem {
@@ -93,6 +94,24 @@ TEST(Scene, BadValuesAreErrorsNamingTheField) {
   EXPECT_EQ(field_of([](auto& j) { j["output"] = {{"export", {"fbx"}}}; }).field, "output.export");
   EXPECT_EQ(field_of([](auto& j) { j.erase("bodies"); }).field, "bodies");
   EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["primitive"]["tets"] = 1000000000; }).field, "bodies[0].primitive.tets");
+}
+
+TEST(Scene, SquashStretchPresetsAreValidAndOverridable) {
+  for (const std::string& name : squash_stretch_preset_names()) {
+    auto p = squash_stretch_preset(name);
+    ASSERT_TRUE(p.ok()) << name;
+    EXPECT_TRUE(validate(*p).ok()) << name;
+  }
+  EXPECT_LT(squash_stretch_preset("subtle")->max_stretch, squash_stretch_preset("rubbery")->max_stretch);
+  auto j = base();
+  j["bodies"][0]["squash_stretch"] = {{"preset", "jelly"}, {"restitution", 0.2}, {"squash_with", {"ground"}}};
+  auto scene = parse_scene(j.dump(), "t.json", ".");
+  ASSERT_TRUE(scene.ok()) << scene.error().message();
+  const SquashStretchSettings& s = *scene->bodies[0].squash_stretch;
+  EXPECT_DOUBLE_EQ(s.max_stretch, squash_stretch_preset("jelly")->max_stretch);
+  EXPECT_DOUBLE_EQ(s.restitution, 0.2);
+  j["bodies"][0]["squash_stretch"]["preset"] = "wobbly";
+  EXPECT_EQ(parse_error(j.dump()).field, "bodies[0].squash_stretch.preset");
 }
 
 TEST(Scene, InvalidJsonNamesTheLine) {

@@ -25,4 +25,14 @@ struct SquashStretchSettings {
 
 Status validate(const SquashStretchSettings& s);
 
+/// Named styles (the paper's future work asks for sets of values that depict a style):
+///   "subtle"  — a hint of stretch at speed, a light squash, lively bounce;
+///   "classic" — the defaults above, Tex Avery-ish rubber ball;
+///   "rubbery" — strong stretch early, deep squash, bouncy;
+///   "jelly"   — very stretchy and squashy, slow to respond, little bounce.
+/// squash_with is left empty: which collisions squash is the scene's choice.
+Result<SquashStretchSettings> squash_stretch_preset(const std::string& name);
+/// The preset names, in the order above.
+std::vector<std::string> squash_stretch_preset_names();
+
 }  // namespace toonfem
