@@ -84,8 +84,8 @@ StepStatus World::step() {
       for (Index i = 0; i < body.num_nodes(); ++i) node(s.f_ext, i) += body.rest().mass[i] * g;
     });
   }
-  {  // 2. control: the control strain of each body is set by the user or by the controller
-     //    (squash and stretch, when it lands); its forces follow the rotations, after phase 3
+  {  // 2. control: the squash-and-stretch controller sets the control strain of bodies that have
+     //    settings (others keep the user's); the control forces follow the rotations, after phase 3
     PhaseTimer timer(prof.control_ms);
     executor_->parallel_for(nb, [&](Index b) {
       Body& body = *bodies_[b];
