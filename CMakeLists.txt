@@ -30,6 +30,7 @@ set(TOONFEM_WARNINGS -Wall -Wextra -Wpedantic -Wno-maybe-uninitialized -Wno-miss
 # ---- toonfem::core — Eigen only: no GL, no files, no GPL code. -------------------------------
 add_library(toonfem_core
   src/math/rotation.cpp
+  src/math/mass_properties.cpp
   src/mesh/tet_mesh.cpp
   src/mesh/primitives.cpp
   src/fem/material.cpp

@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 
 #include "toonfem/fem/tet_kernels.hpp"
+#include "toonfem/math/mass_properties.hpp"
 #include "toonfem/math/rotation.hpp"
 #include "toonfem/solve/solver.hpp"
 
@@ -45,17 +46,10 @@ void add_control_forces(const RestModel& rest, const DeformableSolver& solver, c
 
 void remove_net_torque(const VecX& mass, const VecX& x, VecX& f) {
   const Index n = static_cast<Index>(mass.size());
-  Vec3 c = Vec3::Zero();
-  for (Index i = 0; i < n; ++i) c += mass[i] * node(x, i);
-  c /= mass.sum();
+  const Vec3 c = mass_center(mass, x);
   Vec3 tau = Vec3::Zero();
-  Mat3 I = Mat3::Zero();
-  for (Index i = 0; i < n; ++i) {
-    const Vec3 r = node(x, i) - c;
-    tau += r.cross(Vec3(node(f, i)));
-    I += mass[i] * (r.squaredNorm() * Mat3::Identity() - r * r.transpose());
-  }
-  const Vec3 omega = I.completeOrthogonalDecomposition().solve(tau);
+  for (Index i = 0; i < n; ++i) tau += Vec3(node(x, i) - c).cross(Vec3(node(f, i)));
+  const Vec3 omega = inertia_about(mass, x, c).completeOrthogonalDecomposition().solve(tau);
   for (Index i = 0; i < n; ++i) node(f, i) -= mass[i] * omega.cross(Vec3(node(x, i) - c));
 }
 

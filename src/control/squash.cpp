@@ -7,6 +7,7 @@
 #include "toonfem/collide/ground_plane.hpp"
 #include "toonfem/control/deformation_control.hpp"
 #include "toonfem/control/stretch.hpp"
+#include "toonfem/math/mass_properties.hpp"
 #include "toonfem/world/body.hpp"
 
 namespace toonfem {
@@ -36,15 +37,10 @@ Real smoothstep(Real u) {
 /// Angular velocity of the body about its centre of mass, from its angular momentum.
 Vec3 angular_velocity(const Body& body, const Vec3& c) {
   Vec3 L = Vec3::Zero();
-  Mat3 I = Mat3::Zero();
   const Vec3 vc = body.com_velocity();
-  for (Index i = 0; i < body.num_nodes(); ++i) {
-    const Real m = body.rest().mass[i];
-    const Vec3 r = node(body.x, i) - c;
-    L += m * r.cross(Vec3(node(body.v, i) - vc));
-    I += m * (r.squaredNorm() * Mat3::Identity() - r * r.transpose());
-  }
-  return I.completeOrthogonalDecomposition().solve(L);
+  for (Index i = 0; i < body.num_nodes(); ++i)
+    L += body.rest().mass[i] * Vec3(node(body.x, i) - c).cross(Vec3(node(body.v, i) - vc));
+  return inertia_about(body.rest().mass, body.x, c).completeOrthogonalDecomposition().solve(L);
 }
 
 bool squashes_with(const SquashStretchSettings& p, const std::string& name) {

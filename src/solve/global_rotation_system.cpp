@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 
 #include "solve/corotational_system.hpp"
+#include "toonfem/math/mass_properties.hpp"
 
 namespace toonfem::detail {
 
@@ -15,21 +16,23 @@ void remove_net_force(const VecX& mass, VecX& f) {
 
 void restore_angular_momentum(const VecX& mass, const VecX& x, const Vec3& target, VecX& v) {
   const Index n = static_cast<Index>(mass.size());
-  Vec3 c = Vec3::Zero(), L = Vec3::Zero();
-  for (Index i = 0; i < n; ++i) {
-    c += mass[i] * node(x, i);
-    L += mass[i] * Vec3(node(x, i)).cross(Vec3(node(v, i)));
-  }
-  c /= mass.sum();
-  Mat3 I = Mat3::Zero();
-  for (Index i = 0; i < n; ++i) {
-    const Vec3 r = node(x, i) - c;
-    I += mass[i] * (r.squaredNorm() * Mat3::Identity() - r * r.transpose());
-  }
+  Vec3 L = Vec3::Zero();
+  for (Index i = 0; i < n; ++i) L += mass[i] * Vec3(node(x, i)).cross(Vec3(node(v, i)));
+  const Vec3 c = mass_center(mass, x);
   // A rigid spin about the centre of mass carries no linear momentum and deforms nothing.
   // A body with all nodes on a line has a singular inertia tensor; the pseudo-inverse handles it.
-  const Vec3 dw = I.completeOrthogonalDecomposition().solve(target - L);
+  const Vec3 dw = inertia_about(mass, x, c).completeOrthogonalDecomposition().solve(target - L);
   for (Index i = 0; i < n; ++i) node(v, i) += dw.cross(Vec3(node(x, i) - c));
+}
+
+void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x,
+                                              const VecX& f_in, const VecX& rhs, VecX& v) {
+  // G v = rhs would carry the angular momentum of rhs − h f_in, Σ xᵢ × (M v(n) + h f_ext + …)ᵢ,
+  // scaled by mass damping, if the internal forces and the linearised step added none.
+  Vec3 target = Vec3::Zero();
+  for (Index i = 0; i < static_cast<Index>(mass.size()); ++i)
+    target += Vec3(node(x, i)).cross(Vec3(node(rhs, i) - h * node(f_in, i)));
+  restore_angular_momentum(mass, x, target / (1 + h * mass_damping), v);
 }
 
 GlobalRotationSystem::GlobalRotationSystem(const RestModel& rest) : rest_(rest) {
@@ -60,9 +63,7 @@ bool GlobalRotationSystem::prepare(Real h, const std::vector<char>& fixed_nodes)
 
 Quat GlobalRotationSystem::shape_matching_rotation(const VecX& x, Quat q, const RotationExtraction& settings) const {
   const Index n = rest_.num_nodes();
-  Vec3 c = Vec3::Zero();
-  for (Index i = 0; i < n; ++i) c += rest_.mass[i] * node(x, i);
-  c /= rest_.total_mass;
+  const Vec3 c = mass_center(rest_.mass, x);
   Mat3 Apq = Mat3::Zero();
   for (Index i = 0; i < n; ++i)
     Apq += rest_.mass[i] * (node(x, i) - c) * (node(rest_.X, i) - rest_.rest_com).transpose();
@@ -94,11 +95,8 @@ void GlobalRotationSystem::internal_forces(const VecX& x, VecX& f) const {
 void GlobalRotationSystem::solve_conserving_momentum(const VecX& x, const VecX& f_in, const VecX& rhs, VecX& v) const {
   solve(rhs, v);
   if (std::find(fixed_nodes_.begin(), fixed_nodes_.end(), 1) != fixed_nodes_.end()) return;
-  // Without the spurious torque of a single rotation, G v = rhs − h f_in + h f_in would carry the
-  // angular momentum of rhs − h f_in: Σ xᵢ × (M v(n) + h f_ext)ᵢ, scaled by mass damping.
-  Vec3 target = Vec3::Zero();
-  for (Index i = 0; i < rest_.num_nodes(); ++i) target += Vec3(node(x, i)).cross(Vec3(node(rhs, i) - h_ * node(f_in, i)));
-  restore_angular_momentum(rest_.mass, x, target / (1 + h_ * rest_.material.mass_damping), v);
+  // Removes the spurious torque of a single rotation.
+  keep_angular_momentum_of_external_forces(rest_.mass, rest_.material.mass_damping, h_, x, f_in, rhs, v);
 }
 
 void GlobalRotationSystem::solve(const VecX& in, VecX& out) const {

@@ -55,5 +55,10 @@ class GlobalRotationSystem {
 void remove_net_force(const VecX& mass, VecX& f);
 /// Adds the rigid spin Δω × (xᵢ − c) to v so that Σ mᵢ xᵢ × vᵢ equals target.
 void restore_angular_momentum(const VecX& mass, const VecX& x, const Vec3& target, VecX& v);
+/// The momentum correction of a free body after solving G v = rhs with internal forces f_in at x:
+/// restores the angular momentum that rhs − h f_in carries, so that the internal forces and the
+/// linearised step change none of it.
+void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x,
+                                              const VecX& f_in, const VecX& rhs, VecX& v);
 
 }  // namespace toonfem::detail

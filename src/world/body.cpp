@@ -1,5 +1,7 @@
 #include "toonfem/world/body.hpp"
 
+#include "toonfem/math/mass_properties.hpp"
+
 #include <limits>
 
 namespace toonfem {
@@ -28,11 +30,7 @@ void Body::set_rigid_velocity(const Vec3& linear, const Vec3& angular) {
   for (Index i = 0; i < num_nodes(); ++i) node(v, i) = linear + angular.cross(node(x, i) - c);
 }
 
-Vec3 Body::center_of_mass() const {
-  Vec3 c = Vec3::Zero();
-  for (Index i = 0; i < num_nodes(); ++i) c += rest_->mass[i] * node(x, i);
-  return c / rest_->total_mass;
-}
+Vec3 Body::center_of_mass() const { return mass_center(rest_->mass, x); }
 
 Vec3 Body::linear_momentum() const {
   Vec3 p = Vec3::Zero();

@@ -121,7 +121,7 @@ StepStatus World::step() {
       if (body.control_strain.empty()) return;
       VecX& fc = scratch_[b].f_control;
       add_control_forces(body.rest(), body.solver(), body.control_strain, fc);
-      if (std::find(body.fixed.begin(), body.fixed.end(), 1) == body.fixed.end()) remove_net_torque(body.rest().mass, body.x, fc);
+      if (!body.has_pinned_nodes()) remove_net_torque(body.rest().mass, body.x, fc);
     });
   }
   {  // 4. internal forces and rotated stiffness
@@ -148,13 +148,9 @@ StepStatus World::step() {
       // only external forces change its angular momentum (control forces' torque is removed).
       const bool controlled = std::any_of(body.control_strain.begin(), body.control_strain.end(),
                                           [](const Vec6& xi) { return !xi.isZero(0); });
-      if (controlled && s.hits.empty() && !body.solver_has_pins()) {
-        Vec3 target = Vec3::Zero();
-        for (Index i = 0; i < body.num_nodes(); ++i)
-          target += Vec3(node(body.x, i)).cross(Vec3(node(s.rhs, i) - h * node(s.f_in, i)));
-        detail::restore_angular_momentum(body.rest().mass, body.x,
-                                         target / (1 + h * body.rest().material.mass_damping), s.v_new);
-      }
+      if (controlled && s.hits.empty() && !body.has_pinned_nodes())
+        detail::keep_angular_momentum_of_external_forces(body.rest().mass, body.rest().material.mass_damping, h, body.x,
+                                                         s.f_in, s.rhs, s.v_new);
     });
   }
   {  // 6. collision at the predicted positions x + h v(n+1): contacts become constraints of a re-solve
@@ -302,10 +298,6 @@ void World::respond_to_contacts(Index b, Real h) {
         hits.push_back({c, p});
         impulse.push_back(0);
       }
-  if (hits.empty()) {
-    s.v_keep = s.v_new;
-    return;
-  }
   s.v_keep = s.v_new;
   std::vector<ContactEvent> events(planes_.size());
   for (std::size_t k = 0; k < hits.size(); ++k) {

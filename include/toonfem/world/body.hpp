@@ -63,7 +63,7 @@ class Body {
   /// Smallest current/rest tet volume ratio (negative if any tet is inverted).
   Real min_volume_ratio() const;
   bool finite() const { return x.allFinite() && v.allFinite(); }
-  bool solver_has_pins() const { return std::find(fixed.begin(), fixed.end(), 1) != fixed.end(); }
+  bool has_pinned_nodes() const { return std::find(fixed.begin(), fixed.end(), 1) != fixed.end(); }
 
  private:
   std::string name_;
