@@ -54,10 +54,16 @@ class ElementRotationSolver : public DeformableSolver {
     pinned_ = fixed_nodes;
   }
   void update_rotations(const VecX& x) override { ers_.update_rotations(x, settings_.rotation); }
-  void internal_forces(const VecX& x, VecX& f) override { ers_.assemble(x, h_, f); }
+  void internal_forces(const VecX& x, VecX& f) override {
+    ers_.assemble(x, h_, f);
+    blocks_stale_ = true;
+  }
   using DeformableSolver::solve;
   SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c) override {
-    ers_.inverse_diagonal_blocks(block_inverse_);
+    if (blocks_stale_) {  // once per assembled system, not once per (re-)solve
+      ers_.inverse_diagonal_blocks(block_inverse_);
+      blocks_stale_ = false;
+    }
     const auto A = [&](const VecX& in, VecX& out) { ers_.apply(in, out); };
     const auto jacobi = [&](const VecX& in, VecX& out) {  // block Jacobi: one 3×3 block per node
       out.resize(in.size());
@@ -77,6 +83,7 @@ class ElementRotationSolver : public DeformableSolver {
   detail::CorotationalSystem ers_;
   Real h_ = 0;
   std::vector<Mat3> block_inverse_;
+  bool blocks_stale_ = true;
 };
 
 class GlobalRotationSolver : public DeformableSolver {
