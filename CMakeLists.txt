@@ -41,7 +41,11 @@ add_library(toonfem_core
   src/solve/corotational_system.cpp
   src/solve/global_rotation_system.cpp
   src/solve/solvers.cpp
+  src/collide/body_contact.cpp
+  src/collide/geometry.cpp
   src/collide/ground_plane.cpp
+  src/collide/obstacle.cpp
+  src/collide/sphere_tree.cpp
   src/control/squash_stretch_settings.cpp
   src/control/deformation_control.cpp
   src/control/stretch.cpp

@@ -4,7 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "toonfem/collide/ground_plane.hpp"
+#include "toonfem/collide/contact_event.hpp"
 #include "toonfem/control/deformation_control.hpp"
 #include "toonfem/control/stretch.hpp"
 #include "toonfem/math/mass_properties.hpp"

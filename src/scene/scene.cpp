@@ -244,6 +244,7 @@ Result<BodySpec> parse_body(ObjectReader r, const std::string& base_dir) {
     if ((fb.max - fb.min).minCoeff() < 0) return box.err("max", "must be ≥ min in every direction");
     b.fixed = fb;
   }
+  TRY(r.boolean("squashable", b.squashable));
   if (r.has("squash_stretch")) {
     auto s = parse_squash_stretch(ObjectReader(r.raw("squash_stretch"), r.path("squash_stretch")));
     if (!s) return s.take_error();
@@ -253,24 +254,140 @@ Result<BodySpec> parse_body(ObjectReader r, const std::string& base_dir) {
   return b;
 }
 
-Result<GroundPlane> parse_obstacle(ObjectReader r) {
+Status parse_rotation(ObjectReader& r, const std::string& key, Mat3& out) {
+  Vec3 deg = Vec3::Zero();
+  TRY(r.vec3(key, deg));
+  out = rotation_from_euler_deg(deg);
+  return Ok{};
+}
+
+Status parse_motion(ObjectReader r, Motion& m) {
   TRY(r.check_object());
-  GroundPlane p;
+  TRY(r.vec3("velocity", m.velocity));
+  TRY(r.vec3("angular_velocity", m.angular_velocity));
+  if (r.has("keyframes")) {
+    if (r.has("velocity") || r.has("angular_velocity"))
+      return r.err("keyframes", "cannot be combined with velocity or angular_velocity");
+    const json& kf = r.raw("keyframes");
+    if (!kf.is_array() || kf.empty()) return r.err("keyframes", "must be a non-empty array");
+    for (std::size_t k = 0; k < kf.size(); ++k) {
+      ObjectReader f(kf[k], r.path("keyframes[" + std::to_string(k) + "]"));
+      TRY(f.check_object());
+      Keyframe key;
+      TRY(f.require("t"));
+      TRY(f.number("t", key.t));
+      TRY(f.require("position"));
+      TRY(f.vec3("position", key.position));
+      TRY(parse_rotation(f, "rotation_deg", key.rotation));
+      TRY(f.finish());
+      if (!m.keyframes.empty() && !(key.t > m.keyframes.back().t)) return f.err("t", "keyframe times must increase");
+      m.keyframes.push_back(key);
+    }
+  }
+  return r.finish();
+}
+
+Result<ObstacleSpec> parse_obstacle(ObjectReader r, const std::string& base_dir) {
+  TRY(r.check_object());
+  ObstacleSpec spec;
+  Obstacle& o = spec.obstacle;
   std::string type;
   TRY(r.require("name"));
-  TRY(r.string("name", p.name));
+  TRY(r.string("name", o.name));
   TRY(r.require("type"));
   TRY(r.string("type", type));
-  if (type != "plane")
-    return r.err("type", "obstacle type '" + type + "' is not available yet (this build simulates 'plane' obstacles)");
-  TRY(r.vec3("normal", p.normal));
-  TRY(r.number("offset", p.offset));
-  TRY(r.number("friction", p.friction));
-  TRY(r.number("restitution", p.restitution));
+  const auto need = [&](std::initializer_list<const char*> keys) -> Status {
+    for (const char* k : keys) TRY(r.require(k));
+    return Ok{};
+  };
+  if (type == "plane") {
+    PlaneShape p;
+    TRY(r.vec3("normal", p.normal));
+    TRY(r.number("offset", p.offset));
+    if (!(p.normal.norm() > 1e-9)) return r.err("normal", "must be a non-zero vector");
+    p.normal.normalize();
+    o.shape = p;
+  } else if (type == "box") {
+    TRY(need({"size"}));
+    Vec3 size;
+    TRY(r.vec3("center", o.pose.position));
+    TRY(r.vec3("size", size));
+    TRY(parse_rotation(r, "rotation_deg", o.pose.rotation));
+    if (!(size.minCoeff() > 0)) return r.err("size", "must be positive in every direction");
+    o.shape = BoxShape{size / 2};
+  } else if (type == "sphere") {
+    TRY(need({"radius"}));
+    SphereShape sp;
+    TRY(r.vec3("center", o.pose.position));
+    TRY(r.number("radius", sp.radius));
+    TRY(positive(r, "radius", sp.radius));
+    o.shape = sp;
+  } else if (type == "capsule") {
+    TRY(need({"a", "b", "radius"}));
+    CapsuleShape c;
+    TRY(r.vec3("a", c.a));
+    TRY(r.vec3("b", c.b));
+    TRY(r.number("radius", c.radius));
+    TRY(positive(r, "radius", c.radius));
+    o.shape = c;
+  } else if (type == "mesh") {
+    TRY(need({"path"}));
+    std::string path;
+    Real scale = 1;
+    TRY(r.string("path", path));
+    TRY(r.vec3("position", o.pose.position));
+    TRY(parse_rotation(r, "rotation_deg", o.pose.rotation));
+    TRY(r.number("scale", scale));
+    TRY(positive(r, "scale", scale));
+    const std::string resolved = (std::filesystem::path(base_dir) / path).string();
+    auto surface = io::read_surface(resolved);
+    if (!surface) return surface.take_error().at_field(r.path("path"));
+    auto shape = TriangleMeshShape::create(scale * surface->vertices, surface->triangles);
+    if (!shape) return shape.take_error().in_file(resolved);
+    o.shape = *shape;
+  } else {
+    return r.err("type", "unknown obstacle type '" + type + "' (expected plane, box, sphere, capsule or mesh)");
+  }
+  TRY(r.number("friction", o.friction));
+  TRY(r.number("restitution", o.restitution));
+  TRY(r.boolean("squashable", spec.squashable));
+  if (r.has("motion")) TRY(parse_motion(ObjectReader(r.raw("motion"), r.path("motion")), o.motion));
   TRY(r.finish());
-  if (auto s = validate(p); !s) return r.err(s.error().field, s.error().reason);
-  p.normal.normalize();
-  return p;
+  if (auto s = validate(o); !s) return r.err(s.error().field, s.error().reason);
+  return spec;
+}
+
+Status parse_body_contact(ObjectReader r, BodyContactSettings& c) {
+  TRY(r.check_object());
+  TRY(r.boolean("enabled", c.enabled));
+  TRY(r.number("friction", c.friction));
+  TRY(r.number("restitution", c.restitution));
+  Index iterations = c.iterations;
+  TRY(r.integer("iterations", iterations));
+  c.iterations = static_cast<int>(std::clamp<Index>(iterations, -1, 1 << 20));
+  TRY(r.number("max_separation_speed", c.max_separation_speed));
+  TRY(r.finish());
+  if (auto s = validate(c); !s) return r.err(s.error().field, s.error().reason);
+  return Ok{};
+}
+
+Status parse_sphere_tree(ObjectReader r, SphereTreeSettings& t) {
+  TRY(r.check_object());
+  std::string method(to_string(t.method));
+  TRY(r.string("method", method));
+  auto m = parse_sphere_tree_method(method);
+  if (!m) return r.err("method", m.error().reason);
+  t.method = *m;
+  Index branching = t.branching, depth = t.max_depth, leaf = t.leaf_size;
+  TRY(r.integer("branching", branching));
+  TRY(r.integer("max_depth", depth));
+  TRY(r.integer("leaf_size", leaf));
+  TRY(r.finish());
+  t.branching = static_cast<int>(std::clamp<Index>(branching, -1, 1000));
+  t.max_depth = static_cast<int>(std::clamp<Index>(depth, -1, 1000));
+  t.leaf_size = static_cast<int>(std::clamp<Index>(leaf, -1, 1 << 20));
+  if (auto s = validate(t); !s) return r.err(s.error().field, s.error().reason);
+  return Ok{};
 }
 
 Status parse_camera(ObjectReader r, CameraSpec& c) {
@@ -336,6 +453,12 @@ Result<Scene> parse_scene(const std::string& text, const std::string& name, cons
     return in_file(r.err("time_step", "must be in (0, 1] seconds"));
   if (scene.duration / scene.world.time_step > 1e8) return in_file(r.err("duration", "needs more than 10⁸ steps"));
   if (auto s = r.vec3("gravity", scene.world.gravity); !s) return in_file(s.take_error());
+  if (r.has("body_contact"))
+    if (auto s = parse_body_contact(ObjectReader(r.raw("body_contact"), "body_contact"), scene.world.body_contact); !s)
+      return in_file(s.take_error());
+  if (r.has("sphere_tree"))
+    if (auto s = parse_sphere_tree(ObjectReader(r.raw("sphere_tree"), "sphere_tree"), scene.world.sphere_tree); !s)
+      return in_file(s.take_error());
   if (!r.has("bodies")) return in_file(r.err("bodies", "is required"));
   const json& bodies = r.raw("bodies");
   if (!bodies.is_array() || bodies.empty()) return in_file(r.err("bodies", "must be a non-empty array"));
@@ -351,11 +474,11 @@ Result<Scene> parse_scene(const std::string& text, const std::string& name, cons
     const json& obstacles = r.raw("obstacles");
     if (!obstacles.is_array()) return in_file(r.err("obstacles", "must be an array"));
     for (std::size_t i = 0; i < obstacles.size(); ++i) {
-      auto o = parse_obstacle(ObjectReader(obstacles[i], "obstacles[" + std::to_string(i) + "]"));
+      auto o = parse_obstacle(ObjectReader(obstacles[i], "obstacles[" + std::to_string(i) + "]"), base_dir);
       if (!o) return in_file(o.take_error());
-      if (!names.insert(o->name).second)
-        return in_file(Error{"name '" + o->name + "' is used twice", "", 0, "obstacles[" + std::to_string(i) + "].name"});
-      scene.planes.push_back(*o);
+      if (!names.insert(o->obstacle.name).second)
+        return in_file(Error{"name '" + o->obstacle.name + "' is used twice", "", 0, "obstacles[" + std::to_string(i) + "].name"});
+      scene.obstacles.push_back(std::move(*o));
     }
   }
   for (std::size_t i = 0; i < scene.bodies.size(); ++i)
@@ -448,7 +571,21 @@ Result<std::unique_ptr<World>> build_world(const Scene& scene, const Tetrahedral
       if (count == 0) return Error{"the box contains no node of the body", "", 0, where + ".fixed.inside_box"};
     }
   }
-  for (const GroundPlane& p : scene.planes) world->add_plane(p);
+  for (const ObstacleSpec& o : scene.obstacles) world->add_obstacle(o.obstacle);
+  // Squashable obstacles and bodies squash every body that has squash-and-stretch settings.
+  std::vector<std::string> squashable;
+  for (const ObstacleSpec& o : scene.obstacles)
+    if (o.squashable) squashable.push_back(o.obstacle.name);
+  for (const BodySpec& b : scene.bodies)
+    if (b.squashable) squashable.push_back(b.name);
+  for (Index i = 0; i < world->num_bodies(); ++i) {
+    Body& body = world->body(i);
+    if (!body.squash_stretch) continue;
+    for (const std::string& name : squashable) {
+      auto& with = body.squash_stretch->squash_with;
+      if (name != body.name() && std::find(with.begin(), with.end(), name) == with.end()) with.push_back(name);
+    }
+  }
   return world;
 }
 

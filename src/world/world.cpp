@@ -5,9 +5,12 @@
 #include "solve/global_rotation_system.hpp"
 #include "toonfem/control/deformation_control.hpp"
 
-#include <chrono>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <map>
+#include <optional>
+#include <tuple>
 
 namespace toonfem {
 namespace {
@@ -30,6 +33,8 @@ Status validate(const WorldSettings& s) {
   if (!(s.time_step > 0) || !std::isfinite(s.time_step))
     return Error{"time step must be a positive number of seconds", "", 0, "time_step"};
   if (!s.gravity.allFinite()) return Error{"gravity must be finite", "", 0, "gravity"};
+  if (auto st = validate(s.body_contact); !st) return st.take_error().at_field("body_contact");
+  if (auto st = validate(s.sphere_tree); !st) return st.take_error().at_field("sphere_tree");
   return Ok{};
 }
 
@@ -62,6 +67,20 @@ World::World(WorldSettings settings, std::unique_ptr<Executor> executor)
 Body& World::add_body(std::string name, std::shared_ptr<const RestModel> rest, const SolverSettings& solver) {
   bodies_.push_back(std::make_unique<Body>(std::move(name), std::move(rest), solver));
   scratch_.emplace_back();
+  // Bodies sharing a rest model share one tree structure (each refits its own spheres).
+  const Body& body = *bodies_.back();
+  SphereTree tree;
+  for (std::size_t i = 0; i + 1 < bodies_.size(); ++i)
+    if (bodies_[i]->rest_ptr() == body.rest_ptr() && !trees_[i].empty()) {
+      tree = trees_[i];
+      break;
+    }
+  if (tree.empty()) {
+    auto built = SphereTree::build(body.rest().X, body.rest().mesh.boundary, settings_.sphere_tree);
+    if (built) tree = std::move(*built);
+  }
+  if (!tree.empty()) tree.refit(body.x);
+  trees_.push_back(std::move(tree));
   return *bodies_.back();
 }
 
@@ -72,6 +91,12 @@ StepStatus World::step() {
   StepProfile prof;
   solves_.assign(nb, SolveReport{});
   const auto t0 = std::chrono::steady_clock::now();
+  pose_now_.resize(obstacles_.size());
+  pose_next_.resize(obstacles_.size());
+  for (std::size_t o = 0; o < obstacles_.size(); ++o) {
+    pose_now_[o] = obstacles_[o].pose_at(time_);
+    pose_next_[o] = obstacles_[o].pose_at(time_ + h);
+  }
 
   {  // 1. external forces: gravity and user forces
     PhaseTimer timer(prof.external_ms);
@@ -96,7 +121,7 @@ StepStatus World::step() {
       // Last step's contacts of this body are the squash's trigger; squash overrides stretch.
       std::vector<ContactEvent> mine;
       for (const ContactEvent& ev : contacts_)
-        if (ev.body == b) mine.push_back(ev);
+        if (ev.body == b && ev.stage != ContactStage::end) mine.push_back(ev);
       if (update_squash(*body.squash_stretch, body.squash_timing, h, mine, body, body.squash_state, s.f_momentum))
         body.stretch_state.initialised = false;  // the stretch starts afresh from the outgoing velocity
       else
@@ -153,11 +178,12 @@ StepStatus World::step() {
                                                          s.f_in, s.rhs, s.v_new);
     });
   }
-  {  // 6. collision at the predicted positions x + h v(n+1): contacts become constraints of a re-solve
+  {  // 6. collision over the step: obstacle contacts become constraints of a re-solve (per body),
+     //    then contacts between bodies get momentum-conserving impulses, then the events
     PhaseTimer timer(prof.collision_ms);
     executor_->parallel_for(nb, [&](Index b) { respond_to_contacts(b, h); });
-    contacts_.clear();
-    for (Index b = 0; b < nb; ++b) contacts_.insert(contacts_.end(), scratch_[b].contacts.begin(), scratch_[b].contacts.end());
+    collide_bodies(h);
+    collect_events();
   }
   StepStatus status;
   {  // 7. integrate positions; a non-finite body is restored and reported
@@ -184,6 +210,12 @@ StepStatus World::step() {
       prof.worst_residual = std::max(prof.worst_residual, solves_[b].relative_residual);
     }
   }
+  {  // 6 (cont.). sphere trees refit to the new positions, for queries and the next step
+    PhaseTimer timer(prof.collision_ms);
+    executor_->parallel_for(nb, [&](Index b) {
+      if (!trees_[b].empty()) trees_[b].refit(bodies_[b]->x);
+    });
+  }
   prof.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   profile_ = prof;
   time_ += h;
@@ -191,24 +223,68 @@ StepStatus World::step() {
   return status;
 }
 
+namespace {
+
+/// A sphere around everything of the obstacle that can move within the step, or none (a plane).
+std::optional<Sphere> obstacle_bound(const Obstacle& o, const Pose& now, const Pose& next) {
+  struct V {
+    std::optional<Real> operator()(const PlaneShape&) const { return std::nullopt; }
+    std::optional<Real> operator()(const BoxShape& b) const { return b.half_extents.norm(); }
+    std::optional<Real> operator()(const SphereShape& s) const { return s.radius; }
+    std::optional<Real> operator()(const CapsuleShape& c) const { return std::max(c.a.norm(), c.b.norm()) + c.radius; }
+    std::optional<Real> operator()(const std::shared_ptr<const TriangleMeshShape>& m) const {
+      return m->tree().root().center.norm() + m->tree().root().radius;
+    }
+  };
+  const std::optional<Real> r = std::visit(V{}, o.shape);  // about the local origin: rotation-invariant
+  if (!r) return std::nullopt;
+  return Sphere{next.position, *r + (next.position - now.position).norm()};
+}
+
+constexpr Real kSkin = 1e-4;  // m: contacts this close persist
+
+}  // namespace
+
+std::optional<ObstacleContact> World::node_contact(Index b, Index o, Index i, Real h, Real skin) const {
+  auto c = obstacle_contact(obstacles_[o], pose_now_[o], pose_next_[o], node(bodies_[b]->x, i), node(scratch_[b].v_new, i), h, skin);
+  if (c) c->node = i;
+  return c;
+}
+
+std::vector<Index> World::reachable_obstacles(Index b, Real h) const {
+  const Body& body = *bodies_[b];
+  const Scratch& s = scratch_[b];
+  Sphere reach{body.bounds().center(), 0.5 * body.bounds().sizes().norm()};
+  if (!trees_[b].empty()) reach = trees_[b].root();
+  Real vmax = 0;
+  for (Index i = 0; i < body.num_nodes(); ++i) vmax = std::max(vmax, Vec3(node(s.v_new, i)).norm());
+  reach.radius += 2 * h * vmax + kSkin;  // v_new changes during the step's re-solves: a margin
+  std::vector<Index> out;
+  for (Index o = 0; o < static_cast<Index>(obstacles_.size()); ++o) {
+    const std::optional<Sphere> bound = obstacle_bound(obstacles_[o], pose_now_[o], pose_next_[o]);
+    if (!bound || (bound->center - reach.center).norm() <= bound->radius + reach.radius) out.push_back(o);
+  }
+  return out;
+}
+
 void World::find_contacts(Index b, Real h) {
   Body& body = *bodies_[b];
   Scratch& s = scratch_[b];
+  s.near = reachable_obstacles(b, h);
   // Last step's contacts that still touch (within a contact skin) start the set too: a resting
   // body then keeps one stable set and needs a single solve per step.
   std::vector<Scratch::Hit> previous;
   previous.swap(s.hits);
   s.slot.assign(body.num_nodes(), -1);
   s.released.assign(body.num_nodes(), 0);
-  constexpr Real kSkin = 1e-4;  // m
   for (const Scratch::Hit& old : previous) {
-    const GroundPlane& plane = planes_[old.plane];
     const Index i = old.contact.node;
-    const Real height = plane.normal.dot(node(body.x, i)) - plane.offset;
-    if (height > kSkin || body.fixed[i]) continue;
-    const Real vn = plane.normal.dot(node(s.v_new, i));
+    if (body.fixed[i] || s.slot[i] >= 0) continue;
+    const Index o = old.obstacle;
+    const auto c = node_contact(b, o, i, h, kSkin);
+    if (!c) continue;
     s.slot[i] = static_cast<Index>(s.hits.size());
-    s.hits.push_back({PlaneContact{i, std::max<Real>(0, -(height + h * vn)), -vn, -height / h}, old.plane});
+    s.hits.push_back({*c, o});
   }
   add_new_contacts(b, h);
 }
@@ -216,18 +292,23 @@ void World::find_contacts(Index b, Real h) {
 bool World::add_new_contacts(Index b, Real h) {
   Body& body = *bodies_[b];
   Scratch& s = scratch_[b];
+  if (s.near.empty()) return false;
   bool added = false;
-  // One constraint per node: the deepest plane it is predicted to cross.
-  for (Index p = 0; p < static_cast<Index>(planes_.size()); ++p)
-    for (const PlaneContact& c : find_plane_contacts(planes_[p], body.x, s.v_new, h)) {
-      if (body.fixed[c.node] || s.released[c.node]) continue;
-      Index& k = s.slot[c.node];
+  // One constraint per node: the obstacle it would go deepest into. Every node, not only the
+  // surface: a jelly body that cannot carry its weight flattens until interior nodes reach the ground.
+  for (Index o : s.near)
+    for (Index i = 0; i < body.num_nodes(); ++i) {
+      if (body.fixed[i] || s.released[i]) continue;
+      const auto c = node_contact(b, o, i, h);
+      if (!c) continue;
+      Index& k = s.slot[i];
       if (k < 0) {
         k = static_cast<Index>(s.hits.size());
-        s.hits.push_back({c, p});
+        s.hits.push_back({*c, o});
         added = true;
-      } else if (c.depth > s.hits[k].contact.depth && s.hits[k].plane != p) {
-        s.hits[k] = {c, p};
+      } else if (s.hits[k].obstacle != o && c->depth > s.hits[k].contact.depth) {
+        s.hits[k] = {*c, o};
+        added = true;
       }
     }
   return added;
@@ -236,21 +317,20 @@ bool World::add_new_contacts(Index b, Real h) {
 VelocityConstraints World::contact_constraints(Index b) const {
   const Scratch& s = scratch_[b];
   VelocityConstraints c{bodies_[b]->fixed, {}};
-  for (const Scratch::Hit& hit : s.hits) c.normals.push_back({hit.contact.node, planes_[hit.plane].normal, hit.contact.landing});
+  for (const Scratch::Hit& hit : s.hits) c.normals.push_back({hit.contact.node, hit.contact.normal, hit.contact.landing});
   return c;
 }
 
 void World::respond_to_contacts(Index b, Real h) {
   Body& body = *bodies_[b];
   Scratch& s = scratch_[b];
-  s.contacts.clear();
   auto& hits = s.hits;
   auto& slot = s.slot;
   std::vector<Real> impulse;
   VecX Gv;
   // Active set: a contact whose normal impulse pulls (adhesion) is released and not taken back
-  // within the step, which rules out cycling; every node the new solution drives into a plane is
-  // added; solve again while the set changes (a few passes at most).
+  // within the step, which rules out cycling; every node the new solution drives into an obstacle
+  // is added; solve again while the set changes (a few passes at most).
   bool need_solve = add_new_contacts(b, h);
   constexpr int kPasses = 4;
   for (int pass = 0; pass < kPasses; ++pass) {
@@ -271,8 +351,8 @@ void World::respond_to_contacts(Index b, Real h) {
     std::size_t kept = 0;
     for (std::size_t k = 0; k < hits.size(); ++k) {
       const Index i = hits[k].contact.node;
-      // G v = rhs + λ n on a constrained node: λ is the normal impulse the plane applies (> 0 pushes).
-      const Real lambda = planes_[hits[k].plane].normal.dot(Vec3(node(Gv, i) - node(s.rhs, i)));
+      // G v = rhs + λ n on a constrained node: λ is the normal impulse the obstacle applies (> 0 pushes).
+      const Real lambda = hits[k].contact.normal.dot(Vec3(node(Gv, i) - node(s.rhs, i)));
       if (lambda < 0 && pass < kPasses - 1) {
         slot[i] = -1;
         s.released[i] = 1;
@@ -289,52 +369,179 @@ void World::respond_to_contacts(Index b, Real h) {
     if (!need_solve) break;
   }
   impulse.resize(hits.size(), 0);
-  // Whatever the passes left crossing a plane lands on it (position correction, no bounce).
-  for (Index p = 0; p < static_cast<Index>(planes_.size()); ++p)
-    for (const PlaneContact& c : find_plane_contacts(planes_[p], body.x, s.v_new, h))
-      if (!body.fixed[c.node] && (slot[c.node] < 0 || s.released[c.node])) {
-        node(s.v_new, c.node) += (c.landing + c.approach) * planes_[p].normal;
-        slot[c.node] = static_cast<Index>(hits.size());
-        hits.push_back({c, p});
+  // Whatever the passes left crossing an obstacle lands on it (position correction, no bounce).
+  for (Index o : s.near)
+    for (Index i = 0; i < body.num_nodes(); ++i) {
+      if (body.fixed[i] || (slot[i] >= 0 && !s.released[i])) continue;
+      const auto c = node_contact(b, o, i, h);
+      if (!c) continue;
+      node(s.v_new, i) += (c->landing - c->normal.dot(node(s.v_new, i))) * c->normal;
+      if (slot[i] < 0) {
+        slot[i] = static_cast<Index>(hits.size());
+        hits.push_back({*c, o});
         impulse.push_back(0);
       }
+    }
   s.v_keep = s.v_new;
-  std::vector<ContactEvent> events(planes_.size());
+  s.impulse = impulse;
+  // Coulomb friction on the velocity relative to the obstacle, bounded by μ λ / m; the kept
+  // velocity leaves with the obstacle's normal velocity plus e times the approach (bounce).
   for (std::size_t k = 0; k < hits.size(); ++k) {
-    const GroundPlane& plane = planes_[hits[k].plane];
-    const Index i = hits[k].contact.node;
-    const Vec3 n = plane.normal;
+    const Obstacle& ob = obstacles_[hits[k].obstacle];
+    const ObstacleContact& c = hits[k].contact;
+    const Index i = c.node;
+    const Vec3 n = c.normal;
     const Real m = body.rest().mass[i];
-    const Vec3 vi = node(s.v_new, i);
-    const Real vn = n.dot(vi);
-    Vec3 vt = vi - vn * n;
-    const Real vt_norm = vt.norm();
-    const Real friction_dv = plane.friction * std::max<Real>(impulse[k], 0) / m;  // Coulomb: |Δvt| ≤ μ λ / m
-    vt = (vt_norm <= friction_dv) ? Vec3::Zero() : Vec3(vt * (1 - friction_dv / vt_norm));
-    node(s.v_new, i) = vt + vn * n;
-    const Real approach = hits[k].contact.approach;
-    node(s.v_keep, i) = vt + (approach > 0 ? plane.restitution * approach : 0.0) * n;
-    ContactEvent& ev = events[hits[k].plane];
-    ev.point += node(body.x, i);
-    ev.approach_speed = std::max(ev.approach_speed, approach);
-    ev.impulse += std::max<Real>(impulse[k], 0);
-    ev.max_penetration = std::max(ev.max_penetration, hits[k].contact.depth);
-    ++ev.nodes;
-  }
-  for (std::size_t p = 0; p < planes_.size(); ++p) {
-    ContactEvent& ev = events[p];
-    if (ev.nodes == 0) continue;
-    ev.body = b;
-    ev.obstacle = planes_[p].name;
-    ev.normal = planes_[p].normal;
-    ev.point /= ev.nodes;
-    s.contacts.push_back(ev);
+    const Vec3 u = Vec3(node(s.v_new, i)) - c.surface_velocity;
+    const Real un = n.dot(u);
+    Vec3 ut = u - un * n;
+    const Real ut_norm = ut.norm();
+    const Real friction_dv = ob.friction * std::max<Real>(impulse[k], 0) / m;  // Coulomb: |Δvt| ≤ μ λ / m
+    ut = (ut_norm <= friction_dv) ? Vec3::Zero() : Vec3(ut * (1 - friction_dv / ut_norm));
+    node(s.v_new, i) = c.surface_velocity + ut + un * n;
+    node(s.v_keep, i) = c.surface_velocity + ut + (c.approach > 0 ? ob.restitution * c.approach : 0.0) * n;
   }
 }
 
+void World::collide_bodies(Real h) {
+  body_contacts_.clear();
+  const Index nb = num_bodies();
+  if (!settings_.body_contact.enabled || nb < 2) return;
+  std::vector<Sphere> roots(nb);
+  std::vector<Real> margins(nb);
+  std::vector<ContactBody> view(nb);
+  for (Index b = 0; b < nb; ++b) {
+    Body& body = *bodies_[b];
+    Scratch& s = scratch_[b];
+    view[b] = {&body.x, &s.v_new, &s.v_keep, &body.rest().mass, &body.fixed, &trees_[b]};
+    if (trees_[b].empty()) {
+      roots[b] = {Vec3::Zero(), -1e30};  // never overlaps
+      margins[b] = 0;
+      continue;
+    }
+    trees_[b].refit(body.x);
+    roots[b] = trees_[b].root();
+    Real vmax = 0;
+    for (Index i : trees_[b].vertices()) vmax = std::max(vmax, Vec3(node(s.v_new, i)).norm());
+    margins[b] = h * vmax + settings_.body_contact.skin;
+  }
+  const auto pairs = broad_phase(roots, margins);
+  // Narrow phase per pair in parallel (each writes its own list), response serially in pair order.
+  std::vector<std::vector<BodyContact>> found(pairs.size());
+  executor_->parallel_for(static_cast<Index>(pairs.size()), [&](Index k) {
+    const auto [a, b] = pairs[k];
+    find_body_contacts(a, view[a], margins[a], b, view[b], margins[b], h, settings_.body_contact, found[k]);
+    find_body_contacts(b, view[b], margins[b], a, view[a], margins[a], h, settings_.body_contact, found[k]);
+  });
+  for (auto& f : found) body_contacts_.insert(body_contacts_.end(), f.begin(), f.end());
+  if (body_contacts_.empty()) return;
+  resolve_body_contacts(body_contacts_, view, h, settings_.body_contact);
+  executor_->parallel_for(nb, [&](Index b) { land_on_obstacles(b, h); });
+}
+
+void World::land_on_obstacles(Index b, Real h) {
+  Body& body = *bodies_[b];
+  Scratch& s = scratch_[b];
+  for (Index o : s.near)
+    for (Index i = 0; i < body.num_nodes(); ++i) {
+      if (body.fixed[i]) continue;
+      const auto c = node_contact(b, o, i, h);
+      if (!c) continue;
+      const Real dv = c->landing - c->normal.dot(node(s.v_new, i));
+      node(s.v_new, i) += dv * c->normal;
+      node(s.v_keep, i) += std::max<Real>(0, c->normal.dot(c->surface_velocity) - c->normal.dot(node(s.v_keep, i))) * c->normal;
+    }
+}
+
+void World::collect_events() {
+  contacts_.clear();
+  for (Index b = 0; b < num_bodies(); ++b) {
+    const Scratch& s = scratch_[b];
+    std::vector<ContactEvent> events(obstacles_.size());
+    for (std::size_t k = 0; k < s.hits.size(); ++k) {
+      const ObstacleContact& c = s.hits[k].contact;
+      ContactEvent& ev = events[s.hits[k].obstacle];
+      ev.point += node(bodies_[b]->x, c.node);
+      ev.normal = ev.nodes == 0 ? c.normal : Vec3(ev.normal + c.normal);
+      ev.approach_speed = std::max(ev.approach_speed, c.approach);
+      ev.impulse += k < s.impulse.size() ? std::max<Real>(s.impulse[k], 0) : 0;
+      ev.max_penetration = std::max(ev.max_penetration, c.depth);
+      ++ev.nodes;
+    }
+    for (std::size_t o = 0; o < obstacles_.size(); ++o) {
+      ContactEvent& ev = events[o];
+      if (ev.nodes == 0) continue;
+      ev.body = b;
+      ev.obstacle = obstacles_[o].name;
+      ev.normal.normalize();
+      ev.point /= ev.nodes;
+      contacts_.push_back(ev);
+    }
+  }
+  // Body–body: both bodies get an event with the other as the obstacle.
+  std::map<std::pair<Index, Index>, ContactEvent> pair_events;
+  for (const BodyContact& c : body_contacts_) {
+    if (c.impulse <= 0 && c.gap > 0) continue;  // a candidate that never touched
+    const Index lo = std::min(c.body_a, c.body_b), hi = std::max(c.body_a, c.body_b);
+    // Normal towards the body `lo`.
+    const Vec3 n = c.body_a == lo ? c.normal : Vec3(-c.normal);
+    for (const auto& [self, other, sign] : {std::tuple{lo, hi, 1.0}, std::tuple{hi, lo, -1.0}}) {
+      ContactEvent& ev = pair_events[{self, other}];
+      ev.point += node(bodies_[c.body_a]->x, c.node);
+      ev.normal += sign * n;
+      ev.approach_speed = std::max(ev.approach_speed, c.approach);
+      ev.impulse += c.impulse;
+      ev.max_penetration = std::max(ev.max_penetration, std::max<Real>(0, -c.gap));
+      ++ev.nodes;
+    }
+  }
+  for (auto& [key, ev] : pair_events) {
+    ev.body = key.first;
+    ev.other_body = key.second;
+    ev.obstacle = bodies_[key.second]->name();
+    ev.normal = ev.normal.norm() > 0 ? Vec3(ev.normal.normalized()) : Vec3::UnitY();
+    ev.point /= ev.nodes;
+    contacts_.push_back(ev);
+  }
+  // Stages against last step's touching pairs.
+  std::vector<std::pair<Index, std::string>> touching;
+  for (ContactEvent& ev : contacts_) {
+    touching.push_back({ev.body, ev.obstacle});
+    ev.stage = std::binary_search(touching_.begin(), touching_.end(), touching.back()) ? ContactStage::persist : ContactStage::begin;
+  }
+  std::sort(touching.begin(), touching.end());
+  for (const auto& pair : touching_)
+    if (!std::binary_search(touching.begin(), touching.end(), pair)) {
+      ContactEvent ev;
+      ev.body = pair.first;
+      ev.obstacle = pair.second;
+      ev.stage = ContactStage::end;
+      ev.nodes = 0;
+      for (Index j = 0; j < num_bodies(); ++j)
+        if (bodies_[j]->name() == pair.second && j != pair.first) ev.other_body = j;
+      contacts_.push_back(ev);
+    }
+  touching_ = std::move(touching);
+}
+
 Real World::penetration(Index i) const {
+  const Body& body = *bodies_[i];
   Real depth = 0;
-  for (const GroundPlane& p : planes_) depth = std::max(depth, plane_penetration(p, bodies_[i]->x));
+  for (const Obstacle& o : obstacles_) depth = std::max(depth, obstacle_penetration(o, time_, body.x));
+  if (trees_[i].empty()) return depth;
+  const std::vector<Index>& surface = trees_[i].vertices();
+  const Sphere& ri = trees_[i].root();
+  for (Index j = 0; j < num_bodies(); ++j) {
+    if (j == i || trees_[j].empty() || !trees_[j].closed()) continue;
+    const Sphere& rj = trees_[j].root();
+    if ((ri.center - rj.center).norm() > ri.radius + rj.radius) continue;
+    for (Index v : surface) {
+      const Vec3 p = node(body.x, v);
+      if ((p - rj.center).norm() > rj.radius) continue;
+      const Real sd = trees_[j].signed_distance(bodies_[j]->x, p, 2 * rj.radius);
+      depth = std::max(depth, -sd);
+    }
+  }
   return depth;
 }
 

@@ -43,8 +43,8 @@ TEST(Scene, ParsesEveryKeyAndBuildsTheWorld) {
   ASSERT_TRUE(b.squash_stretch.has_value());
   EXPECT_DOUBLE_EQ(b.squash_stretch->max_stretch, 1.5);
   EXPECT_DOUBLE_EQ(b.squash_stretch->min_squash, 0.6);  // default
-  ASSERT_EQ(scene->planes.size(), 1u);
-  EXPECT_DOUBLE_EQ(scene->planes[0].normal.y(), 1.0);  // normalised
+  ASSERT_EQ(scene->obstacles.size(), 1u);
+  EXPECT_DOUBLE_EQ(std::get<PlaneShape>(scene->obstacles[0].obstacle.shape).normal.y(), 1.0);  // normalised
   auto world = build_world(*scene);
   ASSERT_TRUE(world.ok()) << world.error().message();
   const Body& body = (*world)->body(0);

@@ -44,6 +44,12 @@ struct BodySpec {
   SolverSettings solver;
   std::optional<FixedBox> fixed;
   std::optional<SquashStretchSettings> squash_stretch;
+  bool squashable = false;  ///< every other squash-and-stretch body squashes on it
+};
+
+struct ObstacleSpec {
+  Obstacle obstacle;
+  bool squashable = false;  ///< every squash-and-stretch body squashes on it
 };
 
 struct CameraSpec {
@@ -66,7 +72,7 @@ struct Scene {
   Real duration = 2.0;              ///< s
   WorldSettings world;              ///< gravity, time step
   std::vector<BodySpec> bodies;
-  std::vector<GroundPlane> planes;
+  std::vector<ObstacleSpec> obstacles;
   CameraSpec camera;
   OutputSpec output;
 };

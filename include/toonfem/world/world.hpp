@@ -7,7 +7,10 @@
 #include <string>
 #include <vector>
 
+#include "toonfem/collide/body_contact.hpp"
 #include "toonfem/collide/ground_plane.hpp"
+#include "toonfem/collide/obstacle.hpp"
+#include "toonfem/collide/sphere_tree.hpp"
 #include "toonfem/world/body.hpp"
 #include "toonfem/world/executor.hpp"
 
@@ -16,6 +19,8 @@ namespace toonfem {
 struct WorldSettings {
   Vec3 gravity = Vec3(0, -9.81, 0);  ///< m/s²
   Real time_step = 1.0 / 60.0;       ///< h, s (> 0)
+  BodyContactSettings body_contact;  ///< deformable–deformable contact
+  SphereTreeSettings sphere_tree;    ///< how each body's sphere tree is built
 };
 
 Status validate(const WorldSettings& settings);
@@ -59,15 +64,18 @@ class World {
   void set_gravity(const Vec3& g) { settings_.gravity = g; }
 
   Body& add_body(std::string name, std::shared_ptr<const RestModel> rest, const SolverSettings& solver = {});
-  void add_plane(const GroundPlane& plane) {
-    planes_.push_back(plane);
-    planes_.back().normal.normalize();
-  }
+  /// Adds the plane as an obstacle (collide/obstacle.hpp).
+  void add_plane(const GroundPlane& plane) { add_obstacle(make_obstacle(plane)); }
+  /// Adds a static or kinematic obstacle; validate(obstacle) must hold.
+  void add_obstacle(Obstacle obstacle) { obstacles_.push_back(std::move(obstacle)); }
 
   Index num_bodies() const { return static_cast<Index>(bodies_.size()); }
   Body& body(Index i) { return *bodies_[i]; }
   const Body& body(Index i) const { return *bodies_[i]; }
-  const std::vector<GroundPlane>& planes() const { return planes_; }
+  const std::vector<Obstacle>& obstacles() const { return obstacles_; }
+  std::vector<Obstacle>& obstacles() { return obstacles_; }
+  /// Body i's sphere tree, refit to its positions at the end of the last step (or when added).
+  const SphereTree& sphere_tree(Index i) const { return trees_[i]; }
 
   /// Advances every body by h = settings().time_step. A body whose state would become non-finite
   /// is restored to its state before the step and the status says which.
@@ -75,12 +83,16 @@ class World {
 
   const StepProfile& last_profile() const { return profile_; }
   const std::vector<SolveReport>& last_solves() const { return solves_; }
-  /// Contacts of the last step, one per (body, obstacle) pair that touched.
+  /// Contact events of the last step: one per (body, obstacle) and per (body, other body) pair that
+  /// touched (stage begin or persist), and one with stage end for each pair that stopped touching.
   const std::vector<ContactEvent>& contacts() const { return contacts_; }
+  /// The node-level body–body contacts of the last step, with their impulses.
+  const std::vector<BodyContact>& body_contacts() const { return body_contacts_; }
   Real time() const { return time_; }
   long steps() const { return steps_; }
 
-  /// Deepest penetration of body i into any obstacle at its current positions, m.
+  /// Deepest penetration of body i's surface into any obstacle or other body at the positions of
+  /// the last step's end (or when added), m.
   Real penetration(Index i) const;
   /// Total energy: kinetic + elastic + gravitational potential, J.
   Real total_energy() const;
@@ -89,12 +101,24 @@ class World {
   WorldSettings settings_;
   std::unique_ptr<Executor> executor_;
   std::vector<std::unique_ptr<Body>> bodies_;
-  std::vector<GroundPlane> planes_;
+  std::vector<Obstacle> obstacles_;
+  std::vector<SphereTree> trees_;
+  std::vector<Pose> pose_now_, pose_next_;  // obstacles' poses at t and t + h of this step
 
-  /// Starts body b's contact set: nodes whose positions x + h v_new cross a plane.
+  /// Starts body b's contact set: nodes whose motion over the step reaches an obstacle.
   void find_contacts(Index b, Real h);
-  /// Adds the nodes v_new now drives into a plane (not released ones); true if any was added.
+  /// Adds the nodes v_new now drives into an obstacle (not released ones); true if any was added.
   bool add_new_contacts(Index b, Real h);
+  /// Contact of body b's node i with obstacle o over the step at its current v_new (see obstacle_contact).
+  std::optional<ObstacleContact> node_contact(Index b, Index o, Index i, Real h, Real skin = -1) const;
+  /// Obstacles body b can reach in this step (bounding spheres of both, grown by their motion).
+  std::vector<Index> reachable_obstacles(Index b, Real h) const;
+  /// Contacts between bodies: broad, mid and narrow phase, momentum-conserving response.
+  void collide_bodies(Real h);
+  /// Last resort after the body–body response: nodes it pushed into an obstacle land on it.
+  void land_on_obstacles(Index b, Real h);
+  /// Contact events from the hits and body contacts, with stages against last step's pairs.
+  void collect_events();
   VelocityConstraints contact_constraints(Index b) const;
   /// Phase 6 for body b: corrects the contact set of the solve (adds crossings, releases pulling
   /// contacts, re-solves), then Coulomb friction, restitution and the contact events.
@@ -103,11 +127,12 @@ class World {
   // Per-body scratch, reused between steps.
   struct Scratch {
     VecX f_ext, f_control, f_momentum, f_in, rhs, v_new, v_keep, x_prev, v_prev;
-    std::vector<ContactEvent> contacts;
+    std::vector<Real> impulse;    // normal impulse of each hit, N·s
     struct Hit {
-      PlaneContact contact;
-      Index plane;
+      ObstacleContact contact;
+      Index obstacle;
     };
+    std::vector<Index> near;      // obstacles the body can reach this step
     std::vector<Hit> hits;        // the contact constraints of this step
     std::vector<Index> slot;      // per node: index into hits, or −1
     std::vector<char> released;   // per node: released within this step
@@ -115,6 +140,8 @@ class World {
   std::vector<Scratch> scratch_;
   std::vector<SolveReport> solves_;
   std::vector<ContactEvent> contacts_;
+  std::vector<BodyContact> body_contacts_;
+  std::vector<std::pair<Index, std::string>> touching_;  // (body, obstacle/body name) pairs in contact last step
   StepProfile profile_;
   Real time_ = 0;
   long steps_ = 0;

@@ -1,0 +1,75 @@
+// Contact between deformable bodies (DESIGN §5): broad phase over bodies, sphere tree against
+// sphere tree, narrow phase surface node against the other body's surface triangles, and a
+// momentum-conserving velocity-level response.
+//
+// Narrow phase (swept): a node and a triangle move over the step with their velocities; relative
+// to the triangle (which moves with the mean of its nodes' velocities) the node travels a segment.
+// The node is in contact if that segment reaches the triangle's plane inside the triangle within
+// the step, or if the node already lies just behind it; of all candidate triangles the earliest
+// crossing wins (then the shallowest). Two balls closing at 40 m/s at h = 1/60 travel 0.67 m per
+// step relative to each other: the swept test finds the faces they meet, not the far side.
+//
+// Response: the node and the point of the triangle it hits (barycentric weights w) receive equal
+// and opposite impulses along the triangle normal, sized by the effective mass
+// 1/m_eff = 1/m_node + Σ wₖ²/mₖ so that the relative normal velocity lands the node on the
+// triangle (gap + h vₙ ≥ 0). Projected Gauss–Seidel over all contacts, accumulated impulses ≥ 0,
+// then Coulomb friction bounded by μ times the normal impulse. Every impulse has its opposite, so
+// the total linear momentum of the bodies is unchanged (pinned nodes are immovable and excepted).
+#pragma once
+
+#include <vector>
+
+#include "toonfem/collide/contact_event.hpp"
+#include "toonfem/collide/sphere_tree.hpp"
+#include "toonfem/math/types.hpp"
+
+namespace toonfem {
+
+struct BodyContactSettings {
+  bool enabled = true;
+  Real friction = 0.3;             ///< Coulomb μ between bodies
+  Real restitution = 0;            ///< per-node restitution in [0, 1] (bodies bounce elastically anyway)
+  int iterations = 12;             ///< projected Gauss–Seidel sweeps
+  Real max_separation_speed = 2;   ///< m/s: cap on the speed that pushes penetrated nodes apart
+  Real skin = 1e-4;                ///< m: nodes this close stay in contact
+};
+
+Status validate(const BodyContactSettings& settings);
+
+/// What the contact code needs of a body: positions at the start of the step, the velocities the
+/// step will integrate (changed in place), masses, pinned nodes and its refit sphere tree.
+struct ContactBody {
+  const VecX* x = nullptr;
+  VecX* v = nullptr;        ///< v(n+1) used for positions
+  VecX* v_keep = nullptr;   ///< the velocity kept for the next step (receives the same impulses)
+  const VecX* mass = nullptr;
+  const std::vector<char>* fixed = nullptr;
+  const SphereTree* tree = nullptr;
+};
+
+/// Node `node` of body a against the point Σ wₖ x[tri[k]] of body b's surface.
+struct BodyContact {
+  Index body_a = -1, node = -1, body_b = -1;
+  Tri triangle{};
+  Vec3 weights = Vec3::Zero();
+  Vec3 normal = Vec3::UnitY();  ///< unit, out of body b
+  Real gap = 0;                 ///< normal distance at the start of the step (< 0: penetrating), m
+  Real toi = 0;                 ///< fraction of the step at which the node reaches the surface
+  Real approach = 0;            ///< relative normal speed towards b before the response, m/s
+  Real impulse = 0;             ///< accumulated normal impulse, N·s
+};
+
+/// Pairs of bodies whose root spheres, grown by how far each moves in the step, overlap
+/// (sweep and prune along x). margins[i] = h · (largest node speed of body i) + skin.
+std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& margins);
+
+/// Contacts of body a's surface nodes against body b's surface triangles over a step of h.
+void find_body_contacts(Index a, const ContactBody& A, Real margin_a, Index b, const ContactBody& B, Real margin_b,
+                        Real h, const BodyContactSettings& settings, std::vector<BodyContact>& out);
+
+/// Projected Gauss–Seidel response of all contacts (in order; deterministic), then friction and
+/// restitution. Impulses are stored in the contacts.
+void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<ContactBody>& bodies, Real h,
+                           const BodyContactSettings& settings);
+
+}  // namespace toonfem

@@ -1,0 +1,183 @@
+#include "toonfem/collide/body_contact.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "toonfem/collide/geometry.hpp"
+
+namespace toonfem {
+
+Status validate(const BodyContactSettings& s) {
+  if (!(s.friction >= 0) || !std::isfinite(s.friction)) return Error{"friction must be ≥ 0", "", 0, "friction"};
+  if (!(s.restitution >= 0 && s.restitution <= 1)) return Error{"restitution must be in [0, 1]", "", 0, "restitution"};
+  if (s.iterations < 1 || s.iterations > 1000) return Error{"iterations must be between 1 and 1000", "", 0, "iterations"};
+  if (!(s.max_separation_speed > 0) || !std::isfinite(s.max_separation_speed))
+    return Error{"max_separation_speed must be positive", "", 0, "max_separation_speed"};
+  if (!(s.skin >= 0) || !std::isfinite(s.skin)) return Error{"skin must be ≥ 0", "", 0, "skin"};
+  return Ok{};
+}
+
+std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& margins) {
+  const Index n = static_cast<Index>(roots.size());
+  std::vector<Index> order(n);
+  for (Index i = 0; i < n; ++i) order[i] = i;
+  const auto lo = [&](Index i) { return roots[i].center.x() - roots[i].radius - margins[i]; };
+  const auto hi = [&](Index i) { return roots[i].center.x() + roots[i].radius + margins[i]; };
+  std::sort(order.begin(), order.end(), [&](Index a, Index b) { return lo(a) < lo(b) || (lo(a) == lo(b) && a < b); });
+  std::vector<std::pair<Index, Index>> pairs;
+  for (Index k = 0; k < n; ++k) {
+    const Index i = order[k];
+    for (Index m = k + 1; m < n && lo(order[m]) <= hi(i); ++m) {
+      const Index j = order[m];
+      const Real r = roots[i].radius + margins[i] + roots[j].radius + margins[j];
+      if ((roots[i].center - roots[j].center).squaredNorm() <= r * r) pairs.push_back({std::min(i, j), std::max(i, j)});
+    }
+  }
+  std::sort(pairs.begin(), pairs.end());
+  return pairs;
+}
+
+void find_body_contacts(Index a, const ContactBody& A, Real margin_a, Index b, const ContactBody& B, Real margin_b,
+                        Real h, const BodyContactSettings& settings, std::vector<BodyContact>& out) {
+  const VecX& xa = *A.x;
+  const VecX& va = *A.v;
+  const VecX& xb = *B.x;
+  const VecX& vb = *B.v;
+  const std::size_t first = out.size();
+  SphereTree::for_each_leaf_pair(*A.tree, margin_a, *B.tree, margin_b, [&](Index la, Index lb) {
+    const Sphere& sb = B.tree->sphere(lb);
+    const Real reach = sb.radius + margin_a + margin_b;
+    const Real depth_limit = std::max(sb.radius, 4 * settings.skin);  // how far behind a face still counts as touching it
+    const Index* tris = B.tree->leaf_triangles(lb);
+    const Index n_tris = B.tree->nodes()[lb].count;
+    for (Index i : A.tree->leaf_vertices(la)) {
+      const Vec3 p0 = node(xa, i);
+      if ((p0 - sb.center).squaredNorm() > reach * reach) continue;
+      for (Index k = 0; k < n_tris; ++k) {
+        const Tri& tri = B.tree->triangles()[tris[k]];
+        const Vec3 P0 = node(xb, tri[0]), P1 = node(xb, tri[1]), P2 = node(xb, tri[2]);
+        const Vec3 n = triangle_normal(P0, P1, P2);
+        if (n.isZero(0)) continue;
+        const Vec3 d = h * (Vec3(node(va, i)) - (node(vb, tri[0]) + node(vb, tri[1]) + node(vb, tri[2])) / 3);
+        const Real s0 = n.dot(p0 - P0);
+        const Real nd = n.dot(d);
+        if (s0 + nd >= settings.skin && s0 >= settings.skin) continue;  // ends in front, and starts in front
+        if (s0 < -depth_limit) continue;                                 // far behind: another part of b
+        Real toi = 0;
+        Vec3 q = p0 - s0 * n;  // behind (or touching): its projection onto the face
+        if (s0 > 0 && nd < 0) {
+          toi = std::min<Real>(1, s0 / -nd);
+          q = p0 + toi * d - (s0 + toi * nd) * n;
+        }
+        Vec3 w = barycentric(q, P0, P1, P2);
+        constexpr Real kEdge = 1e-3;
+        if (w.minCoeff() < -kEdge) continue;
+        w = w.cwiseMax(0);
+        w /= w.sum();
+        BodyContact c;
+        c.body_a = a;
+        c.node = i;
+        c.body_b = b;
+        c.triangle = tri;
+        c.weights = w;
+        c.normal = n;
+        c.gap = s0;
+        c.toi = toi;
+        out.push_back(c);
+      }
+    }
+  });
+  // One contact per node: the earliest crossing from in front, else the shallowest behind.
+  const auto better = [](const BodyContact& u, const BodyContact& v) {
+    const bool uf = u.gap >= 0, vf = v.gap >= 0;
+    if (uf != vf) return uf;
+    if (uf) return u.toi < v.toi || (u.toi == v.toi && u.gap < v.gap);
+    return u.gap > v.gap;
+  };
+  std::sort(out.begin() + first, out.end(), [&](const BodyContact& u, const BodyContact& v) {
+    return u.node < v.node || (u.node == v.node && better(u, v));
+  });
+  const auto last = std::unique(out.begin() + first, out.end(),
+                                [](const BodyContact& u, const BodyContact& v) { return u.node == v.node; });
+  out.erase(last, out.end());
+}
+
+namespace {
+
+struct Lever {
+  Real inv_a = 0;
+  Vec3 inv_b = Vec3::Zero();  // wₖ / mₖ
+  Real inv_eff = 0;           // 1/m_a + Σ wₖ²/mₖ
+};
+
+Lever lever(const BodyContact& c, const std::vector<ContactBody>& bodies) {
+  const ContactBody& A = bodies[c.body_a];
+  const ContactBody& B = bodies[c.body_b];
+  Lever l;
+  l.inv_a = (*A.fixed)[c.node] ? 0 : 1 / (*A.mass)[c.node];
+  for (int k = 0; k < 3; ++k) l.inv_b[k] = (*B.fixed)[c.triangle[k]] ? 0 : c.weights[k] / (*B.mass)[c.triangle[k]];
+  l.inv_eff = l.inv_a + c.weights.dot(l.inv_b);
+  return l;
+}
+
+Vec3 relative_velocity(const BodyContact& c, const std::vector<ContactBody>& bodies, const VecX& va, const VecX& vb) {
+  (void)bodies;
+  Vec3 v = node(va, c.node);
+  for (int k = 0; k < 3; ++k) v -= c.weights[k] * node(vb, c.triangle[k]);
+  return v;
+}
+
+void apply(const BodyContact& c, const Lever& l, const Vec3& impulse, VecX& va, VecX& vb) {
+  node(va, c.node) += l.inv_a * impulse;
+  for (int k = 0; k < 3; ++k) node(vb, c.triangle[k]) -= l.inv_b[k] * impulse;
+}
+
+}  // namespace
+
+void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<ContactBody>& bodies, Real h,
+                           const BodyContactSettings& s) {
+  std::vector<Lever> levers(contacts.size());
+  for (std::size_t k = 0; k < contacts.size(); ++k) {
+    BodyContact& c = contacts[k];
+    levers[k] = lever(c, bodies);
+    c.approach = -c.normal.dot(relative_velocity(c, bodies, *bodies[c.body_a].v, *bodies[c.body_b].v));
+    c.impulse = 0;
+  }
+  // Normal impulses: land every node on its triangle (gap + h vₙ ≥ 0); penetration from earlier
+  // steps is pushed out at most at max_separation_speed.
+  const auto apply_both = [&](const BodyContact& c, const Lever& l, const Vec3& impulse) {
+    apply(c, l, impulse, *bodies[c.body_a].v, *bodies[c.body_b].v);
+    apply(c, l, impulse, *bodies[c.body_a].v_keep, *bodies[c.body_b].v_keep);
+  };
+  for (int it = 0; it < s.iterations; ++it) {
+    for (std::size_t k = 0; k < contacts.size(); ++k) {
+      BodyContact& c = contacts[k];
+      const Lever& l = levers[k];
+      if (!(l.inv_eff > 0)) continue;
+      const Real target = c.gap >= 0 ? -c.gap / h : std::min(-c.gap / h, s.max_separation_speed);
+      const Real vn = c.normal.dot(relative_velocity(c, bodies, *bodies[c.body_a].v, *bodies[c.body_b].v));
+      const Real total = std::max<Real>(0, c.impulse + (target - vn) / l.inv_eff);
+      const Real delta = total - c.impulse;
+      if (delta == 0) continue;
+      c.impulse = total;
+      apply_both(c, l, delta * c.normal);
+    }
+  }
+  // Coulomb friction on the relative tangential velocity, then restitution (kept velocity only).
+  for (std::size_t k = 0; k < contacts.size(); ++k) {
+    BodyContact& c = contacts[k];
+    const Lever& l = levers[k];
+    if (!(l.inv_eff > 0) || c.impulse <= 0) continue;
+    const Vec3 u = relative_velocity(c, bodies, *bodies[c.body_a].v, *bodies[c.body_b].v);
+    const Vec3 ut = u - c.normal.dot(u) * c.normal;
+    const Real ut_norm = ut.norm();
+    if (ut_norm > 0) {
+      const Real jt = std::min(ut_norm / l.inv_eff, s.friction * c.impulse);
+      apply_both(c, l, -jt * ut / ut_norm);
+    }
+    if (s.restitution > 0 && c.approach > 0)
+      apply(c, l, (s.restitution * c.approach / l.inv_eff) * c.normal, *bodies[c.body_a].v_keep, *bodies[c.body_b].v_keep);
+  }
+}
+
+}  // namespace toonfem
