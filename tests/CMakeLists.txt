@@ -13,6 +13,9 @@ add_executable(toonfem_tests
   control/test_deformation_control.cpp
   control/test_stretch.cpp
   control/test_squash.cpp
+  collide/test_sphere_tree.cpp
+  collide/test_obstacles.cpp
+  collide/test_body_contact.cpp
 )
 find_package(nlohmann_json 3 REQUIRED)
 target_link_libraries(toonfem_tests PRIVATE toonfem::core toonfem::io GTest::gtest nlohmann_json::nlohmann_json)

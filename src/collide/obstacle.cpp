@@ -42,16 +42,13 @@ Result<std::shared_ptr<const TriangleMeshShape>> TriangleMeshShape::create(Matri
 }
 
 TriangleMeshShape::Query TriangleMeshShape::query(const Vec3& q) const {
+  // Signed by the pseudo-normal for open meshes too: the side the triangles face is outside.
   const NearestTriangle nt = tree_.nearest(x_, q, std::numeric_limits<Real>::infinity());
   const Vec3 pseudo = tree_.pseudo_normal(x_, nt.triangle, nt.feature);
   const Vec3 diff = q - nt.point;
   const Real d = diff.norm();
-  if (closed()) {
-    const Real sign = diff.dot(pseudo) < 0 ? -1 : 1;
-    return {sign * d, nt.point, d > 1e-12 ? Vec3(sign * diff / d) : pseudo};
-  }
-  // Two-sided: the normal points to q's side.
-  return {d, nt.point, d > 1e-12 ? Vec3(diff / d) : pseudo};
+  const Real sign = diff.dot(pseudo) < 0 ? -1 : 1;
+  return {sign * d, nt.point, d > 1e-12 ? Vec3(sign * diff / d) : pseudo};
 }
 
 // ---- poses, validation ----------------------------------------------------------------------

@@ -38,9 +38,9 @@ struct CapsuleShape {
   Real radius = 0.1;                          ///< m
 };
 
-/// A static triangle mesh with its own sphere tree. Closed meshes (every edge shared by two
-/// triangles) have an inside, found with angle-weighted pseudo-normals (Bærentzen & Aanæs 2005);
-/// open ones (terrain) are two-sided surfaces.
+/// A static triangle mesh with its own sphere tree. The side its triangles face (counter-clockwise
+/// winding) is outside, found with angle-weighted pseudo-normals (Bærentzen & Aanæs 2005): a closed
+/// mesh is a solid, an open one (terrain, a ramp) a one-sided surface whose back is solid.
 class TriangleMeshShape {
  public:
   static Result<std::shared_ptr<const TriangleMeshShape>> create(Matrix3X vertices, std::vector<Tri> triangles);
@@ -48,7 +48,7 @@ class TriangleMeshShape {
   const std::vector<Tri>& triangles() const { return tree_.triangles(); }
   const SphereTree& tree() const { return tree_; }
   bool closed() const { return tree_.closed(); }
-  /// Signed (closed) or unsigned (open) distance, closest point and normal towards q.
+  /// Signed distance (< 0 behind the surface), closest point and outward normal.
   struct Query {
     Real distance;
     Vec3 point, normal;

@@ -1,0 +1,162 @@
+// Obstacles: distance queries of every shape, kinematic poses, no tunnelling through a thin wall,
+// a ball squeezed between two moving walls, a paddle that swats a ball, a triangle-mesh floor.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "test_util.hpp"
+#include "toonfem/collide/obstacle.hpp"
+#include "toonfem/mesh/primitives.hpp"
+
+namespace toonfem {
+namespace {
+
+using test::kAllSolvers;
+
+TEST(Obstacles, ShapeDistancesAreExact) {
+  const BoxShape box{Vec3(1, 0.5, 0.25)};
+  EXPECT_NEAR(closest_surface_point(box, Vec3(2, 0, 0)).distance, 1, 1e-15);
+  EXPECT_NEAR(closest_surface_point(box, Vec3(2, 1.5, 0)).distance, std::sqrt(2.0), 1e-15);
+  const SurfacePoint in = closest_surface_point(box, Vec3(0.1, 0, 0.2));
+  EXPECT_NEAR(in.distance, -0.05, 1e-15);
+  EXPECT_TRUE(in.normal.isApprox(Vec3::UnitZ()));
+  EXPECT_NEAR(closest_surface_point(SphereShape{0.5}, Vec3(0, 0, 2)).distance, 1.5, 1e-15);
+  const CapsuleShape cap{Vec3(0, 0, 0), Vec3(0, 2, 0), 0.25};
+  EXPECT_NEAR(closest_surface_point(cap, Vec3(1, 1, 0)).distance, 0.75, 1e-15);
+  EXPECT_NEAR(closest_surface_point(cap, Vec3(0, 3, 0)).distance, 0.75, 1e-15);
+  EXPECT_NEAR(closest_surface_point(PlaneShape{Vec3::UnitY(), 1}, Vec3(5, 3, 2)).distance, 2, 1e-15);
+}
+
+TEST(Obstacles, AClosedTriangleMeshAgreesWithTheBoxItBounds) {
+  // The boundary of a tet box is a closed triangle mesh of the same box: signed distances agree.
+  const TetMesh tets = make_box_mesh(Vec3(2, 1, 0.5), 400).value();
+  auto mesh = TriangleMeshShape::create(tets.nodes, tets.boundary);
+  ASSERT_TRUE(mesh) << mesh.error().message();
+  ASSERT_TRUE((*mesh)->closed());
+  const BoxShape box{Vec3(1, 0.5, 0.25)};
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<Real> u(-1.5, 1.5);
+  for (int k = 0; k < 500; ++k) {
+    const Vec3 q(u(rng), u(rng) * 0.7, u(rng) * 0.5);
+    const Real expect = closest_surface_point(box, q).distance;
+    EXPECT_NEAR(closest_surface_point(ObstacleShape(*mesh), q).distance, expect, 1e-9) << q.transpose();
+  }
+}
+
+TEST(Obstacles, KinematicPosesFollowVelocitiesAndKeyframes) {
+  Obstacle o;
+  o.shape = BoxShape{};
+  o.pose.position = Vec3(1, 0, 0);
+  o.motion.velocity = Vec3(0, 2, 0);
+  o.motion.angular_velocity = Vec3(0, 0, M_PI);
+  const Pose p = o.pose_at(0.5);
+  EXPECT_TRUE(p.position.isApprox(Vec3(1, 1, 0)));
+  EXPECT_TRUE((p.rotation * Vec3::UnitX()).isApprox(Vec3::UnitY(), 1e-12));
+  Obstacle k;
+  k.motion.keyframes = {{0, Vec3::Zero(), Mat3::Identity()}, {1, Vec3(2, 0, 0), rotation_from_euler_deg(Vec3(0, 90, 0))}};
+  EXPECT_TRUE(k.pose_at(-1).position.isZero());
+  EXPECT_TRUE(k.pose_at(0.25).position.isApprox(Vec3(0.5, 0, 0)));
+  EXPECT_TRUE(k.pose_at(0.5).rotation.isApprox(rotation_from_euler_deg(Vec3(0, 45, 0)), 1e-12));
+  EXPECT_TRUE(k.pose_at(3).position.isApprox(Vec3(2, 0, 0)));
+  k.motion.keyframes[1].t = 0;
+  EXPECT_FALSE(validate(k));
+}
+
+class ObstacleSolvers : public ::testing::TestWithParam<SolverKind> {};
+
+TEST_P(ObstacleSolvers, ABallAt30MetresPerSecondDoesNotPassThroughAThinWall) {
+  World world(WorldSettings{Vec3::Zero(), 1.0 / 60});
+  Obstacle wall;
+  wall.name = "wall";
+  wall.shape = BoxShape{Vec3(0.025, 2, 2)};  // 5 cm thick
+  wall.pose.position = Vec3(1, 0, 0);
+  world.add_obstacle(wall);
+  Body& ball = world.add_body("ball", test::sphere_model(0.25, 320), SolverSettings{GetParam()});
+  ball.place(Mat3::Identity(), Vec3(0, 0.1, 0.05));
+  ball.set_rigid_velocity(Vec3(30, 0, 0), Vec3::Zero());
+  bool hit = false;
+  for (int n = 0; n < 60; ++n) {
+    ASSERT_FALSE(world.step().failed());
+    for (Index i = 0; i < ball.num_nodes(); ++i) ASSERT_LT(node(ball.x, i).x(), 0.975 + 1e-6) << "node " << i << " step " << n;
+    for (const ContactEvent& ev : world.contacts()) hit = hit || ev.obstacle == "wall";
+  }
+  EXPECT_TRUE(hit);
+  EXPECT_LT(ball.com_velocity().x(), 1.0);  // stopped (and bounced back elastically by its own stiffness)
+  EXPECT_TRUE(ball.finite());
+}
+
+TEST_P(ObstacleSolvers, ABallSqueezedBetweenTwoKinematicWallsFlattensAndIsReleased) {
+  World world(WorldSettings{Vec3::Zero(), 1.0 / 60});
+  const Real r = 0.5;
+  for (Real side : {-1.0, 1.0}) {
+    Obstacle wall;
+    wall.name = side < 0 ? "left" : "right";
+    wall.shape = BoxShape{Vec3(0.1, 1, 1)};
+    const Vec3 open(side * (r + 0.1 + 0.01), 0, 0), closed(side * (0.3 + 0.1), 0, 0);
+    wall.motion.keyframes = {{0, open, Mat3::Identity()}, {0.5, closed, Mat3::Identity()}, {1.0, closed, Mat3::Identity()},
+                             {1.5, open, Mat3::Identity()}};
+    world.add_obstacle(wall);
+  }
+  Material m;
+  m.young_modulus = 1e5;
+  Body& ball = world.add_body("ball", test::sphere_model(r, 560, m), SolverSettings{GetParam()});
+  Real min_width = 1e9;
+  bool both_at_once = false;
+  for (int n = 0; n < 180; ++n) {
+    ASSERT_FALSE(world.step().failed());
+    ASSERT_TRUE(ball.finite());
+    int walls = 0;
+    for (const ContactEvent& ev : world.contacts()) walls += ev.stage != ContactStage::end;
+    both_at_once = both_at_once || walls == 2;
+    min_width = std::min(min_width, ball.bounds().sizes().x());
+    ASSERT_LT(ball.kinetic_energy(), 1e3);
+    ASSERT_LT(world.penetration(0), 0.01);
+  }
+  EXPECT_TRUE(both_at_once);
+  EXPECT_LT(min_width, 0.85 * 2 * r);     // flattened to about 0.8 (walls 0.6 m apart + compliance)
+  EXPECT_GT(ball.bounds().sizes().x(), 0.95 * 2 * r);  // back to round once released
+  EXPECT_LT(ball.com_velocity().norm(), 0.5);
+}
+
+TEST_P(ObstacleSolvers, AKinematicPaddleSwatsABall) {
+  World world(WorldSettings{Vec3::Zero(), 1.0 / 60});
+  Obstacle paddle;
+  paddle.name = "paddle";
+  paddle.shape = BoxShape{Vec3(0.05, 0.6, 0.6)};
+  paddle.pose.position = Vec3(-0.7, 0, 0);
+  paddle.motion.velocity = Vec3(3, 0, 0);
+  world.add_obstacle(paddle);
+  Body& ball = world.add_body("ball", test::sphere_model(0.25, 320), SolverSettings{GetParam()});
+  for (int n = 0; n < 60; ++n) ASSERT_FALSE(world.step().failed());
+  EXPECT_GT(ball.com_velocity().x(), 2.9);  // at least the paddle's speed
+  EXPECT_LT(world.penetration(0), 1e-3);
+}
+
+TEST_P(ObstacleSolvers, ABallRestsOnATriangleMeshFloorAsOnTheGroundPlane) {
+  // The same drop on an open two-triangle mesh and on the plane it spans ends in the same place.
+  Matrix3X v(3, 4);
+  v << -2, 2, 2, -2, 0, 0, 0, 0, -2, -2, 2, 2;
+  auto mesh = TriangleMeshShape::create(v, {Tri{0, 3, 2}, Tri{0, 2, 1}});
+  ASSERT_TRUE(mesh);
+  EXPECT_FALSE((*mesh)->closed());
+  Vec3 rest[2];
+  for (int use_mesh = 0; use_mesh < 2; ++use_mesh) {
+    World world;
+    Obstacle floor = make_obstacle(GroundPlane{});
+    if (use_mesh) floor.shape = *mesh;
+    world.add_obstacle(floor);
+    Body& ball = world.add_body("ball", test::sphere_model(0.25, 320), SolverSettings{GetParam()});
+    ball.place(Mat3::Identity(), Vec3(0, 0.6, 0));
+    for (int n = 0; n < 300; ++n) ASSERT_FALSE(world.step().failed());
+    EXPECT_LT(world.penetration(0), 1e-3);
+    EXPECT_LT(ball.com_velocity().norm(), 0.05);
+    rest[use_mesh] = ball.center_of_mass();
+  }
+  EXPECT_LT((rest[0] - rest[1]).norm(), 1e-4);  // the mesh's touch tolerance is 1e-6 m per contact
+}
+
+INSTANTIATE_TEST_SUITE_P(Solvers, ObstacleSolvers, ::testing::ValuesIn(kAllSolvers),
+                         [](const auto& info) { return std::string(to_string(info.param)); });
+
+}  // namespace
+}  // namespace toonfem
