@@ -11,6 +11,7 @@ Status validate(const BodyContactSettings& s) {
   if (!(s.friction >= 0) || !std::isfinite(s.friction)) return Error{"friction must be ≥ 0", "", 0, "friction"};
   if (!(s.restitution >= 0 && s.restitution <= 1)) return Error{"restitution must be in [0, 1]", "", 0, "restitution"};
   if (s.iterations < 1 || s.iterations > 1000) return Error{"iterations must be between 1 and 1000", "", 0, "iterations"};
+  if (s.solve_rounds < 0 || s.solve_rounds > 100) return Error{"solve_rounds must be between 0 and 100", "", 0, "solve_rounds"};
   if (!(s.max_separation_speed > 0) || !std::isfinite(s.max_separation_speed))
     return Error{"max_separation_speed must be positive", "", 0, "max_separation_speed"};
   if (!(s.skin >= 0) || !std::isfinite(s.skin)) return Error{"skin must be ≥ 0", "", 0, "skin"};
@@ -120,8 +121,7 @@ Lever lever(const BodyContact& c, const std::vector<ContactBody>& bodies) {
   return l;
 }
 
-Vec3 relative_velocity(const BodyContact& c, const std::vector<ContactBody>& bodies, const VecX& va, const VecX& vb) {
-  (void)bodies;
+Vec3 relative_velocity(const BodyContact& c, const VecX& va, const VecX& vb) {
   Vec3 v = node(va, c.node);
   for (int k = 0; k < 3; ++k) v -= c.weights[k] * node(vb, c.triangle[k]);
   return v;
@@ -134,14 +134,28 @@ void apply(const BodyContact& c, const Lever& l, const Vec3& impulse, VecX& va, 
 
 }  // namespace
 
+Vec3 relative_velocity(const BodyContact& c, const std::vector<ContactBody>& bodies) {
+  return relative_velocity(c, *bodies[c.body_a].v, *bodies[c.body_b].v);
+}
+
+Real relative_normal_velocity(const BodyContact& c, const std::vector<ContactBody>& bodies) {
+  return c.normal.dot(relative_velocity(c, *bodies[c.body_a].v, *bodies[c.body_b].v));
+}
+
+Real contact_target(const BodyContact& c, Real h, const BodyContactSettings& s) {
+  return c.gap >= 0 ? -c.gap / h : std::min(-c.gap / h, s.max_separation_speed);
+}
+
+Real inverse_effective_mass(const BodyContact& c, const std::vector<ContactBody>& bodies) {
+  return lever(c, bodies).inv_eff;
+}
+
 void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<ContactBody>& bodies, Real h,
                            const BodyContactSettings& s) {
   std::vector<Lever> levers(contacts.size());
   for (std::size_t k = 0; k < contacts.size(); ++k) {
     BodyContact& c = contacts[k];
     levers[k] = lever(c, bodies);
-    c.approach = -c.normal.dot(relative_velocity(c, bodies, *bodies[c.body_a].v, *bodies[c.body_b].v));
-    c.impulse = 0;
   }
   // Normal impulses: land every node on its triangle (gap + h vₙ ≥ 0); penetration from earlier
   // steps is pushed out at most at max_separation_speed.
@@ -154,8 +168,8 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
       BodyContact& c = contacts[k];
       const Lever& l = levers[k];
       if (!(l.inv_eff > 0)) continue;
-      const Real target = c.gap >= 0 ? -c.gap / h : std::min(-c.gap / h, s.max_separation_speed);
-      const Real vn = c.normal.dot(relative_velocity(c, bodies, *bodies[c.body_a].v, *bodies[c.body_b].v));
+      const Real target = contact_target(c, h, s);
+      const Real vn = relative_normal_velocity(c, bodies);
       const Real total = std::max<Real>(0, c.impulse + (target - vn) / l.inv_eff);
       const Real delta = total - c.impulse;
       if (delta == 0) continue;
@@ -168,11 +182,12 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
     BodyContact& c = contacts[k];
     const Lever& l = levers[k];
     if (!(l.inv_eff > 0) || c.impulse <= 0) continue;
-    const Vec3 u = relative_velocity(c, bodies, *bodies[c.body_a].v, *bodies[c.body_b].v);
+    const Vec3 u = relative_velocity(c, *bodies[c.body_a].v, *bodies[c.body_b].v);
     const Vec3 ut = u - c.normal.dot(u) * c.normal;
     const Real ut_norm = ut.norm();
     if (ut_norm > 0) {
-      const Real jt = std::min(ut_norm / l.inv_eff, s.friction * c.impulse);
+      // What the solves applied (c.friction) already uses part of the cone.
+      const Real jt = std::min(ut_norm / l.inv_eff, std::max<Real>(0, s.friction * c.impulse - c.friction.norm()));
       apply_both(c, l, -jt * ut / ut_norm);
     }
     if (s.restitution > 0 && c.approach > 0)

@@ -181,7 +181,7 @@ StepStatus World::step() {
   {  // 6. collision over the step: obstacle contacts become constraints of a re-solve (per body),
      //    then contacts between bodies get momentum-conserving impulses, then the events
     PhaseTimer timer(prof.collision_ms);
-    executor_->parallel_for(nb, [&](Index b) { respond_to_contacts(b, h); });
+    executor_->parallel_for(nb, [&](Index b) { solve_obstacle_contacts(b, h); });
     collide_bodies(h);
     collect_events();
   }
@@ -321,13 +321,14 @@ VelocityConstraints World::contact_constraints(Index b) const {
   return c;
 }
 
-void World::respond_to_contacts(Index b, Real h) {
+void World::solve_obstacle_contacts(Index b, Real h) {
   Body& body = *bodies_[b];
   Scratch& s = scratch_[b];
   auto& hits = s.hits;
   auto& slot = s.slot;
   std::vector<Real> impulse;
   VecX Gv;
+  s.landed.assign(body.num_nodes(), 0);
   // Active set: a contact whose normal impulse pulls (adhesion) is released and not taken back
   // within the step, which rules out cycling; every node the new solution drives into an obstacle
   // is added; solve again while the set changes (a few passes at most).
@@ -368,7 +369,6 @@ void World::respond_to_contacts(Index b, Real h) {
     impulse.resize(kept);
     if (!need_solve) break;
   }
-  impulse.resize(hits.size(), 0);
   // Whatever the passes left crossing an obstacle lands on it (position correction, no bounce).
   for (Index o : s.near)
     for (Index i = 0; i < body.num_nodes(); ++i) {
@@ -376,14 +376,29 @@ void World::respond_to_contacts(Index b, Real h) {
       const auto c = node_contact(b, o, i, h);
       if (!c) continue;
       node(s.v_new, i) += (c->landing - c->normal.dot(node(s.v_new, i))) * c->normal;
+      s.landed[i] = 1;  // moved after the solve: no impulse of the solve to read
       if (slot[i] < 0) {
         slot[i] = static_cast<Index>(hits.size());
         hits.push_back({*c, o});
-        impulse.push_back(0);
       }
     }
+}
+
+void World::apply_obstacle_friction(Index b) {
+  Body& body = *bodies_[b];
+  Scratch& s = scratch_[b];
+  const auto& hits = s.hits;
   s.v_keep = s.v_new;
-  s.impulse = impulse;
+  s.impulse.assign(hits.size(), 0);
+  if (hits.empty()) return;
+  // The normal impulse of each contact: G v = rhs + λ n on a constrained node.
+  VecX Gv;
+  body.solver().apply_system(s.v_new, Gv);
+  for (std::size_t k = 0; k < hits.size(); ++k) {
+    const Index i = hits[k].contact.node;
+    if (!s.landed[i]) s.impulse[k] = std::max<Real>(0, hits[k].contact.normal.dot(Vec3(node(Gv, i) - node(s.rhs, i))));
+  }
+  const std::vector<Real>& impulse = s.impulse;
   // Coulomb friction on the velocity relative to the obstacle, bounded by μ λ / m; the kept
   // velocity leaves with the obstacle's normal velocity plus e times the approach (bounce).
   for (std::size_t k = 0; k < hits.size(); ++k) {
@@ -405,8 +420,10 @@ void World::respond_to_contacts(Index b, Real h) {
 
 void World::collide_bodies(Real h) {
   body_contacts_.clear();
+  if (num_bodies() < 2) warm_impulse_.clear();
   const Index nb = num_bodies();
-  if (!settings_.body_contact.enabled || nb < 2) return;
+  const auto finish_obstacles = [&] { executor_->parallel_for(nb, [&](Index b) { apply_obstacle_friction(b); }); };
+  if (!settings_.body_contact.enabled || nb < 2) return finish_obstacles();
   std::vector<Sphere> roots(nb);
   std::vector<Real> margins(nb);
   std::vector<ContactBody> view(nb);
@@ -426,7 +443,7 @@ void World::collide_bodies(Real h) {
     margins[b] = h * vmax + settings_.body_contact.skin;
   }
   const auto pairs = broad_phase(roots, margins);
-  // Narrow phase per pair in parallel (each writes its own list), response serially in pair order.
+  // Narrow phase per pair in parallel (each writes its own list), response in pair order.
   std::vector<std::vector<BodyContact>> found(pairs.size());
   executor_->parallel_for(static_cast<Index>(pairs.size()), [&](Index k) {
     const auto [a, b] = pairs[k];
@@ -434,9 +451,121 @@ void World::collide_bodies(Real h) {
     find_body_contacts(b, view[b], margins[b], a, view[a], margins[a], h, settings_.body_contact, found[k]);
   });
   for (auto& f : found) body_contacts_.insert(body_contacts_.end(), f.begin(), f.end());
-  if (body_contacts_.empty()) return;
-  resolve_body_contacts(body_contacts_, view, h, settings_.body_contact);
+  if (body_contacts_.empty()) return finish_obstacles();
+  auto& contacts = body_contacts_;
+  for (BodyContact& c : contacts) c.approach = -relative_normal_velocity(c, view);
+
+  // Contact impulses inside the implicit solves: equal and opposite impulses enter the two bodies'
+  // right-hand sides, so the whole of each body responds in this step (a node-only impulse stops
+  // the surface while the rest of a fast body flies on through it). Each contact's impulse starts
+  // from last step's (persisting contacts) and is corrected by the velocity it still lacks over
+  // its pair's compliance (relative normal velocity per unit impulse of every contact of the
+  // pair): first the rigid estimate N (1/M_a + 1/M_b), then the pair's measured response
+  // (a secant on the pair's collective mode), bounded by the rigid and the free-node values.
+  std::vector<char> involved(nb, 0);
+  for (const BodyContact& c : contacts) involved[c.body_a] = involved[c.body_b] = 1;
+  std::vector<Index> bodies;
+  for (Index b = 0; b < nb; ++b)
+    if (involved[b]) {
+      bodies.push_back(b);
+      scratch_[b].rhs_free = scratch_[b].rhs;
+    }
+  const std::size_t nc = contacts.size();
+  struct PairState {
+    Real compliance = 0, rigid = 0, free_node = 0;
+    int contacts = 0;
+  };
+  std::map<std::pair<Index, Index>, PairState> pair_state;
+  const auto pair_of = [](const BodyContact& c) { return std::pair{std::min(c.body_a, c.body_b), std::max(c.body_a, c.body_b)}; };
+  const auto inverse_mass = [&](Index b) { return bodies_[b]->has_pinned_nodes() ? 0.0 : 1.0 / bodies_[b]->rest().total_mass; };
+  for (BodyContact& c : contacts) {
+    PairState& ps = pair_state[pair_of(c)];
+    ++ps.contacts;
+    ps.free_node += inverse_effective_mass(c, view);
+    const auto warm = warm_impulse_.find({c.body_a, c.node, c.body_b});
+    if (warm != warm_impulse_.end()) {
+      c.impulse = warm->second.first;
+      c.friction = warm->second.second - c.normal.dot(warm->second.second) * c.normal;  // tangential to today's normal
+    }
+  }
+  for (auto& [key, ps] : pair_state) {
+    ps.free_node /= ps.contacts;
+    ps.rigid = ps.contacts * (inverse_mass(key.first) + inverse_mass(key.second));
+    const auto last = pair_compliance_.find(key);
+    ps.compliance = last != pair_compliance_.end() ? last->second : ps.rigid;
+    ps.compliance = std::clamp(ps.compliance, std::min(ps.rigid, ps.free_node), ps.free_node);
+  }
+  std::vector<Real> need(nc), vn(nc), delta(nc);
+  const auto apply_impulses = [&] {
+    for (Index b : bodies) scratch_[b].rhs = scratch_[b].rhs_free;
+    for (const BodyContact& c : contacts) {
+      const Vec3 J = c.impulse * c.normal + c.friction;
+      node(scratch_[c.body_a].rhs, c.node) += J;
+      for (int j = 0; j < 3; ++j) node(scratch_[c.body_b].rhs, c.triangle[j]) -= c.weights[j] * J;
+    }
+    executor_->parallel_for(static_cast<Index>(bodies.size()), [&](Index k) { resolve_with_contact_impulses(bodies[k], h); });
+  };
+  const auto measure = [&] {
+    Real worst = 0;
+    for (std::size_t k = 0; k < nc; ++k) {
+      vn[k] = relative_normal_velocity(contacts[k], view);
+      need[k] = contact_target(contacts[k], h, settings_.body_contact) - vn[k];
+      if (need[k] > 0 || contacts[k].impulse > 0) worst = std::max(worst, std::abs(need[k]));
+    }
+    return worst;
+  };
+  if (std::any_of(contacts.begin(), contacts.end(), [](const BodyContact& c) { return c.impulse > 0; })) apply_impulses();
+  constexpr Real kTolerance = 1e-3;  // m/s of relative normal velocity
+  for (int round = 0; round < settings_.body_contact.solve_rounds && measure() > kTolerance; ++round) {
+    for (std::size_t k = 0; k < nc; ++k) {
+      const Real total = std::max<Real>(0, contacts[k].impulse + need[k] / pair_state[pair_of(contacts[k])].compliance);
+      delta[k] = total - contacts[k].impulse;
+      contacts[k].impulse = total;
+      // Coulomb friction inside the solves too: the tangential impulse that would stop the
+      // relative sliding, limited to the friction cone μ J.
+      BodyContact& c = contacts[k];
+      const Vec3 u = relative_velocity(c, view);
+      const Vec3 ut = u - c.normal.dot(u) * c.normal;
+      Vec3 jt = c.friction - ut / pair_state[pair_of(c)].compliance;
+      const Real limit = settings_.body_contact.friction * total;
+      if (jt.norm() > limit) jt *= limit / jt.norm();
+      c.friction = jt;
+    }
+    apply_impulses();
+    std::map<std::pair<Index, Index>, std::pair<Real, Real>> response;  // Σ Δvₙ, Σ ΔJ
+    for (std::size_t k = 0; k < nc; ++k) {
+      auto& r = response[pair_of(contacts[k])];
+      r.first += relative_normal_velocity(contacts[k], view) - vn[k];
+      r.second += delta[k];
+    }
+    for (auto& [key, r] : response) {
+      PairState& ps = pair_state[key];
+      if (std::abs(r.second) > 0 && r.first / r.second > 0)
+        ps.compliance = std::clamp(r.first / r.second, std::min(ps.rigid, ps.free_node), ps.free_node);
+    }
+  }
+  pair_compliance_.clear();
+  for (const auto& [key, ps] : pair_state) pair_compliance_[key] = ps.compliance;
+  finish_obstacles();
+  // What the solves left: node-level projected Gauss–Seidel from the impulses found (lands every
+  // node on its triangle), then friction, then obstacles the impulses pushed nodes into.
+  resolve_body_contacts(contacts, view, h, settings_.body_contact);
   executor_->parallel_for(nb, [&](Index b) { land_on_obstacles(b, h); });
+  warm_impulse_.clear();
+  for (const BodyContact& c : contacts)
+    if (c.impulse > 0) warm_impulse_[{c.body_a, c.node, c.body_b}] = {c.impulse, c.friction};
+}
+
+void World::resolve_with_contact_impulses(Index b, Real h) {
+  Body& body = *bodies_[b];
+  Scratch& s = scratch_[b];
+  for (int pass = 0; pass < 2; ++pass) {
+    const SolveReport r = body.solver().solve(s.rhs, s.v_new, contact_constraints(b));
+    solves_[b].iterations += r.iterations;
+    solves_[b].converged = solves_[b].converged && r.converged;
+    solves_[b].relative_residual = std::max(solves_[b].relative_residual, r.relative_residual);
+    if (!add_new_contacts(b, h)) break;
+  }
 }
 
 void World::land_on_obstacles(Index b, Real h) {
@@ -481,14 +610,14 @@ void World::collect_events() {
   // Body–body: both bodies get an event with the other as the obstacle.
   std::map<std::pair<Index, Index>, ContactEvent> pair_events;
   for (const BodyContact& c : body_contacts_) {
-    if (c.impulse <= 0 && c.gap > 0) continue;  // a candidate that never touched
+    if (c.impulse <= 0) continue;  // a candidate that never pushed
     const Index lo = std::min(c.body_a, c.body_b), hi = std::max(c.body_a, c.body_b);
     // Normal towards the body `lo`.
     const Vec3 n = c.body_a == lo ? c.normal : Vec3(-c.normal);
     for (const auto& [self, other, sign] : {std::tuple{lo, hi, 1.0}, std::tuple{hi, lo, -1.0}}) {
       ContactEvent& ev = pair_events[{self, other}];
       ev.point += node(bodies_[c.body_a]->x, c.node);
-      ev.normal += sign * n;
+      ev.normal += sign * (c.impulse + 1e-9) * n;  // impulse-weighted: the middle of a patch carries it
       ev.approach_speed = std::max(ev.approach_speed, c.approach);
       ev.impulse += c.impulse;
       ev.max_penetration = std::max(ev.max_penetration, std::max<Real>(0, -c.gap));

@@ -1,0 +1,228 @@
+// Contact between deformable bodies: momentum, fast head-on impacts, a resting stack, a pile of
+// 40 balls in a box, contact events and determinism.
+#include <gtest/gtest.h>
+
+#include "test_util.hpp"
+#include "toonfem/collide/obstacle.hpp"
+
+namespace toonfem {
+namespace {
+
+using test::kAllSolvers;
+
+class BodyContactSolvers : public ::testing::TestWithParam<SolverKind> {
+ protected:
+  SolverSettings solver() const { return SolverSettings{GetParam()}; }
+};
+
+Vec3 total_momentum(const World& w) {
+  Vec3 p = Vec3::Zero();
+  for (Index b = 0; b < w.num_bodies(); ++b) p += w.body(b).linear_momentum();
+  return p;
+}
+
+Real largest_penetration(const World& w) {
+  Real d = 0;
+  for (Index b = 0; b < w.num_bodies(); ++b) d = std::max(d, w.penetration(b));
+  return d;
+}
+
+TEST_P(BodyContactSolvers, AHeadOnCollisionWithoutGravityConservesLinearMomentum) {
+  World world(WorldSettings{Vec3::Zero(), 1.0 / 60});
+  const auto big = test::sphere_model(0.5, 560), small = test::sphere_model(0.3, 320);
+  Body& a = world.add_body("a", big, solver());
+  Body& b = world.add_body("b", small, solver());
+  a.place(Mat3::Identity(), Vec3(-1, 0, 0));
+  b.place(Mat3::Identity(), Vec3(1, 0.1, 0));
+  a.set_rigid_velocity(Vec3(3, 0, 0), Vec3::Zero());
+  b.set_rigid_velocity(Vec3(-4, 0, 0), Vec3::Zero());
+  const Vec3 p0 = total_momentum(world);
+  bool touched = false;
+  for (int n = 0; n < 120; ++n) {
+    ASSERT_FALSE(world.step().failed());
+    touched = touched || !world.body_contacts().empty();
+    ASSERT_LT((total_momentum(world) - p0).norm(), 1e-6 * p0.norm()) << "step " << n;
+  }
+  EXPECT_TRUE(touched);
+  EXPECT_LT(a.com_velocity().x(), b.com_velocity().x());  // separating
+  EXPECT_LT(largest_penetration(world), 0.01 * 0.3);
+}
+
+TEST_P(BodyContactSolvers, TwoBallsAt20MetresPerSecondEachHitAndSeparate) {
+  World world(WorldSettings{Vec3::Zero(), 1.0 / 60});
+  // Rubber balls: at E = 1e5 Pa the elastic wave speed √(E/ρ) is 10 m/s, four times slower than
+  // the 40 m/s closing speed, and no elastic model keeps such jelly balls apart (they merge and
+  // invert); rubber at 1e7 Pa has 100 m/s.
+  Material rubber;
+  rubber.young_modulus = 1e7;
+  const auto model = test::sphere_model(0.25, 320, rubber);
+  Body& a = world.add_body("a", model, solver());
+  Body& b = world.add_body("b", model, solver());
+  a.place(Mat3::Identity(), Vec3(-1.5, 0, 0));
+  b.place(Mat3::Identity(), Vec3(1.5, 0.05, 0));
+  a.set_rigid_velocity(Vec3(20, 0, 0), Vec3::Zero());
+  b.set_rigid_velocity(Vec3(-20, 0, 0), Vec3::Zero());
+  bool touched = false;
+  for (int n = 0; n < 90; ++n) {
+    ASSERT_FALSE(world.step().failed());
+    ASSERT_TRUE(a.finite() && b.finite());
+    touched = touched || !world.body_contacts().empty();
+    // Never through each other: a stays on its side.
+    ASSERT_LT(a.center_of_mass().x(), b.center_of_mass().x()) << "step " << n;
+  }
+  EXPECT_TRUE(touched);
+  EXPECT_LT(a.com_velocity().x(), -1);  // bounced back
+  EXPECT_GT(b.com_velocity().x(), 1);
+  EXPECT_LT(largest_penetration(world), 0.01 * 0.25);
+}
+
+TEST_P(BodyContactSolvers, AStackOfThreeSoftBodiesRestsOnTheGround) {
+  World world;
+  world.add_plane(GroundPlane{});
+  // Soft, but stiff enough to stand: the stack is a free-standing column of height L = 1.2 m and
+  // section a = 0.4 m, whose Euler load π²EI/(4L²), I = a⁴/12, is 365 N at E = 1e5 Pa, below the
+  // 1256 N weight of the two upper boxes — such a stack buckles (every solver topples it). At
+  // E = 1e6 Pa the load is 3650 N, three times the weight.
+  Material m;
+  m.young_modulus = 1e6;
+  const auto cube = test::rest_model(make_box_mesh(Vec3(0.4, 0.4, 0.4), 384), m);
+  std::vector<Body*> stack;
+  for (int k = 0; k < 3; ++k) {
+    Body& b = world.add_body("box" + std::to_string(k), cube, solver());
+    b.place(Mat3::Identity(), Vec3(0.01 * k, 0.2 + 0.41 * k, 0));
+    stack.push_back(&b);
+  }
+  const int steps = 600;  // 10 s at 60 Hz
+  std::vector<Real> lo(3, 1e9), hi(3, -1e9);
+  for (int n = 0; n < steps; ++n) {
+    ASSERT_FALSE(world.step().failed());
+    if (n >= steps / 2)  // after settling: the jitter of the last 5 s
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], stack[k]->center_of_mass().y());
+        hi[k] = std::max(hi[k], stack[k]->center_of_mass().y());
+      }
+  }
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_LT(hi[k] - lo[k], 1e-3) << "box " << k << " jitters";
+    // No sinking: each box stands on the one below at about its (compressed) height.
+    EXPECT_GT(stack[k]->center_of_mass().y(), 0.2 + 0.4 * k - 0.02) << "box " << k;
+  }
+  EXPECT_LT(largest_penetration(world), 1e-3);
+}
+
+TEST_P(BodyContactSolvers, FortyBallsPouredIntoABoxSettleWithoutPenetrating) {
+  World world;
+  world.add_plane(GroundPlane{});
+  const Real half = 0.6;  // inner half width of the box
+  for (int side = 0; side < 4; ++side) {
+    Obstacle wall;
+    wall.name = "wall" + std::to_string(side);
+    const bool along_x = side < 2;
+    const Real sign = side % 2 ? 1 : -1;
+    wall.shape = BoxShape{along_x ? Vec3(0.05, 1.5, half + 0.1) : Vec3(half + 0.1, 1.5, 0.05)};
+    wall.pose.position = along_x ? Vec3(sign * (half + 0.05), 1.5, 0) : Vec3(0, 1.5, sign * (half + 0.05));
+    world.add_obstacle(wall);
+  }
+  const Real r = 0.15;
+  const auto ball = test::sphere_model(r, 107);
+  int k = 0;
+  for (int layer = 0; layer < 5 && k < 40; ++layer)
+    for (int i = 0; i < 3 && k < 40; ++i)
+      for (int j = 0; j < 3 && k < 40; ++j, ++k) {
+        Body& b = world.add_body("ball" + std::to_string(k), ball, solver());
+        b.place(Mat3::Identity(), Vec3(-0.36 + 0.36 * i + 0.02 * layer, 0.3 + 0.4 * layer, -0.36 + 0.36 * j));
+        b.set_rigid_velocity(Vec3(0, -1, 0), Vec3::Zero());
+      }
+  ASSERT_EQ(world.num_bodies(), 40);
+  for (int n = 0; n < 300; ++n) {
+    const StepStatus s = world.step();
+    ASSERT_FALSE(s.failed()) << s.message;
+  }
+  for (Index b = 0; b < world.num_bodies(); ++b) {
+    ASSERT_TRUE(world.body(b).finite());
+    EXPECT_LT(world.penetration(b), 0.01 * r) << world.body(b).name();
+    EXPECT_LT(world.body(b).com_velocity().norm(), 0.2) << world.body(b).name();
+  }
+}
+
+TEST_P(BodyContactSolvers, ContactEventsBeginPersistAndEnd) {
+  World world(WorldSettings{Vec3::Zero(), 1.0 / 60});
+  const auto model = test::sphere_model(0.25, 320);
+  Body& a = world.add_body("a", model, solver());
+  Body& b = world.add_body("b", model, solver());
+  a.place(Mat3::Identity(), Vec3(-0.5, 0, 0));
+  b.place(Mat3::Identity(), Vec3(0.5, 0, 0));
+  a.set_rigid_velocity(Vec3(2, 0, 0), Vec3::Zero());
+  b.set_rigid_velocity(Vec3(-2, 0, 0), Vec3::Zero());
+  std::vector<ContactStage> seen_a;
+  for (int n = 0; n < 60; ++n) {
+    ASSERT_FALSE(world.step().failed());
+    for (const ContactEvent& ev : world.contacts()) {
+      if (ev.body != 0) continue;
+      EXPECT_EQ(ev.obstacle, "b");
+      EXPECT_EQ(ev.other_body, 1);
+      if (ev.stage != ContactStage::end) {
+        EXPECT_LT(ev.normal.x(), -0.7);  // from b towards a (the impulse-weighted mean over a curved patch)
+        EXPECT_GT(ev.nodes, 0);
+      }
+      if (seen_a.empty() || seen_a.back() != ev.stage) seen_a.push_back(ev.stage);
+      if (ev.stage == ContactStage::begin) EXPECT_GT(ev.approach_speed, 3);
+    }
+  }
+  ASSERT_GE(seen_a.size(), 2u);
+  EXPECT_EQ(seen_a.front(), ContactStage::begin);
+  EXPECT_EQ(seen_a.back(), ContactStage::end);
+}
+
+INSTANTIATE_TEST_SUITE_P(Solvers, BodyContactSolvers, ::testing::ValuesIn(kAllSolvers),
+                         [](const auto& info) { return std::string(to_string(info.param)); });
+
+TEST(BodyContact, ManyBodiesAreDeterministicForAnyThreadCount) {
+  const auto run = [](std::unique_ptr<Executor> ex) {
+    World world(WorldSettings{}, std::move(ex));
+    world.add_plane(GroundPlane{});
+    const auto ball = test::sphere_model(0.2, 107);
+    for (int k = 0; k < 8; ++k) {
+      Body& b = world.add_body("b" + std::to_string(k), ball, SolverSettings{SolverKind::global});
+      b.place(Mat3::Identity(), Vec3(0.05 * (k % 3), 0.3 + 0.45 * k, 0.03 * (k % 2)));
+    }
+    for (int n = 0; n < 120; ++n) world.step();
+    VecX all(0);
+    for (Index b = 0; b < world.num_bodies(); ++b) {
+      VecX next(all.size() + world.body(b).x.size());
+      next << all, world.body(b).x;
+      all = next;
+    }
+    return all;
+  };
+  const VecX serial = run(make_serial_executor());
+  const VecX again = run(make_serial_executor());
+  const VecX threaded = run(make_thread_pool_executor(2));
+  EXPECT_EQ((serial - again).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ((serial - threaded).cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(BodyContact, SettingsAreValidated) {
+  BodyContactSettings s;
+  EXPECT_TRUE(validate(s));
+  s.friction = -1;
+  EXPECT_FALSE(validate(s));
+  s = {};
+  s.iterations = 0;
+  EXPECT_FALSE(validate(s));
+  WorldSettings w;
+  w.body_contact.restitution = 2;
+  EXPECT_EQ(validate(w).error().field, "body_contact.restitution");
+}
+
+TEST(BodyContact, BroadPhaseFindsExactlyTheOverlappingPairs) {
+  std::vector<Sphere> roots{{Vec3(0, 0, 0), 1}, {Vec3(1.5, 0, 0), 1}, {Vec3(5, 0, 0), 1}, {Vec3(0, 1.9, 0), 1}};
+  const auto pairs = broad_phase(roots, {0, 0, 0, 0});
+  const std::vector<std::pair<Index, Index>> expect{{0, 1}, {0, 3}};
+  EXPECT_EQ(pairs, expect);
+  const auto grown = broad_phase(roots, {0, 0, 1.6, 0});
+  EXPECT_EQ(grown.size(), 3u);  // 1–2 now overlap
+}
+
+}  // namespace
+}  // namespace toonfem

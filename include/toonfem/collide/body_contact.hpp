@@ -29,6 +29,7 @@ struct BodyContactSettings {
   bool enabled = true;
   Real friction = 0.3;             ///< Coulomb μ between bodies
   Real restitution = 0;            ///< per-node restitution in [0, 1] (bodies bounce elastically anyway)
+  int solve_rounds = 4;            ///< implicit re-solves with contact impulses per step (0: impulses on nodes only)
   int iterations = 12;             ///< projected Gauss–Seidel sweeps
   Real max_separation_speed = 2;   ///< m/s: cap on the speed that pushes penetrated nodes apart
   Real skin = 1e-4;                ///< m: nodes this close stay in contact
@@ -57,6 +58,7 @@ struct BodyContact {
   Real toi = 0;                 ///< fraction of the step at which the node reaches the surface
   Real approach = 0;            ///< relative normal speed towards b before the response, m/s
   Real impulse = 0;             ///< accumulated normal impulse, N·s
+  Vec3 friction = Vec3::Zero(); ///< friction impulse applied inside the solves (tangential, |·| ≤ μ impulse), N·s
 };
 
 /// Pairs of bodies whose root spheres, grown by how far each moves in the step, overlap
@@ -67,7 +69,18 @@ std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& root
 void find_body_contacts(Index a, const ContactBody& A, Real margin_a, Index b, const ContactBody& B, Real margin_b,
                         Real h, const BodyContactSettings& settings, std::vector<BodyContact>& out);
 
-/// Projected Gauss–Seidel response of all contacts (in order; deterministic), then friction and
+/// Relative velocity v_node − Σ wₖ v_k of a contact, m/s.
+Vec3 relative_velocity(const BodyContact& contact, const std::vector<ContactBody>& bodies);
+/// Relative normal velocity n·(v_node − Σ wₖ v_k) of a contact (> 0 separating), m/s.
+Real relative_normal_velocity(const BodyContact& contact, const std::vector<ContactBody>& bodies);
+/// The relative normal velocity that ends the step with the node on the triangle (penetration
+/// pushed out at most at max_separation_speed), m/s.
+Real contact_target(const BodyContact& contact, Real h, const BodyContactSettings& settings);
+/// 1/m_eff = 1/m_node + Σ wₖ²/mₖ (pinned nodes count as infinitely heavy), 1/kg.
+Real inverse_effective_mass(const BodyContact& contact, const std::vector<ContactBody>& bodies);
+
+/// Projected Gauss–Seidel response of all contacts (in order; deterministic), warm-started from
+/// the impulses already in the contacts (already applied to the velocities), then friction and
 /// restitution. Impulses are stored in the contacts.
 void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<ContactBody>& bodies, Real h,
                            const BodyContactSettings& settings);

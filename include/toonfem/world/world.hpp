@@ -3,7 +3,9 @@
 // stepped in parallel through the Executor; the step never throws, it returns a StepStatus.
 #pragma once
 
+#include <map>
 #include <memory>
+#include <tuple>
 #include <string>
 #include <vector>
 
@@ -120,9 +122,14 @@ class World {
   /// Contact events from the hits and body contacts, with stages against last step's pairs.
   void collect_events();
   VelocityConstraints contact_constraints(Index b) const;
-  /// Phase 6 for body b: corrects the contact set of the solve (adds crossings, releases pulling
-  /// contacts, re-solves), then Coulomb friction, restitution and the contact events.
-  void respond_to_contacts(Index b, Real h);
+  /// Phase 6 for body b: corrects the obstacle contact set of the solve (adds crossings, releases
+  /// pulling contacts, re-solves); what it leaves crossing lands on the obstacle.
+  void solve_obstacle_contacts(Index b, Real h);
+  /// Re-solves body b with its rhs (which now holds body–body contact impulses) under its obstacle
+  /// contacts, adding obstacle contacts the new velocities reach.
+  void resolve_with_contact_impulses(Index b, Real h);
+  /// Coulomb friction and restitution of body b's obstacle contacts, from the solve's impulses.
+  void apply_obstacle_friction(Index b);
 
   // Per-body scratch, reused between steps.
   struct Scratch {
@@ -136,11 +143,15 @@ class World {
     std::vector<Hit> hits;        // the contact constraints of this step
     std::vector<Index> slot;      // per node: index into hits, or −1
     std::vector<char> released;   // per node: released within this step
+    std::vector<char> landed;     // per node: landed on an obstacle after the solve
+    VecX rhs_free;                // the rhs without body–body contact impulses
   };
   std::vector<Scratch> scratch_;
   std::vector<SolveReport> solves_;
   std::vector<ContactEvent> contacts_;
   std::vector<BodyContact> body_contacts_;
+  std::map<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>> warm_impulse_;  // (body a, node, body b) → last step's normal and friction impulse
+  std::map<std::pair<Index, Index>, Real> pair_compliance_;       // body pair → last step's compliance
   std::vector<std::pair<Index, std::string>> touching_;  // (body, obstacle/body name) pairs in contact last step
   StepProfile profile_;
   Real time_ = 0;
