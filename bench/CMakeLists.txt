@@ -33,3 +33,7 @@ target_link_libraries(toonfem_bench PRIVATE toonfem::core toonfem::io toonfem::m
 target_compile_definitions(toonfem_bench PRIVATE TOONFEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   TOONFEM_BENCH_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 add_dependencies(toonfem_bench toonfem_bullet_f64 toonfem_bullet_f32)
+
+add_executable(toonfem_bench_collision bench_collision.cpp)
+target_link_libraries(toonfem_bench_collision PRIVATE toonfem::core toonfem::io toonfem::mesher)
+target_compile_definitions(toonfem_bench_collision PRIVATE TOONFEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

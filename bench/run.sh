@@ -5,3 +5,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 build/release/bench/toonfem_bench --benchmark_min_time=0.5 "$@"
+build/release/bench/toonfem_bench_collision

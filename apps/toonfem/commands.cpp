@@ -8,6 +8,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "toonfem/collide/sphere_tree.hpp"
 #include "toonfem/io/mesh_io.hpp"
 #include "toonfem/scene/run.hpp"
 #ifdef TOONFEM_HAVE_GMSH
@@ -73,10 +74,31 @@ int mesh_command(const MeshArgs& a) {
   return kExitOk;
 }
 
+namespace {
+
+struct TreeFigures {
+  SphereTreeSettings settings;
+  SphereTreeStats stats;
+  double build_ms = 0;
+};
+
+/// Both sphere-tree methods (default branching and leaf size) built over the mesh's boundary.
+std::vector<TreeFigures> sphere_tree_figures(const TetMesh& mesh, Real volume) {
+  std::vector<TreeFigures> out;
+  for (SphereTreeSettings s : {SphereTreeSettings{SphereTreeMethod::octree, 8, 10, 4}, SphereTreeSettings{}}) {
+    auto tree = SphereTree::build(flatten(mesh.nodes), mesh.boundary, s);
+    if (tree) out.push_back({s, tree->stats(volume), tree->build_ms()});
+  }
+  return out;
+}
+
+}  // namespace
+
 int info_command(const InfoArgs& a) {
   auto mesh = io::read_tet_mesh(a.mesh);
   if (!mesh) return bad_input(mesh.error());
   const MeshQuality q = mesh_quality(*mesh);
+  const std::vector<TreeFigures> trees = sphere_tree_figures(*mesh, q.volume);
   if (a.json) {
     nlohmann::json j = {{"file", a.mesh},
                         {"nodes", q.nodes},
@@ -90,6 +112,18 @@ int info_command(const InfoArgs& a) {
                         {"degenerate", q.degenerate},
                         {"unreferenced_nodes", q.unreferenced_nodes},
                         {"non_manifold_boundary_edges", q.boundary_edges_not_manifold}};
+    j["sphere_trees"] = nlohmann::json::array();
+    for (const TreeFigures& t : trees)
+      j["sphere_trees"].push_back({{"method", to_string(t.settings.method)},
+                                   {"branching", t.settings.branching},
+                                   {"leaf_size", t.settings.leaf_size},
+                                   {"nodes", t.stats.nodes},
+                                   {"leaves", t.stats.leaves},
+                                   {"depth", t.stats.depth},
+                                   {"leaf_volume_ratio", t.stats.leaf_volume_ratio},
+                                   {"root_volume_ratio", t.stats.root_volume_ratio},
+                                   {"mean_leaf_radius", t.stats.mean_leaf_radius},
+                                   {"build_ms", t.build_ms}});
     std::cout << j.dump(2) << "\n";
     return kExitOk;
   }
@@ -101,6 +135,11 @@ int info_command(const InfoArgs& a) {
               q.min_dihedral_deg, q.max_dihedral_deg);
   std::printf("  inverted %d, degenerate %d, unreferenced nodes %d, non-manifold boundary edges %d\n", q.inverted,
               q.degenerate, q.unreferenced_nodes, q.boundary_edges_not_manifold);
+  for (const TreeFigures& t : trees)
+    std::printf("  sphere tree %-7s (branching %d): %d leaves, depth %d, leaf spheres %.2fx the volume (root %.2fx), "
+                "mean leaf radius %.3g m, built in %.2f ms\n",
+                std::string(to_string(t.settings.method)).c_str(), t.settings.branching, t.stats.leaves, t.stats.depth,
+                t.stats.leaf_volume_ratio, t.stats.root_volume_ratio, t.stats.mean_leaf_radius, t.build_ms);
   return kExitOk;
 }
 
@@ -164,6 +203,8 @@ int bench_command(const BenchArgs& a) {
               "total %.4f  (PCG iterations %.1f)\n",
               p.external_ms, p.control_ms, p.rotations_ms, p.forces_ms, p.solve_ms, p.collision_ms, p.integrate_ms,
               p.total_ms, double(sum.iterations) / a.steps);
+  std::printf("  collision: refit %.4f  broad %.4f  narrow %.4f  response %.4f\n", p.refit_ms, p.broad_ms, p.narrow_ms,
+              p.response_ms);
   return kExitOk;
 }
 

@@ -38,55 +38,73 @@ std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& root
   return pairs;
 }
 
-void find_body_contacts(Index a, const ContactBody& A, Real margin_a, Index b, const ContactBody& B, Real margin_b,
-                        Real h, const BodyContactSettings& settings, std::vector<BodyContact>& out) {
+namespace {
+
+/// Nodes of A's leaf la against the triangles of B's leaf lb (see the header for the test).
+void test_leaf_pair(Index a, const ContactBody& A, Index la, Index b, const ContactBody& B, Index lb, Real margin, Real h,
+                    const BodyContactSettings& settings, std::vector<BodyContact>& out) {
   const VecX& xa = *A.x;
   const VecX& va = *A.v;
   const VecX& xb = *B.x;
   const VecX& vb = *B.v;
-  const std::size_t first = out.size();
-  SphereTree::for_each_leaf_pair(*A.tree, margin_a, *B.tree, margin_b, [&](Index la, Index lb) {
-    const Sphere& sb = B.tree->sphere(lb);
-    const Real reach = sb.radius + margin_a + margin_b;
-    const Real depth_limit = std::max(sb.radius, 4 * settings.skin);  // how far behind a face still counts as touching it
-    const Index* tris = B.tree->leaf_triangles(lb);
-    const Index n_tris = B.tree->nodes()[lb].count;
-    for (Index i : A.tree->leaf_vertices(la)) {
+  const Sphere& sb = B.tree->sphere(lb);
+  const Real reach = sb.radius + margin;
+  const Real depth_limit = std::max(sb.radius, 4 * settings.skin);  // how far behind a face still counts as touching it
+  // The vertices of a's leaf that can reach b's leaf at all.
+  thread_local std::vector<Index> candidates;
+  candidates.clear();
+  for (Index i : A.tree->leaf_vertices(la))
+    if ((Vec3(node(xa, i)) - sb.center).squaredNorm() <= reach * reach) candidates.push_back(i);
+  if (candidates.empty()) return;
+  const Index* tris = B.tree->leaf_triangles(lb);
+  const Index n_tris = B.tree->nodes()[lb].count;
+  for (Index k = 0; k < n_tris; ++k) {
+    const Tri& tri = B.tree->triangles()[tris[k]];
+    const Vec3 P0 = node(xb, tri[0]), P1 = node(xb, tri[1]), P2 = node(xb, tri[2]);
+    const Vec3 n = triangle_normal(P0, P1, P2);
+    if (n.isZero(0)) continue;
+    const Vec3 v_tri = (node(vb, tri[0]) + node(vb, tri[1]) + node(vb, tri[2])) / 3;
+    for (const Index i : candidates) {
       const Vec3 p0 = node(xa, i);
-      if ((p0 - sb.center).squaredNorm() > reach * reach) continue;
-      for (Index k = 0; k < n_tris; ++k) {
-        const Tri& tri = B.tree->triangles()[tris[k]];
-        const Vec3 P0 = node(xb, tri[0]), P1 = node(xb, tri[1]), P2 = node(xb, tri[2]);
-        const Vec3 n = triangle_normal(P0, P1, P2);
-        if (n.isZero(0)) continue;
-        const Vec3 d = h * (Vec3(node(va, i)) - (node(vb, tri[0]) + node(vb, tri[1]) + node(vb, tri[2])) / 3);
-        const Real s0 = n.dot(p0 - P0);
-        const Real nd = n.dot(d);
-        if (s0 + nd >= settings.skin && s0 >= settings.skin) continue;  // ends in front, and starts in front
-        if (s0 < -depth_limit) continue;                                 // far behind: another part of b
-        Real toi = 0;
-        Vec3 q = p0 - s0 * n;  // behind (or touching): its projection onto the face
-        if (s0 > 0 && nd < 0) {
-          toi = std::min<Real>(1, s0 / -nd);
-          q = p0 + toi * d - (s0 + toi * nd) * n;
-        }
-        Vec3 w = barycentric(q, P0, P1, P2);
-        constexpr Real kEdge = 1e-3;
-        if (w.minCoeff() < -kEdge) continue;
-        w = w.cwiseMax(0);
-        w /= w.sum();
-        BodyContact c;
-        c.body_a = a;
-        c.node = i;
-        c.body_b = b;
-        c.triangle = tri;
-        c.weights = w;
-        c.normal = n;
-        c.gap = s0;
-        c.toi = toi;
-        out.push_back(c);
+      const Real s0 = n.dot(p0 - P0);
+      if (s0 < -depth_limit) continue;  // far behind: another part of b
+      const Vec3 d = h * (Vec3(node(va, i)) - v_tri);
+      const Real nd = n.dot(d);
+      if (s0 + nd >= settings.skin && s0 >= settings.skin) continue;  // ends in front, and starts in front
+      Real toi = 0;
+      Vec3 q = p0 - s0 * n;  // behind (or touching): its projection onto the face
+      if (s0 > 0 && nd < 0) {
+        toi = std::min<Real>(1, s0 / -nd);
+        q = p0 + toi * d - (s0 + toi * nd) * n;
       }
+      Vec3 w = barycentric(q, P0, P1, P2);
+      constexpr Real kEdge = 1e-3;
+      if (w.minCoeff() < -kEdge) continue;
+      w = w.cwiseMax(0);
+      w /= w.sum();
+      BodyContact c;
+      c.body_a = a;
+      c.node = i;
+      c.body_b = b;
+      c.triangle = tri;
+      c.weights = w;
+      c.normal = n;
+      c.gap = s0;
+      c.toi = toi;
+      out.push_back(c);
     }
+  }
+}
+
+}  // namespace
+
+void find_body_contacts(Index a, const ContactBody& A, Real margin_a, Index b, const ContactBody& B, Real margin_b,
+                        Real h, const BodyContactSettings& settings, std::vector<BodyContact>& out) {
+  const std::size_t first = out.size();
+  const Real margin = margin_a + margin_b;
+  SphereTree::for_each_leaf_pair(*A.tree, margin_a, *B.tree, margin_b, [&](Index la, Index lb) {
+    test_leaf_pair(a, A, la, b, B, lb, margin, h, settings, out);
+    test_leaf_pair(b, B, lb, a, A, la, margin, h, settings, out);
   });
   // One contact per node: the earliest crossing from in front, else the shallowest behind.
   const auto better = [](const BodyContact& u, const BodyContact& v) {
@@ -95,12 +113,12 @@ void find_body_contacts(Index a, const ContactBody& A, Real margin_a, Index b, c
     if (uf) return u.toi < v.toi || (u.toi == v.toi && u.gap < v.gap);
     return u.gap > v.gap;
   };
+  const auto same_node = [](const BodyContact& u, const BodyContact& v) { return u.body_a == v.body_a && u.node == v.node; };
   std::sort(out.begin() + first, out.end(), [&](const BodyContact& u, const BodyContact& v) {
+    if (u.body_a != v.body_a) return u.body_a < v.body_a;
     return u.node < v.node || (u.node == v.node && better(u, v));
   });
-  const auto last = std::unique(out.begin() + first, out.end(),
-                                [](const BodyContact& u, const BodyContact& v) { return u.node == v.node; });
-  out.erase(last, out.end());
+  out.erase(std::unique(out.begin() + first, out.end(), same_node), out.end());
 }
 
 namespace {

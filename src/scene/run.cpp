@@ -29,6 +29,8 @@ std::string stats_json(const RunSummary& s) {
   j["profile_ms"] = {{"external", p.external_ms}, {"control", p.control_ms},   {"rotations", p.rotations_ms},
                      {"forces", p.forces_ms},     {"solve", p.solve_ms},       {"collision", p.collision_ms},
                      {"integrate", p.integrate_ms}, {"total", p.total_ms}};
+  // The parts of profile_ms.collision (kept apart so profile_ms stays phases and their sum).
+  j["collision_ms"] = {{"refit", p.refit_ms}, {"broad", p.broad_ms}, {"narrow", p.narrow_ms}, {"response", p.response_ms}};
   j["solver"] = {{"mean_iterations", s.mean_iterations}, {"not_converged_steps", s.not_converged_steps}};
   j["bodies"] = json::array();
   for (const BodyRunStats& b : s.bodies)

@@ -45,6 +45,10 @@ StepProfile& StepProfile::operator+=(const StepProfile& o) {
   forces_ms += o.forces_ms;
   solve_ms += o.solve_ms;
   collision_ms += o.collision_ms;
+  refit_ms += o.refit_ms;
+  broad_ms += o.broad_ms;
+  narrow_ms += o.narrow_ms;
+  response_ms += o.response_ms;
   integrate_ms += o.integrate_ms;
   total_ms += o.total_ms;
   iterations += o.iterations;
@@ -55,7 +59,7 @@ StepProfile& StepProfile::operator+=(const StepProfile& o) {
 StepProfile StepProfile::scaled(double f) const {
   StepProfile p = *this;
   for (double* v : {&p.external_ms, &p.control_ms, &p.rotations_ms, &p.forces_ms, &p.solve_ms,
-                    &p.collision_ms, &p.integrate_ms, &p.total_ms})
+                    &p.collision_ms, &p.refit_ms, &p.broad_ms, &p.narrow_ms, &p.response_ms, &p.integrate_ms, &p.total_ms})
     *v *= f;
   p.iterations = std::lround(p.iterations * f);
   return p;
@@ -181,8 +185,13 @@ StepStatus World::step() {
   {  // 6. collision over the step: obstacle contacts become constraints of a re-solve (per body),
      //    then contacts between bodies get momentum-conserving impulses, then the events
     PhaseTimer timer(prof.collision_ms);
-    executor_->parallel_for(nb, [&](Index b) { solve_obstacle_contacts(b, h); });
+    collision_parts_ = {};
+    {
+      PhaseTimer part(collision_parts_.response_ms);
+      executor_->parallel_for(nb, [&](Index b) { solve_obstacle_contacts(b, h); });
+    }
     collide_bodies(h);
+    PhaseTimer part(collision_parts_.response_ms);
     collect_events();
   }
   StepStatus status;
@@ -212,10 +221,15 @@ StepStatus World::step() {
   }
   {  // 6 (cont.). sphere trees refit to the new positions, for queries and the next step
     PhaseTimer timer(prof.collision_ms);
+    PhaseTimer part(collision_parts_.refit_ms);
     executor_->parallel_for(nb, [&](Index b) {
       if (!trees_[b].empty()) trees_[b].refit(bodies_[b]->x);
     });
   }
+  prof.refit_ms = collision_parts_.refit_ms;
+  prof.broad_ms = collision_parts_.broad_ms;
+  prof.narrow_ms = collision_parts_.narrow_ms;
+  prof.response_ms = collision_parts_.response_ms;
   prof.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   profile_ = prof;
   time_ += h;
@@ -224,22 +238,6 @@ StepStatus World::step() {
 }
 
 namespace {
-
-/// A sphere around everything of the obstacle that can move within the step, or none (a plane).
-std::optional<Sphere> obstacle_bound(const Obstacle& o, const Pose& now, const Pose& next) {
-  struct V {
-    std::optional<Real> operator()(const PlaneShape&) const { return std::nullopt; }
-    std::optional<Real> operator()(const BoxShape& b) const { return b.half_extents.norm(); }
-    std::optional<Real> operator()(const SphereShape& s) const { return s.radius; }
-    std::optional<Real> operator()(const CapsuleShape& c) const { return std::max(c.a.norm(), c.b.norm()) + c.radius; }
-    std::optional<Real> operator()(const std::shared_ptr<const TriangleMeshShape>& m) const {
-      return m->tree().root().center.norm() + m->tree().root().radius;
-    }
-  };
-  const std::optional<Real> r = std::visit(V{}, o.shape);  // about the local origin: rotation-invariant
-  if (!r) return std::nullopt;
-  return Sphere{next.position, *r + (next.position - now.position).norm()};
-}
 
 constexpr Real kSkin = 1e-4;  // m: contacts this close persist
 
@@ -259,10 +257,16 @@ std::vector<Index> World::reachable_obstacles(Index b, Real h) const {
   Real vmax = 0;
   for (Index i = 0; i < body.num_nodes(); ++i) vmax = std::max(vmax, Vec3(node(s.v_new, i)).norm());
   reach.radius += 2 * h * vmax + kSkin;  // v_new changes during the step's re-solves: a margin
+  // The body's bounding sphere against the obstacle's exact distance, grown by how far the
+  // obstacle's surface can move within the step.
   std::vector<Index> out;
   for (Index o = 0; o < static_cast<Index>(obstacles_.size()); ++o) {
-    const std::optional<Sphere> bound = obstacle_bound(obstacles_[o], pose_now_[o], pose_next_[o]);
-    if (!bound || (bound->center - reach.center).norm() <= bound->radius + reach.radius) out.push_back(o);
+    const Pose& now = pose_now_[o];
+    const Pose& next = pose_next_[o];
+    const Vec3 q = now.inverse(reach.center);
+    const Real turn = Eigen::AngleAxis<Real>(next.rotation * now.rotation.transpose()).angle();
+    const Real sweep = (next.position - now.position).norm() + turn * (q.norm() + reach.radius);
+    if (closest_surface_point(obstacles_[o].shape, q).distance <= reach.radius + sweep) out.push_back(o);
   }
   return out;
 }
@@ -423,10 +427,14 @@ void World::collide_bodies(Real h) {
   if (num_bodies() < 2) warm_impulse_.clear();
   const Index nb = num_bodies();
   const auto finish_obstacles = [&] { executor_->parallel_for(nb, [&](Index b) { apply_obstacle_friction(b); }); };
-  if (!settings_.body_contact.enabled || nb < 2) return finish_obstacles();
+  if (!settings_.body_contact.enabled || nb < 2) {
+    PhaseTimer response(collision_parts_.response_ms);
+    return finish_obstacles();
+  }
   std::vector<Sphere> roots(nb);
   std::vector<Real> margins(nb);
   std::vector<ContactBody> view(nb);
+  auto refit = std::make_optional<PhaseTimer>(collision_parts_.refit_ms);
   for (Index b = 0; b < nb; ++b) {
     Body& body = *bodies_[b];
     Scratch& s = scratch_[b];
@@ -442,15 +450,20 @@ void World::collide_bodies(Real h) {
     for (Index i : trees_[b].vertices()) vmax = std::max(vmax, Vec3(node(s.v_new, i)).norm());
     margins[b] = h * vmax + settings_.body_contact.skin;
   }
+  refit.reset();
+  auto broad = std::make_optional<PhaseTimer>(collision_parts_.broad_ms);
   const auto pairs = broad_phase(roots, margins);
+  broad.reset();
   // Narrow phase per pair in parallel (each writes its own list), response in pair order.
+  auto narrow = std::make_optional<PhaseTimer>(collision_parts_.narrow_ms);
   std::vector<std::vector<BodyContact>> found(pairs.size());
   executor_->parallel_for(static_cast<Index>(pairs.size()), [&](Index k) {
     const auto [a, b] = pairs[k];
     find_body_contacts(a, view[a], margins[a], b, view[b], margins[b], h, settings_.body_contact, found[k]);
-    find_body_contacts(b, view[b], margins[b], a, view[a], margins[a], h, settings_.body_contact, found[k]);
   });
   for (auto& f : found) body_contacts_.insert(body_contacts_.end(), f.begin(), f.end());
+  narrow.reset();
+  PhaseTimer response(collision_parts_.response_ms);
   if (body_contacts_.empty()) return finish_obstacles();
   auto& contacts = body_contacts_;
   for (BodyContact& c : contacts) c.approach = -relative_normal_velocity(c, view);

@@ -65,7 +65,8 @@ struct BodyContact {
 /// (sweep and prune along x). margins[i] = h · (largest node speed of body i) + skin.
 std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& margins);
 
-/// Contacts of body a's surface nodes against body b's surface triangles over a step of h.
+/// Contacts of body a's surface nodes against body b's surface triangles and of b's nodes against
+/// a's, over a step of h, from one traversal of the two sphere trees; one contact per node.
 void find_body_contacts(Index a, const ContactBody& A, Real margin_a, Index b, const ContactBody& B, Real margin_b,
                         Real h, const BodyContactSettings& settings, std::vector<BodyContact>& out);
 

@@ -35,7 +35,11 @@ struct StepProfile {
   double rotations_ms = 0;  ///< 3. element or body rotations
   double forces_ms = 0;     ///< 4. internal forces and rotated stiffness
   double solve_ms = 0;      ///< 5. implicit solve
-  double collision_ms = 0;  ///< 6. collision detection and response
+  double collision_ms = 0;  ///< 6. collision detection and response, made of:
+  double refit_ms = 0;      ///<    sphere-tree refits
+  double broad_ms = 0;      ///<    broad phase over bodies and obstacles
+  double narrow_ms = 0;     ///<    sphere tree against sphere tree, node against triangles
+  double response_ms = 0;   ///<    obstacle re-solves, body–body impulses, friction, events
   double integrate_ms = 0;  ///< 7. position update and checks
   double total_ms = 0;
   long iterations = 0;      ///< PCG iterations summed over bodies
@@ -154,6 +158,7 @@ class World {
   std::map<std::pair<Index, Index>, Real> pair_compliance_;       // body pair → last step's compliance
   std::vector<std::pair<Index, std::string>> touching_;  // (body, obstacle/body name) pairs in contact last step
   StepProfile profile_;
+  StepProfile collision_parts_;  // this step's refit/broad/narrow/response times
   Real time_ = 0;
   long steps_ = 0;
 };

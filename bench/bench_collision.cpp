@@ -1,0 +1,122 @@
+// Collision cost per step, the paper's Table 1 multibody rows (10, 20, 40 spheres of ~107 tets,
+// GRS) and piles of 200 and 1000 spheres: mean ms per step of the whole step and of the collision
+// phase and its parts (refit, broad, narrow, response), single-threaded, h = 1/60 s, E = 1e5 Pa.
+// The spheres are poured into a box and timed once they pile up. Then sphere-tree build time and
+// tightness for each construction method on the sphere and the bunny.
+//
+//   bench/run.sh   (runs this after the step benchmark), or build/release/bench/toonfem_bench_collision
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "toonfem/collide/obstacle.hpp"
+#include "toonfem/io/mesh_io.hpp"
+#include "toonfem/mesh/primitives.hpp"
+#include "toonfem/mesher/tetrahedralize.hpp"
+#include "toonfem/world/world.hpp"
+
+namespace {
+
+using namespace toonfem;
+
+const Material kMaterial{1e5, 0.3, 1000, 0.0, 0.01};
+
+TetMesh gmsh_sphere(Real radius, Index tets) {
+  auto fine = make_sphere_mesh(radius, 20000);
+  mesher::TetrahedralizeOptions o;
+  o.target_tets = tets;
+  auto mesh = mesher::tetrahedralize_surface(SurfaceMesh{fine->nodes, fine->boundary}, o);
+  if (!mesh) {
+    std::fprintf(stderr, "bench: meshing failed: %s\n", mesh.error().message().c_str());
+    std::exit(1);
+  }
+  return remove_unreferenced_nodes(*mesh);
+}
+
+/// n balls of radius r poured in layers into a square box just wide enough for the pile.
+std::unique_ptr<World> pile(int n, const std::shared_ptr<const RestModel>& ball, Real r) {
+  auto world = std::make_unique<World>();
+  world->add_plane(GroundPlane{});
+  const int per_row = std::max(2, static_cast<int>(std::ceil(std::sqrt(n / 4.0))));
+  const Real spacing = 2.4 * r, half = 0.5 * per_row * spacing;
+  for (int side = 0; side < 4; ++side) {
+    Obstacle wall;
+    wall.name = "wall" + std::to_string(side);
+    const bool along_x = side < 2;
+    const Real sign = side % 2 ? 1 : -1;
+    wall.shape = BoxShape{along_x ? Vec3(0.05, 20, half + 0.1) : Vec3(half + 0.1, 20, 0.05)};
+    wall.pose.position = along_x ? Vec3(sign * (half + 0.05), 20, 0) : Vec3(0, 20, sign * (half + 0.05));
+    world->add_obstacle(wall);
+  }
+  for (int k = 0; k < n; ++k) {
+    const int layer = k / (per_row * per_row), i = (k / per_row) % per_row, j = k % per_row;
+    Body& b = world->add_body("ball" + std::to_string(k), ball, SolverSettings{SolverKind::global});
+    b.place(Mat3::Identity(), Vec3(-half + spacing * (i + 0.5) + 0.02 * (layer % 3), r + 0.05 + spacing * layer,
+                                   -half + spacing * (j + 0.5)));
+  }
+  return world;
+}
+
+}  // namespace
+
+int main() {
+  const Real r = 0.15;
+  auto ball = RestModel::create(gmsh_sphere(r, 107), kMaterial).value();
+  std::printf("Collision per step (GRS, h = 1/60 s, spheres of %d tets poured into a box, mean over the measured steps)\n",
+              ball->num_tets());
+  std::printf("%7s %6s %6s %9s %9s %8s %8s %8s %8s %9s %9s %8s\n", "spheres", "tets", "steps", "total_ms", "collide", "refit",
+              "broad", "narrow", "response", "contacts", "paper_ms", "ratio");
+  struct Row {
+    int n;
+    double paper;  // Table 1, GRS total ms per step (2006 PC), where it has the row
+  };
+  for (const Row row : {Row{10, 1.79}, Row{20, 3.44}, Row{40, 6.59}, Row{200, 0}, Row{1000, 0}}) {
+    auto world = pile(row.n, ball, r);
+    const int warmup = row.n >= 1000 ? 60 : 90, measured = row.n >= 1000 ? 30 : 90;
+    for (int i = 0; i < warmup; ++i) world->step();
+    StepProfile sum;
+    double contacts = 0;
+    for (int i = 0; i < measured; ++i) {
+      world->step();
+      sum += world->last_profile();
+      contacts += static_cast<double>(world->body_contacts().size());
+    }
+    const StepProfile p = sum.scaled(1.0 / measured);
+    std::printf("%7d %6d %6d %9.3f %9.3f %8.3f %8.3f %8.3f %8.3f %9.0f", row.n, row.n * ball->num_tets(), measured, p.total_ms,
+                p.collision_ms, p.refit_ms, p.broad_ms, p.narrow_ms, p.response_ms, contacts / measured);
+    if (row.paper > 0)
+      std::printf(" %9.2f %8.2f\n", row.paper, p.total_ms / row.paper);
+    else
+      std::printf(" %9s %8s\n", "-", "-");
+  }
+
+  std::printf("\nSphere-tree build and tightness (leaf spheres' volume / body volume; smaller is tighter)\n");
+  std::printf("%-14s %-8s %9s %7s %6s %10s %10s\n", "mesh", "method", "branching", "leaves", "depth", "build_ms", "leaf_vol");
+  std::vector<std::pair<std::string, TetMesh>> meshes{{"sphere", gmsh_sphere(0.5, 107)}};
+  if (auto bunny = io::read_surface(std::string(TOONFEM_SOURCE_DIR) + "/third_party/bunny/bunny.obj")) {
+    for (Index tets : {1100, 4300}) {
+      mesher::TetrahedralizeOptions o;
+      o.target_tets = tets;
+      if (auto m = mesher::tetrahedralize_surface(*bunny, o)) meshes.push_back({"bunny", remove_unreferenced_nodes(*m)});
+    }
+  }
+  for (const auto& [name, mesh] : meshes) {
+    const std::string label = name + "_" + std::to_string(mesh.num_tets());
+    const Real volume = mesh_quality(mesh).volume;
+    for (const SphereTreeSettings s : {SphereTreeSettings{SphereTreeMethod::octree, 2, 10, 4}, SphereTreeSettings{SphereTreeMethod::octree, 8, 10, 4},
+                                       SphereTreeSettings{SphereTreeMethod::cluster, 2, 10, 4}, SphereTreeSettings{SphereTreeMethod::cluster, 4, 10, 4},
+                                       SphereTreeSettings{SphereTreeMethod::cluster, 8, 10, 4}}) {
+      // Best of five builds (the first pays for allocation).
+      double best = 1e9;
+      SphereTreeStats stats;
+      for (int k = 0; k < 5; ++k) {
+        auto tree = SphereTree::build(flatten(mesh.nodes), mesh.boundary, s).value();
+        best = std::min(best, tree.build_ms());
+        stats = tree.stats(volume);
+      }
+      std::printf("%-14s %-8s %9d %7d %6d %10.3f %10.2f\n", label.c_str(), std::string(to_string(s.method)).c_str(), s.branching,
+                  stats.leaves, stats.depth, best, stats.leaf_volume_ratio);
+    }
+  }
+  return 0;
+}
