@@ -10,6 +10,7 @@
 #include <cmath>
 #include <map>
 #include <optional>
+#include <set>
 #include <tuple>
 
 namespace toonfem {
@@ -462,6 +463,7 @@ void World::collide_bodies(Real h) {
     find_body_contacts(a, view[a], margins[a], b, view[b], margins[b], h, settings_.body_contact, found[k]);
   });
   for (auto& f : found) body_contacts_.insert(body_contacts_.end(), f.begin(), f.end());
+  keep_deep_contacts(view);
   narrow.reset();
   PhaseTimer response(collision_parts_.response_ms);
   if (body_contacts_.empty()) return finish_obstacles();
@@ -566,7 +568,34 @@ void World::collide_bodies(Real h) {
   executor_->parallel_for(nb, [&](Index b) { land_on_obstacles(b, h); });
   warm_impulse_.clear();
   for (const BodyContact& c : contacts)
-    if (c.impulse > 0) warm_impulse_[{c.body_a, c.node, c.body_b}] = {c.impulse, c.friction};
+    if (c.impulse > 0 || c.gap < 0) warm_impulse_[{c.body_a, c.node, c.body_b}] = {c.impulse, c.friction};
+}
+
+void World::keep_deep_contacts(const std::vector<ContactBody>& view) {
+  // A node that was in contact last step and is not found now may have been pushed deeper than the
+  // narrow phase looks behind a face (soft bodies in a pile, hard impacts): find it by the signed
+  // distance to the other body's surface and keep pushing it out.
+  std::set<std::tuple<Index, Index, Index>> found;
+  for (const BodyContact& c : body_contacts_) found.insert({c.body_a, c.node, c.body_b});
+  for (const auto& [key, impulse] : warm_impulse_) {
+    const auto [a, i, b] = key;
+    if (found.count(key) || a >= num_bodies() || b >= num_bodies() || trees_[b].empty() || !trees_[b].closed()) continue;
+    const VecX& xb = *view[b].x;
+    const Vec3 p = node(*view[a].x, i);
+    NearestTriangle nt;
+    const Real sd = trees_[b].signed_distance(xb, p, 2 * trees_[b].root().radius, &nt);
+    if (nt.triangle < 0 || sd >= settings_.body_contact.skin) continue;
+    const Tri& tri = trees_[b].triangles()[nt.triangle];
+    BodyContact c;
+    c.body_a = a;
+    c.node = i;
+    c.body_b = b;
+    c.triangle = tri;
+    c.weights = nt.weights;
+    c.normal = trees_[b].pseudo_normal(xb, nt.triangle, nt.feature);
+    c.gap = sd;
+    body_contacts_.push_back(c);
+  }
 }
 
 void World::resolve_with_contact_impulses(Index b, Real h) {

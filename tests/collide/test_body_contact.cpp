@@ -174,6 +174,34 @@ TEST_P(BodyContactSolvers, ContactEventsBeginPersistAndEnd) {
   EXPECT_EQ(seen_a.back(), ContactStage::end);
 }
 
+TEST_P(BodyContactSolvers, ABallSquashesOnABodyListedInSquashWithAndNotOnOthers) {
+  // The squash reads body–body contact events exactly as obstacle ones: a ball dropped onto a
+  // resting block squashes when the block is named in squash_with.
+  for (const bool listed : {true, false}) {
+    World world;
+    world.add_plane(GroundPlane{});
+    Material stiff;
+    stiff.young_modulus = 1e6;
+    Body& block = world.add_body("block", test::rest_model(make_box_mesh(Vec3(2, 0.4, 2), 600), stiff), solver());
+    block.place(Mat3::Identity(), Vec3(0, 0.2, 0));
+    Body& ball = world.add_body("ball", test::sphere_model(0.3, 560, stiff), solver());
+    ball.place(Mat3::Identity(), Vec3(0, 1.8, 0));
+    SquashStretchSettings p;
+    p.max_stretch = 1.0;  // isolate the squash
+    p.squash_with = {listed ? "block" : "ground"};
+    ball.squash_stretch = p;
+    bool squashed = false;
+    Real smallest = 1;
+    for (int n = 0; n < 90; ++n) {
+      ASSERT_FALSE(world.step().failed());
+      squashed = squashed || ball.squash_state.phase != SquashPhase::free;
+      smallest = std::min(smallest, ball.squash_state.current);
+    }
+    EXPECT_EQ(squashed, listed);
+    if (listed) EXPECT_LT(smallest, 0.9);
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Solvers, BodyContactSolvers, ::testing::ValuesIn(kAllSolvers),
                          [](const auto& info) { return std::string(to_string(info.param)); });
 

@@ -121,6 +121,8 @@ class World {
   std::vector<Index> reachable_obstacles(Index b, Real h) const;
   /// Contacts between bodies: broad, mid and narrow phase, momentum-conserving response.
   void collide_bodies(Real h);
+  /// Adds the contacts of last step that went deeper than the narrow phase looks.
+  void keep_deep_contacts(const std::vector<ContactBody>& view);
   /// Last resort after the body–body response: nodes it pushed into an obstacle land on it.
   void land_on_obstacles(Index b, Real h);
   /// Contact events from the hits and body contacts, with stages against last step's pairs.
