@@ -365,6 +365,9 @@ Status parse_body_contact(ObjectReader r, BodyContactSettings& c) {
   Index iterations = c.iterations;
   TRY(r.integer("iterations", iterations));
   c.iterations = static_cast<int>(std::clamp<Index>(iterations, -1, 1 << 20));
+  Index rounds = c.solve_rounds;
+  TRY(r.integer("solve_rounds", rounds));
+  c.solve_rounds = static_cast<int>(std::clamp<Index>(rounds, -1, 1 << 20));
   TRY(r.number("max_separation_speed", c.max_separation_speed));
   TRY(r.finish());
   if (auto s = validate(c); !s) return r.err(s.error().field, s.error().reason);

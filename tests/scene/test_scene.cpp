@@ -96,6 +96,61 @@ TEST(Scene, BadValuesAreErrorsNamingTheField) {
   EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["primitive"]["tets"] = 1000000000; }).field, "bodies[0].primitive.tets");
 }
 
+TEST(Scene, EveryObstacleTypeParsesWithItsMotion) {
+  auto j = base();
+  j["obstacles"].push_back({{"name", "crate"}, {"type", "box"}, {"center", {1, 0.5, 0}}, {"size", {1, 1, 0.5}},
+                            {"rotation_deg", {0, 30, 0}}, {"squashable", true}});
+  j["obstacles"].push_back({{"name", "boulder"}, {"type", "sphere"}, {"center", {-1, 0, 0}}, {"radius", 0.4},
+                            {"motion", {{"velocity", {0, 0, 1}}, {"angular_velocity", {0, 1, 0}}}}});
+  j["obstacles"].push_back({{"name", "rail"}, {"type", "capsule"}, {"a", {0, 0, 0}}, {"b", {0, 1, 0}}, {"radius", 0.1},
+                            {"motion", {{"keyframes", {{{"t", 0}, {"position", {0, 0, 0}}},
+                                                       {{"t", 1}, {"position", {1, 0, 0}}, {"rotation_deg", {0, 0, 90}}}}}}}});
+  j["obstacles"].push_back({{"name", "ramp"}, {"type", "mesh"}, {"path", "third_party/bunny/bunny.obj"}, {"scale", 0.01}});
+  j["body_contact"] = {{"friction", 0.4}, {"solve_rounds", 2}};
+  j["sphere_tree"] = {{"method", "octree"}, {"branching", 8}};
+  auto scene = parse_scene(j.dump(), "obstacles.json", TOONFEM_SOURCE_DIR);
+  ASSERT_TRUE(scene) << scene.error().message();
+  ASSERT_EQ(scene->obstacles.size(), 5u);
+  EXPECT_TRUE(std::holds_alternative<BoxShape>(scene->obstacles[1].obstacle.shape));
+  EXPECT_TRUE(scene->obstacles[1].squashable);
+  EXPECT_TRUE(scene->obstacles[2].obstacle.motion.moving());
+  EXPECT_EQ(scene->obstacles[3].obstacle.motion.keyframes.size(), 2u);
+  EXPECT_TRUE(std::holds_alternative<std::shared_ptr<const TriangleMeshShape>>(scene->obstacles[4].obstacle.shape));
+  EXPECT_EQ(scene->world.sphere_tree.method, SphereTreeMethod::octree);
+  EXPECT_DOUBLE_EQ(scene->world.body_contact.friction, 0.4);
+  // A squashable obstacle squashes every squash-and-stretch body.
+  auto world = build_world(*scene);
+  ASSERT_TRUE(world);
+  const auto& with = (*world)->body(0).squash_stretch->squash_with;
+  EXPECT_NE(std::find(with.begin(), with.end(), "crate"), with.end());
+}
+
+TEST(Scene, BadObstaclesAreErrorsNamingTheField) {
+  const auto field_of = [](nlohmann::json o) {
+    auto j = base();
+    j["obstacles"].push_back(o);
+    return parse_error(j.dump());
+  };
+  EXPECT_EQ(field_of({{"name", "b"}, {"type", "box"}}).field, "obstacles[1].size");
+  EXPECT_EQ(field_of({{"name", "b"}, {"type", "box"}, {"size", {1, 0, 1}}}).field, "obstacles[1].size");
+  EXPECT_EQ(field_of({{"name", "s"}, {"type", "sphere"}, {"radius", -1}}).field, "obstacles[1].radius");
+  EXPECT_EQ(field_of({{"name", "c"}, {"type", "capsule"}, {"a", {0, 0, 0}}, {"b", {0, 1, 0}}}).field, "obstacles[1].radius");
+  EXPECT_EQ(field_of({{"name", "m"}, {"type", "mesh"}, {"path", "missing.obj"}}).field, "obstacles[1].path");
+  EXPECT_EQ(field_of({{"name", "k"}, {"type", "sphere"}, {"radius", 1},
+                      {"motion", {{"keyframes", {{{"t", 1}, {"position", {0, 0, 0}}}, {{"t", 0.5}, {"position", {1, 0, 0}}}}}}}})
+                .field,
+            "obstacles[1].motion.keyframes[1].t");
+  EXPECT_EQ(field_of({{"name", "k"}, {"type", "sphere"}, {"radius", 1}, {"motion", {{"spin", 1}}}}).field,
+            "obstacles[1].motion.spin");
+  EXPECT_EQ(field_of({{"name", "ground"}, {"type", "sphere"}, {"radius", 1}}).field, "obstacles[1].name");
+  auto j = base();
+  j["sphere_tree"] = {{"method", "octree"}, {"branching", 3}};
+  EXPECT_EQ(parse_error(j.dump()).field, "sphere_tree.branching");
+  j = base();
+  j["body_contact"] = {{"friction", -1}};
+  EXPECT_EQ(parse_error(j.dump()).field, "body_contact.friction");
+}
+
 TEST(Scene, SquashStretchPresetsAreValidAndOverridable) {
   for (const std::string& name : squash_stretch_preset_names()) {
     auto p = squash_stretch_preset(name);
