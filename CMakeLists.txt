@@ -33,6 +33,7 @@ add_library(toonfem_core
   src/math/mass_properties.cpp
   src/mesh/tet_mesh.cpp
   src/mesh/primitives.cpp
+  src/mesh/embedding.cpp
   src/fem/material.cpp
   src/fem/tet_kernels.cpp
   src/fem/rest_model.cpp
@@ -76,6 +77,7 @@ add_library(toonfem_io
   src/io/atomic_file.cpp
   src/scene/scene.cpp
   src/scene/run.cpp
+  src/io/animation_export.cpp
 )
 add_library(toonfem::io ALIAS toonfem_io)
 set_target_properties(toonfem_io PROPERTIES EXPORT_NAME io OUTPUT_NAME toonfem_io)
@@ -99,6 +101,29 @@ if(GMSH_INCLUDE_DIR AND GMSH_LIBRARY)
 else()
   message(WARNING "gmsh not found: 'toonfem mesh' cannot tetrahedralise surfaces")
   set(TOONFEM_HAVE_GMSH OFF)
+endif()
+
+# ---- toonfem::render — OpenGL (EGL headless or a window), PNG, MP4 (libav*). ----------------
+option(TOONFEM_BUILD_RENDER "Build the renderer (OpenGL/EGL, libpng, libavcodec)" ON)
+if(TOONFEM_BUILD_RENDER)
+  find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
+  find_package(PNG REQUIRED)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(LIBAV REQUIRED IMPORTED_TARGET libavcodec libavformat libavutil libswscale)
+  add_library(toonfem_render
+    src/render/image.cpp
+    src/render/egl_context.cpp
+    src/render/renderer.cpp
+    src/render/scene_geometry.cpp
+    src/render/video_writer.cpp
+    src/render/run_output.cpp
+  )
+  add_library(toonfem::render ALIAS toonfem_render)
+  set_target_properties(toonfem_render PROPERTIES EXPORT_NAME render OUTPUT_NAME toonfem_render)
+  target_include_directories(toonfem_render PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(toonfem_render PUBLIC toonfem_core toonfem_io PRIVATE OpenGL::OpenGL OpenGL::EGL PNG::PNG PkgConfig::LIBAV)
+  target_compile_options(toonfem_render PRIVATE ${TOONFEM_WARNINGS})
 endif()
 
 if(TOONFEM_BUILD_APPS)

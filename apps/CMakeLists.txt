@@ -1,6 +1,6 @@
 find_package(CLI11 REQUIRED)
 add_executable(toonfem toonfem/main.cpp toonfem/commands.cpp)
-target_link_libraries(toonfem PRIVATE toonfem::core toonfem::io CLI11::CLI11)
+target_link_libraries(toonfem PRIVATE toonfem::core toonfem::io toonfem::render CLI11::CLI11)
 target_include_directories(toonfem PRIVATE ${PROJECT_SOURCE_DIR}/src)
 if(TOONFEM_HAVE_GMSH)
   target_link_libraries(toonfem PRIVATE toonfem::mesher)

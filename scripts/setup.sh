@@ -17,6 +17,12 @@ PACKAGES=(
   libgtest-dev libgmock-dev
   libbenchmark-dev
   libbullet-dev            # the benchmark peer
+  # toonfem::render: OpenGL through EGL (Mesa's software rasteriser where there is no GPU), PNG, MP4
+  libegl-dev libopengl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri
+  libpng-dev libavcodec-dev libavformat-dev libavutil-dev libswscale-dev
+  libtinygltf-dev          # reads the glTF exports back in the tests
+  # the viewer: a window (GLFW), panels (Dear ImGui); Xvfb runs it without a display in the tests
+  libglfw3-dev libimgui-dev xvfb xauth
 )
 
 need=()

@@ -10,6 +10,7 @@
 
 #include "toonfem/collide/sphere_tree.hpp"
 #include "toonfem/io/mesh_io.hpp"
+#include "toonfem/render/run_output.hpp"
 #include "toonfem/scene/run.hpp"
 #ifdef TOONFEM_HAVE_GMSH
 #include "toonfem/mesher/tetrahedralize.hpp"
@@ -159,9 +160,37 @@ int run_command(const RunArgs& a) {
                    "", done, total);
       if (done == total) std::fprintf(stderr, "\n");
     };
+  // Rendering: what the scene's output asks for, or the command line.
+  if (a.video) scene->output.video = true;
+  if (a.frames) scene->output.frames = true;
+  if (a.timelapse) scene->output.timelapse = *a.timelapse;
+  if (a.no_render) scene->output.video = scene->output.frames = false, scene->output.timelapse = 0;
+  std::unique_ptr<render::RunOutput> output;
+  const std::string out_dir = a.out.empty() ? (std::filesystem::path("out") / scene->name).string() : a.out;
+  if (scene->output.video || scene->output.frames || scene->output.timelapse >= 2) {
+    const double duration = a.duration ? *a.duration : scene->duration;
+    const long steps = std::max<long>(1, std::lround(duration / scene->world.time_step));
+    const long frames = 1 + static_cast<long>(std::floor(steps * scene->world.time_step * scene->output.fps + 1e-9));
+    auto o = render::RunOutput::create(render::run_output_spec(*scene), out_dir, scene->name, frames);
+    if (!o) {
+      std::cerr << "toonfem: cannot render: " << o.error().message() << "\n";
+      return kExitFailure;
+    }
+    output = std::move(*o);
+    opt.on_frame = [&](const World& world, long k) { return output->on_frame(world, k); };
+  }
+  opt.out_dir = out_dir;
   auto summary = run_scene(*scene, opt, gmsh_tetrahedralizer());
   if (!summary) return bad_input(summary.error());
   const RunSummary& s = *summary;
+  if (output) {
+    // The run's world is gone; the still is drawn from the moments it kept and the final scene.
+    auto world = build_world(*scene, gmsh_tetrahedralizer());
+    if (auto st = output->finish(**world); !st) {
+      std::cerr << "toonfem: " << st.error().message() << "\n";
+      return kExitFailure;
+    }
+  }
   if (!a.quiet) {
     std::printf("%s: %s, %ld steps of %.4g s in %.2f s wall (%.3f ms/step: rotations %.3f, forces %.3f, solve %.3f, "
                 "collision %.3f)\n",
@@ -171,7 +200,12 @@ int run_command(const RunArgs& a) {
       std::printf("  %-12s %5d nodes %6d tets  final box [%.3f %.3f %.3f]..[%.3f %.3f %.3f]  min volume ratio %.3f\n",
                   b.name.c_str(), b.nodes, b.tets, b.aabb_min.x(), b.aabb_min.y(), b.aabb_min.z(), b.aabb_max.x(),
                   b.aabb_max.y(), b.aabb_max.z(), b.min_volume_ratio);
-    std::printf("outputs in %s/ (stats.json, trace/, final/)\n", s.out_dir.c_str());
+    std::string extra;
+    if (scene->output.video) extra += ", " + scene->name + ".mp4 (" + output->video_codec() + ")";
+    if (scene->output.frames) extra += ", frames/";
+    if (scene->output.timelapse >= 2) extra += ", timelapse.png";
+    if (!scene->output.exports.empty()) extra += ", exports/";
+    std::printf("outputs in %s/ (stats.json, trace/, final/%s)\n", s.out_dir.c_str(), extra.c_str());
   }
   if (s.failed()) {
     std::cerr << "toonfem: simulation failed: " << s.message << "\n";

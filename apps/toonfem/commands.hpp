@@ -11,7 +11,14 @@ constexpr int kExitOk = 0, kExitFailure = 1, kExitBadInput = 2;
 
 struct MeshArgs { std::string input, output; long tets = 0; std::string msh_version = "4.1"; double timeout_s = 300; };
 struct InfoArgs { std::string mesh; bool json = false; };
-struct RunArgs { std::string scene, out, solver; std::optional<double> duration; int threads = 1; bool quiet = false; };
+struct RunArgs {
+  std::string scene, out, solver;
+  std::optional<double> duration;
+  int threads = 1;
+  bool quiet = false;
+  bool video = false, frames = false, no_render = false;
+  std::optional<int> timelapse;
+};
 struct BenchArgs { std::string scene, solver; long steps = 300; int threads = 1; };
 
 int mesh_command(const MeshArgs& args);

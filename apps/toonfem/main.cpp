@@ -32,6 +32,11 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--solver", run.solver, "override every body's solver")->check(CLI::IsMember({"element", "global", "hybrid"}));
   run_cmd->add_option("--threads", run.threads, "worker threads over bodies (results do not depend on it)")->check(CLI::Range(1, 256));
   run_cmd->add_flag("-q,--quiet", run.quiet, "no progress or summary");
+  run_cmd->add_flag("--video", run.video, "render <scene>.mp4 (as output.video)");
+  run_cmd->add_flag("--frames", run.frames, "render frames/frame_<k>.png (as output.frames)");
+  run_cmd->add_option("--timelapse", run.timelapse, "render timelapse.png with N moments overlaid (as output.timelapse)")
+      ->check(CLI::Range(2, 200));
+  run_cmd->add_flag("--no-render", run.no_render, "render nothing, whatever the scene asks");
 
   BenchArgs bench;
   auto* bench_cmd = app.add_subcommand("bench", "Time a scene's steps and print milliseconds per phase");

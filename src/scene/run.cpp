@@ -1,5 +1,7 @@
 #include "toonfem/scene/run.hpp"
 
+#include "toonfem/io/animation_export.hpp"
+
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -78,10 +80,31 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     st.worst_penetration = world.penetration(b);
   }
 
+  std::unique_ptr<io::AnimationExporter> exporter;
+  if (opt.exports && !scene.output.exports.empty()) {
+    auto e = io::AnimationExporter::create(world, summary.out_dir, scene.name, scene.output.exports, scene.output.fps);
+    if (!e) return e.take_error().in_file(scene.source);
+    exporter = std::move(*e);
+  }
+  const bool frames_wanted = exporter || opt.on_frame;
+  const auto output_frame = [&]() -> Status {
+    if (exporter)
+      if (auto s = exporter->add_frame(world); !s) return s;
+    if (opt.on_frame)
+      if (auto s = opt.on_frame(world, summary.frames); !s) return s;
+    ++summary.frames;
+    return Ok{};
+  };
+  const auto frame_due = [&] { return world.time() + 1e-9 >= static_cast<Real>(summary.frames) / scene.output.fps; };
+  if (frames_wanted)
+    if (auto s = output_frame(); !s) return s.take_error();
+
   const auto start = std::chrono::steady_clock::now();
   StepProfile sum;
   for (long step = 0; step < total_steps; ++step) {
     const StepStatus status = world.step();
+    if (frames_wanted && frame_due())
+      if (auto s = output_frame(); !s) return s.take_error();
     sum += world.last_profile();
     ++summary.steps;
     if (status.code == StepCode::not_converged) ++summary.not_converged_steps;
@@ -121,6 +144,8 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     if (auto s = io::write_file_atomic((dir / "trace" / (st.name + ".csv")).string(), traces[b].str()); !s) return s.take_error();
     if (auto s = io::write_tetgen_nodes((dir / "final" / (st.name + ".node")).string(), body.x); !s) return s.take_error();
   }
+  if (exporter)
+    if (auto s = exporter->finish(); !s) return s.take_error();
   if (auto s = io::write_file_atomic((fs::path(summary.out_dir) / "stats.json").string(), stats_json(summary)); !s)
     return s.take_error();
   return summary;

@@ -411,6 +411,10 @@ Status parse_output(ObjectReader r, OutputSpec& o) {
   TRY(r.integer("width", o.width));
   TRY(r.integer("height", o.height));
   TRY(r.boolean("frames", o.frames));
+  Index timelapse = o.timelapse;
+  TRY(r.integer("timelapse", timelapse));
+  if (timelapse != 0 && (timelapse < 2 || timelapse > 200)) return r.err("timelapse", "must be 0 (none) or between 2 and 200 moments");
+  o.timelapse = static_cast<int>(timelapse);
   TRY(r.strings("export", o.exports));
   TRY(r.finish());
   if (o.fps < 1 || o.fps > 1000) return r.err("fps", "must be between 1 and 1000");
@@ -534,6 +538,7 @@ Result<std::unique_ptr<World>> build_world(const Scene& scene, const Tetrahedral
   auto world = std::make_unique<World>(scene.world, std::move(executor));
   // Bodies with the same mesh source, scale and material share one rest model.
   std::map<std::string, std::shared_ptr<const RestModel>> cache;
+  std::map<std::string, std::shared_ptr<const SurfaceEmbedding>> embeddings;
   for (std::size_t i = 0; i < scene.bodies.size(); ++i) {
     const BodySpec& spec = scene.bodies[i];
     const std::string where = "bodies[" + std::to_string(i) + "]";
@@ -557,6 +562,22 @@ Result<std::unique_ptr<World>> build_world(const Scene& scene, const Tetrahedral
       rest = *model;
     }
     Body& body = world->add_body(spec.name, rest, spec.solver);
+    // The render surface: the one the spec names, else the surface file the tets were made from.
+    const std::string surface_path = !spec.surface.empty()                                       ? spec.surface
+                                     : (!spec.mesh.empty() && !io::is_tet_mesh_path(spec.mesh)) ? spec.mesh
+                                                                                                : std::string();
+    if (!surface_path.empty()) {
+      std::shared_ptr<const SurfaceEmbedding>& emb = embeddings[key.str() + "|" + surface_path];
+      if (!emb) {
+        auto surface = io::read_surface(surface_path);
+        if (!surface) return surface.take_error().at_field(where + ".surface");
+        surface->vertices *= spec.scale;
+        auto e = embed_surface(rest->mesh, *surface);
+        if (!e) return e.take_error().in_file(surface_path).at_field(where + ".surface");
+        emb = std::make_shared<const SurfaceEmbedding>(std::move(*e));
+      }
+      body.render_surface = emb;
+    }
     body.place(rotation_from_euler_deg(spec.rotation_deg), spec.position);
     body.set_rigid_velocity(spec.velocity, spec.angular_velocity);
     body.squash_stretch = spec.squash_stretch;

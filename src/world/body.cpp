@@ -73,4 +73,13 @@ Real Body::min_volume_ratio() const {
   return ratio;
 }
 
+Matrix3X Body::surface_positions(const VecX& at) const {
+  if (render_surface) return embedded_positions(*render_surface, rest_->mesh, at);
+  return Eigen::Map<const Matrix3X>(at.data(), 3, at.size() / 3);
+}
+
+const std::vector<Tri>& Body::surface_triangles() const {
+  return render_surface ? render_surface->triangles : rest_->mesh.boundary;
+}
+
 }  // namespace toonfem

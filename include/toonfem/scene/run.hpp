@@ -17,6 +17,12 @@ struct RunOptions {
   int threads = 1;                     ///< bodies stepped in parallel (results do not depend on it)
   /// Called every so often with (steps done, steps total); for progress bars.
   std::function<void(long, long)> progress;
+  /// Called at every output frame (t = k / output.fps, k = 0, 1, …) with the world and k; the
+  /// renderer hooks in here (toonfem run renders video, PNG frames and the time-lapse still).
+  /// An error stops the run and is returned.
+  std::function<Status(const World&, long frame)> on_frame;
+  /// Writes the exports the scene asks for (output.export) at every output frame.
+  bool exports = true;
 };
 
 struct BodyRunStats {
@@ -39,6 +45,7 @@ struct RunSummary {
   long not_converged_steps = 0;
   std::vector<BodyRunStats> bodies;
   std::string out_dir;
+  long frames = 0;                     ///< output frames (video, exports) produced
   bool failed() const { return status != "ok"; }
 };
 

@@ -63,6 +63,7 @@ struct OutputSpec {
   int fps = 30;
   int width = 960, height = 540;
   bool frames = false;
+  int timelapse = 0;                 ///< ≥ 2: a still with this many moments overlaid; 0: none
   std::vector<std::string> exports;  ///< "obj", "pc2", "gltf", "vtk"
 };
 

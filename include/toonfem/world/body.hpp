@@ -13,6 +13,7 @@
 #include "toonfem/control/squash_stretch_settings.hpp"
 #include "toonfem/control/stretch.hpp"
 #include "toonfem/fem/rest_model.hpp"
+#include "toonfem/mesh/embedding.hpp"
 #include "toonfem/solve/solver.hpp"
 
 namespace toonfem {
@@ -46,11 +47,18 @@ class Body {
   /// Squash-and-stretch settings; when set, the world's controller writes control_strain every
   /// step (velocity-driven stretch; the squash on impact is still to come).
   std::optional<SquashStretchSettings> squash_stretch;
+  /// Render surface embedded in the tets (layer 3); null: the tet mesh's boundary is drawn.
+  std::shared_ptr<const SurfaceEmbedding> render_surface;
   StretchState stretch_state;
   SquashTiming squash_timing;
   SquashState squash_state;
 
   Index num_nodes() const { return rest_->num_nodes(); }
+  /// The surface that is drawn and exported: the render surface if there is one, else the tet
+  /// mesh's boundary (then positions are all nodes, unused interior ones included), at x.
+  Matrix3X surface_positions(const VecX& x) const;
+  Matrix3X surface_positions() const { return surface_positions(x); }
+  const std::vector<Tri>& surface_triangles() const;
   Vec3 center_of_mass() const;
   Vec3 com_velocity() const;
   Vec3 linear_momentum() const;
