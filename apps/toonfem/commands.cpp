@@ -17,13 +17,6 @@
 #endif
 
 namespace toonfem::app {
-namespace {
-
-int bad_input(const Error& e) {
-  std::cerr << "toonfem: error: " << e.message() << "\n";
-  return kExitBadInput;
-}
-
 Tetrahedralizer gmsh_tetrahedralizer() {
 #ifdef TOONFEM_HAVE_GMSH
   return [](const SurfaceMesh& s, Index tets) -> Result<TetMesh> {
@@ -35,6 +28,14 @@ Tetrahedralizer gmsh_tetrahedralizer() {
   return {};
 #endif
 }
+
+namespace {
+
+int bad_input(const Error& e) {
+  std::cerr << "toonfem: error: " << e.message() << "\n";
+  return kExitBadInput;
+}
+
 
 }  // namespace
 

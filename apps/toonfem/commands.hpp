@@ -5,6 +5,8 @@
 #include <optional>
 #include <string>
 
+#include "toonfem/scene/scene.hpp"
+
 namespace toonfem::app {
 
 constexpr int kExitOk = 0, kExitFailure = 1, kExitBadInput = 2;
@@ -25,5 +27,17 @@ int mesh_command(const MeshArgs& args);
 int info_command(const InfoArgs& args);
 int run_command(const RunArgs& args);
 int bench_command(const BenchArgs& args);
+
+struct ViewArgs {
+  std::string scene;
+  int width = 1280, height = 720;
+  std::string keys;        ///< scripted keys, one per frame: ' ' play/pause, s step, r reload, q quit, p nothing
+  std::string screenshot;  ///< PNG of the last frame
+  long max_frames = 0;     ///< stop after this many frames (0: run until closed)
+};
+int view_command(const ViewArgs& args);
+
+/// The gmsh tetrahedraliser for scenes that name a surface (declared for the viewer).
+Tetrahedralizer gmsh_tetrahedralizer();
 
 }  // namespace toonfem::app

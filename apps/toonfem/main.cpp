@@ -38,6 +38,15 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(2, 200));
   run_cmd->add_flag("--no-render", run.no_render, "render nothing, whatever the scene asks");
 
+  ViewArgs view;
+  auto* view_cmd = app.add_subcommand("view", "Watch and tune a scene interactively (a window; under Xvfb without a display)");
+  view_cmd->add_option("scene", view.scene, "scene file (JSON)")->required();
+  view_cmd->add_option("--width", view.width, "window width")->check(CLI::Range(64, 8192));
+  view_cmd->add_option("--height", view.height, "window height")->check(CLI::Range(64, 8192));
+  view_cmd->add_option("--keys", view.keys, "scripted keys, one per frame: ' ' play/pause, s step, r reload, q quit, p none");
+  view_cmd->add_option("--screenshot", view.screenshot, "save the last frame as PNG");
+  view_cmd->add_option("--max-frames", view.max_frames, "stop after N frames")->check(CLI::Range(0L, 100000000L));
+
   BenchArgs bench;
   auto* bench_cmd = app.add_subcommand("bench", "Time a scene's steps and print milliseconds per phase");
   bench_cmd->add_option("scene", bench.scene, "scene file (JSON)")->required();
@@ -61,5 +70,6 @@ int main(int argc, char** argv) {
   if (*info_cmd) return info_command(info);
   if (*run_cmd) return run_command(run);
   if (*bench_cmd) return bench_command(bench);
+  if (*view_cmd) return view_command(view);
   return kExitBadInput;
 }

@@ -45,6 +45,7 @@ struct VideoWriter::Av {
 Result<std::unique_ptr<VideoWriter>> VideoWriter::open(const std::string& path, int width, int height, int fps) {
   if (width < 16 || height < 16) return Error{"video frames must be at least 16 × 16", path};
   if (fps < 1 || fps > 1000) return Error{"frame rate must be between 1 and 1000", path};
+  av_log_set_level(AV_LOG_ERROR);  // the encoder's statistics are not the user's business
   std::unique_ptr<VideoWriter> w(new VideoWriter());
   w->path_ = path;
   w->tmp_ = path + ".tmp";
@@ -68,10 +69,10 @@ Result<std::unique_ptr<VideoWriter>> VideoWriter::open(const std::string& path, 
   av.codec->pix_fmt = AV_PIX_FMT_YUV420P;
   av.codec->gop_size = 2 * fps;
   av.codec->max_b_frames = 2;
+  av.codec->thread_count = 1;  // reproducible, and the simulation owns the cores
   if (codec->id == AV_CODEC_ID_H264) {
     av_opt_set(av.codec->priv_data, "preset", "veryfast", 0);
     av_opt_set(av.codec->priv_data, "crf", "20", 0);
-    av_opt_set(av.codec->priv_data, "threads", "1", 0);  // reproducible, and the simulation owns the cores
   } else {
     av.codec->bit_rate = 8'000'000;
   }

@@ -43,7 +43,7 @@ std::string write(const std::string& name, const std::string& text) {
 }
 
 TEST(Cli, HelpOnEverySubcommand) {
-  for (const char* sub : {"", "mesh", "info", "run", "bench"}) {
+  for (const char* sub : {"", "mesh", "info", "run", "bench", "view"}) {
     const Output o = run(std::string(sub) + " --help");
     EXPECT_EQ(o.code, 0) << sub;
     EXPECT_NE(o.text.find("Usage"), std::string::npos) << sub;
@@ -126,6 +126,44 @@ TEST(Cli, MeshConvertsAndInfoReports) {
   EXPECT_EQ(o.code, 2);
   EXPECT_NE(o.text.find("not closed"), std::string::npos) << o.text;
   EXPECT_FALSE(fs::exists(work() / "open.msh"));
+}
+
+}  // namespace
+
+namespace {
+
+TEST(Cli, TheViewerStartsUnderXvfbStepsAndQuitsOnAScriptedKey) {
+  // Space pauses, three single steps, q quits; the last frame is saved.
+  const fs::path shot = work() / "viewer.png";
+  fs::remove(shot);
+  const std::string cmd = "xvfb-run -a -s '-screen 0 640x480x24' " + std::string(TOONFEM_EXE) + " view " +
+                          std::string(TOONFEM_SOURCE_DIR) + "/scenes/drop.json --width 640 --height 480 --keys ' sssq' --screenshot " +
+                          shot.string() + " --max-frames 600 2>&1";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  ASSERT_TRUE(pipe);
+  std::string text;
+  std::array<char, 4096> buf;
+  while (std::fgets(buf.data(), buf.size(), pipe)) text += buf.data();
+  const int status = pclose(pipe);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << text;
+  EXPECT_NE(text.find("5 frames, 3 steps"), std::string::npos) << text;
+  EXPECT_TRUE(fs::exists(shot));
+  EXPECT_GT(fs::file_size(shot), 1000u);
+}
+
+TEST(Cli, RunRendersVideoFramesAndATimelapse) {
+  const fs::path out = work() / "render";
+  fs::remove_all(out);
+  const Output o = run("run " + std::string(TOONFEM_SOURCE_DIR) + "/scenes/drop.json --duration 0.5 --video --frames --timelapse 4 --out " +
+                       out.string());
+  ASSERT_EQ(o.code, 0) << o.text;
+  EXPECT_TRUE(fs::exists(out / "drop.mp4"));
+  EXPECT_GT(fs::file_size(out / "drop.mp4"), 1000u);
+  EXPECT_TRUE(fs::exists(out / "timelapse.png"));
+  EXPECT_TRUE(fs::exists(out / "frames" / "frame_00015.png"));  // 30 fps: frames 0 … 15
+  EXPECT_FALSE(fs::exists(out / "frames" / "frame_00016.png"));
+  EXPECT_FALSE(fs::exists(out / "drop.mp4.tmp"));
 }
 
 }  // namespace
