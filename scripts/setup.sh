@@ -52,6 +52,19 @@ if [ ! -f third_party/bunny/bunny.obj ]; then
   mv third_party/bunny/bunny.obj.tmp third_party/bunny/bunny.obj
 fi
 
+# The Utah teapot (npm package 'teapot': 32 open patches), the example of a surface gmsh cannot fill.
+if [ ! -f third_party/teapot/teapot.obj ]; then
+  mkdir -p third_party/teapot
+  (cd third_party/teapot && npm install --no-audit --no-fund --silent teapot@1.0.0 >/dev/null)
+  node -e '
+    const t = require("./third_party/teapot/node_modules/teapot");
+    const lines = ["# Utah teapot, from the npm package teapot"];
+    for (const p of t.positions) lines.push("v " + p.join(" "));
+    for (const c of t.cells) lines.push("f " + c.map(i => i + 1).join(" "));
+    require("fs").writeFileSync("third_party/teapot/teapot.obj.tmp", lines.join("\n") + "\n");'
+  mv third_party/teapot/teapot.obj.tmp third_party/teapot/teapot.obj
+fi
+
 preset="${TOONFEM_PRESET:-release}"
 cmake --preset "$preset" >/dev/null
 cmake --build --preset "$preset" -j "$(nproc)"

@@ -10,6 +10,8 @@
 
 #include "toonfem/collide/sphere_tree.hpp"
 #include "toonfem/io/mesh_io.hpp"
+#include "toonfem/mesh/embedding.hpp"
+#include "toonfem/mesh/primitives.hpp"
 #include "toonfem/render/run_output.hpp"
 #include "toonfem/scene/run.hpp"
 #ifdef TOONFEM_HAVE_GMSH
@@ -47,6 +49,17 @@ int mesh_command(const MeshArgs& a) {
     auto m = io::read_tet_mesh(a.input);
     if (!m) return bad_input(m.error());
     mesh = std::move(*m);
+  } else if (a.lattice) {
+    // Open or multi-part surfaces: a lattice cage that encloses them (embed the surface to draw it).
+    auto surface = io::read_surface(a.input);
+    if (!surface) return bad_input(surface.error());
+    auto m = make_lattice_cage(*surface, a.tets > 0 ? static_cast<Index>(a.tets) : 1000);
+    if (!m) return bad_input(m.take_error().in_file(a.input));
+    mesh = std::move(*m);
+    auto emb = embed_surface(mesh, *surface);
+    if (emb)
+      std::cout << a.input << ": " << surface->num_vertices() << " surface vertices embedded, " << emb->outside
+                << " outside the cage (at most " << emb->max_outside_distance << " m away)\n";
   } else {
 #ifdef TOONFEM_HAVE_GMSH
     auto surface = io::read_surface(a.input);

@@ -11,7 +11,7 @@ namespace toonfem::app {
 
 constexpr int kExitOk = 0, kExitFailure = 1, kExitBadInput = 2;
 
-struct MeshArgs { std::string input, output; long tets = 0; std::string msh_version = "4.1"; double timeout_s = 300; };
+struct MeshArgs { std::string input, output; long tets = 0; std::string msh_version = "4.1"; double timeout_s = 300; bool lattice = false; };
 struct InfoArgs { std::string mesh; bool json = false; };
 struct RunArgs {
   std::string scene, out, solver;

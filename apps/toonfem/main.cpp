@@ -17,6 +17,8 @@ int main(int argc, char** argv) {
   mesh_cmd->add_option("--tets", mesh.tets, "target number of tetrahedra (surfaces; result within ±25%)")
       ->check(CLI::Range(4L, 5'000'000L));
   mesh_cmd->add_option("--timeout", mesh.timeout_s, "seconds gmsh may take before it is stopped")->check(CLI::Range(1.0, 86400.0));
+  mesh_cmd->add_flag("--lattice", mesh.lattice,
+                     "a lattice cage that encloses any surface (open, multi-part) instead of gmsh's fill");
   mesh_cmd->add_option("--msh-version", mesh.msh_version, "version of a written .msh file: 4.1 or 2.2")->check(CLI::IsMember({"4.1", "2.2"}));
 
   InfoArgs info;

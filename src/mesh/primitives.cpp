@@ -1,4 +1,6 @@
 #include "toonfem/mesh/primitives.hpp"
+
+#include "toonfem/collide/geometry.hpp"
 #include "toonfem/mesh/surface_mesh.hpp"
 
 #include <algorithm>
@@ -88,6 +90,108 @@ Result<TetMesh> make_box_mesh_cells(const Vec3& size, const std::array<Index, 3>
         split_cube_kuhn(h, tets);
       }
   return make_tet_mesh(std::move(nodes), std::move(tets));
+}
+
+namespace {
+
+/// Cells (ix, iy, iz) of a lattice with origin lo and cell size c that the surface passes through.
+std::vector<char> surface_cells(const SurfaceMesh& s, const Vec3& lo, Real c, const std::array<Index, 3>& n) {
+  std::vector<char> hit(static_cast<std::size_t>(n[0]) * n[1] * n[2], 0);
+  const Real reach = 0.5 * std::sqrt(3.0) * c;  // half the cell diagonal
+  for (const Tri& t : s.triangles) {
+    const Vec3 a = s.vertices.col(t[0]), b = s.vertices.col(t[1]), d = s.vertices.col(t[2]);
+    const Vec3 tmin = a.cwiseMin(b).cwiseMin(d), tmax = a.cwiseMax(b).cwiseMax(d);
+    std::array<Index, 3> c0, c1;
+    for (int k = 0; k < 3; ++k) {
+      c0[k] = std::clamp<Index>(static_cast<Index>(std::floor((tmin[k] - lo[k]) / c)), 0, n[k] - 1);
+      c1[k] = std::clamp<Index>(static_cast<Index>(std::floor((tmax[k] - lo[k]) / c)), 0, n[k] - 1);
+    }
+    for (Index z = c0[2]; z <= c1[2]; ++z)
+      for (Index y = c0[1]; y <= c1[1]; ++y)
+        for (Index x = c0[0]; x <= c1[0]; ++x) {
+          const Vec3 centre = lo + c * Vec3(x + 0.5, y + 0.5, z + 0.5);
+          if ((closest_point_on_triangle(centre, a, b, d).point - centre).norm() <= reach)
+            hit[(static_cast<std::size_t>(z) * n[1] + y) * n[0] + x] = 1;
+        }
+  }
+  return hit;
+}
+
+}  // namespace
+
+Result<TetMesh> make_lattice_cage(const SurfaceMesh& s, Index target_tets) {
+  if (s.num_vertices() == 0 || s.triangles.empty()) return Error{"the surface is empty"};
+  if (!s.vertices.allFinite()) return Error{"the surface has non-finite vertices"};
+  if (target_tets < 6) return Error{"a cage needs at least 6 tets", "", 0, "tets"};
+  if (target_tets > kMaxPrimitiveTets) return Error{"at most " + std::to_string(kMaxPrimitiveTets) + " tets", "", 0, "tets"};
+  const Vec3 smin = s.vertices.rowwise().minCoeff(), smax = s.vertices.rowwise().maxCoeff();
+  const Vec3 extent = (smax - smin).cwiseMax(1e-6 * (smax - smin).maxCoeff());
+  // Cube size: start from the bounding box and correct by the cells actually kept (a few rounds).
+  Real c = std::cbrt(6.0 * extent.prod() / target_tets);
+  std::vector<char> keep;
+  std::array<Index, 3> n{};
+  Vec3 lo;
+  for (int round = 0; round < 5; ++round) {
+    for (int k = 0; k < 3; ++k) n[k] = std::max<Index>(1, static_cast<Index>(std::ceil(extent[k] / c)) + 2);
+    if (6.0 * n[0] * n[1] * n[2] > 8.0 * kMaxPrimitiveTets) return Error{"the cage would be too large", "", 0, "tets"};
+    lo = 0.5 * (smin + smax) - 0.5 * c * Vec3(n[0], n[1], n[2]);
+    keep = surface_cells(s, lo, c, n);
+    // Flood the empty cells from the lattice's border; empty cells it cannot reach are inside.
+    const auto id = [&](Index x, Index y, Index z) { return (static_cast<std::size_t>(z) * n[1] + y) * n[0] + x; };
+    std::vector<char> outside(keep.size(), 0);
+    std::vector<std::array<Index, 3>> stack;
+    for (Index z = 0; z < n[2]; ++z)
+      for (Index y = 0; y < n[1]; ++y)
+        for (Index x = 0; x < n[0]; ++x)
+          if ((x == 0 || y == 0 || z == 0 || x == n[0] - 1 || y == n[1] - 1 || z == n[2] - 1) && !keep[id(x, y, z)]) {
+            outside[id(x, y, z)] = 1;
+            stack.push_back({x, y, z});
+          }
+    while (!stack.empty()) {
+      const auto [x, y, z] = stack.back();
+      stack.pop_back();
+      const Index nb[6][3] = {{x - 1, y, z}, {x + 1, y, z}, {x, y - 1, z}, {x, y + 1, z}, {x, y, z - 1}, {x, y, z + 1}};
+      for (const auto& q : nb) {
+        if (q[0] < 0 || q[1] < 0 || q[2] < 0 || q[0] >= n[0] || q[1] >= n[1] || q[2] >= n[2]) continue;
+        const std::size_t i = id(q[0], q[1], q[2]);
+        if (keep[i] || outside[i]) continue;
+        outside[i] = 1;
+        stack.push_back({q[0], q[1], q[2]});
+      }
+    }
+    Index count = 0;
+    for (std::size_t i = 0; i < keep.size(); ++i) {
+      keep[i] = keep[i] || !outside[i];
+      count += keep[i];
+    }
+    const Real ratio = 6.0 * count / target_tets;
+    if (std::abs(ratio - 1) < 0.1 || round == 4) break;
+    c *= std::cbrt(ratio);
+  }
+  // Nodes at the corners of kept cells, 6 tets per cell.
+  const auto corner = [&](Index x, Index y, Index z) { return (static_cast<std::size_t>(z) * (n[1] + 1) + y) * (n[0] + 1) + x; };
+  std::vector<Index> node_of((n[0] + 1) * (n[1] + 1) * (n[2] + 1), -1);
+  std::vector<Vec3> nodes;
+  std::vector<Tet> tets;
+  for (Index z = 0; z < n[2]; ++z)
+    for (Index y = 0; y < n[1]; ++y)
+      for (Index x = 0; x < n[0]; ++x) {
+        if (!keep[(static_cast<std::size_t>(z) * n[1] + y) * n[0] + x]) continue;
+        Hex h;
+        for (int b = 0; b < 8; ++b) {
+          const Index cx = x + (b & 1), cy = y + ((b >> 1) & 1), cz = z + ((b >> 2) & 1);
+          Index& v = node_of[corner(cx, cy, cz)];
+          if (v < 0) {
+            v = static_cast<Index>(nodes.size());
+            nodes.push_back(lo + c * Vec3(cx, cy, cz));
+          }
+          h[b] = v;
+        }
+        split_cube_kuhn(h, tets);
+      }
+  Matrix3X m(3, nodes.size());
+  for (std::size_t i = 0; i < nodes.size(); ++i) m.col(i) = nodes[i];
+  return make_tet_mesh(std::move(m), std::move(tets));
 }
 
 Result<TetMesh> make_box_mesh(const Vec3& size, Index target_tets) {

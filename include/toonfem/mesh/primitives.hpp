@@ -2,6 +2,7 @@
 // so embedding applications get them under the MIT licence.
 #pragma once
 
+#include "toonfem/mesh/surface_mesh.hpp"
 #include "toonfem/mesh/tet_mesh.hpp"
 
 namespace toonfem {
@@ -21,6 +22,12 @@ Result<TetMesh> make_sphere_mesh(Real radius, Index target_tets);
 Result<TetMesh> make_box_mesh(const Vec3& size, Index target_tets);
 
 /// Box with an explicit cell grid (cells ≥ 1 each way); 6·nx·ny·nz tets.
+/// A tet cage that encloses a surface of any kind — open, multi-part, self-intersecting (the npm
+/// teapot has 32 open parts): the cubes of a regular lattice that the surface passes through, and
+/// those it encloses (not reachable from outside the lattice), 6 tets per cube, with a cube size
+/// chosen to give about target_tets. Embed the surface in it (mesh/embedding.hpp) to simulate it.
+Result<TetMesh> make_lattice_cage(const SurfaceMesh& surface, Index target_tets);
+
 Result<TetMesh> make_box_mesh_cells(const Vec3& size, const std::array<Index, 3>& cells);
 
 }  // namespace toonfem

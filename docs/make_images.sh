@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Renders the pictures in docs/images/ from the example scenes (after scripts/setup.sh):
+#   bash docs/make_images.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+toonfem=build/release/apps/toonfem
+out=$(mktemp -d)
+img=docs/images
+mkdir -p "$img"
+still() {  # scene, frame number, picture name
+  "$toonfem" run "scenes/$1.json" --out "$out/$1" --frames -q
+  cp "$out/$1/frames/frame_$(printf %05d "$2").png" "$img/$3.png"
+}
+timelapse() {  # scene, moments, picture name
+  "$toonfem" run "scenes/$1.json" --out "$out/$1" --timelapse "$2" -q
+  cp "$out/$1/timelapse.png" "$img/$3.png"
+}
+timelapse fig1 14 fig1_bouncing_ball
+timelapse fig6 10 fig6_plain_vs_stylised
+still fig3 40 fig3_multibody
+still fig5 30 fig5_complex_objects
+still pile 75 pile
+still paddle 24 paddle
+still press 40 press
+for p in subtle classic rubbery jelly; do timelapse "preset_$p" 12 "preset_$p"; done
+rm -rf "$out"
+echo "pictures in $img/"
