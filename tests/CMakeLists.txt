@@ -51,7 +51,7 @@ if(TOONFEM_BUILD_RENDER)
   add_executable(toonfem_render_tests test_main.cpp render/test_render.cpp)
   target_link_libraries(toonfem_render_tests PRIVATE toonfem::core toonfem::io toonfem::render GTest::gtest)
   target_include_directories(toonfem_render_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests)
-  target_compile_definitions(toonfem_render_tests PRIVATE TINYGLTF_IMPLEMENTATION TINYGLTF_NO_STB_IMAGE
+  target_compile_definitions(toonfem_render_tests PRIVATE TOONFEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TINYGLTF_IMPLEMENTATION TINYGLTF_NO_STB_IMAGE
     TINYGLTF_NO_STB_IMAGE_WRITE TINYGLTF_NO_EXTERNAL_IMAGE)
   target_compile_options(toonfem_render_tests PRIVATE ${TOONFEM_WARNINGS})
   gtest_discover_tests(toonfem_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -9,6 +9,7 @@
 #include "test_util.hpp"
 #include "toonfem/io/mesh_io.hpp"
 #include "toonfem/mesh/embedding.hpp"
+#include "toonfem/mesh/primitives.hpp"
 #include "toonfem/render/gl_context.hpp"
 #include "toonfem/render/renderer.hpp"
 #include "toonfem/render/scene_geometry.hpp"
@@ -181,6 +182,31 @@ TEST(Exports, EveryExportIsReadBackAndMatchesTheSimulation) {
   EXPECT_LT((obj_box.min() - vtk_box.min()).norm() + (obj_box.max() - vtk_box.max()).norm(), 1e-5);
   EXPECT_EQ(static_cast<long>(std::distance(fs::directory_iterator(out / "exports" / "obj"), fs::directory_iterator{})), frames);
   (void)final_nodes;
+}
+
+}  // namespace
+}  // namespace toonfem
+
+namespace toonfem {
+namespace {
+
+TEST(Lattice, ACageEnclosesTheOpenMultiPartTeapotAndEmbedsIt) {
+  auto teapot = io::read_surface(std::string(TOONFEM_SOURCE_DIR) + "/third_party/teapot/teapot.obj");
+  ASSERT_TRUE(teapot) << teapot.error().message() << " (run scripts/setup.sh)";
+  EXPECT_GT(open_edge_count(*teapot), 0);  // open: gmsh cannot fill it
+  auto cage = make_lattice_cage(*teapot, 3000);
+  ASSERT_TRUE(cage) << cage.error().message();
+  EXPECT_NEAR(cage->num_tets(), 3000, 0.25 * 3000);
+  EXPECT_EQ(mesh_quality(*cage).inverted, 0);
+  auto emb = embed_surface(*cage, *teapot);
+  ASSERT_TRUE(emb);
+  EXPECT_EQ(emb->outside, 0);  // every vertex inside a cage tet
+  // A closed sphere's cage holds the whole sphere: its volume is at least the sphere's.
+  const TetMesh sphere = make_sphere_mesh(0.5, 2240).value();
+  auto sphere_cage = make_lattice_cage(SurfaceMesh{sphere.nodes, sphere.boundary}, 2000);
+  ASSERT_TRUE(sphere_cage);
+  EXPECT_GT(mesh_quality(*sphere_cage).volume, mesh_quality(sphere).volume);
+  EXPECT_FALSE(make_lattice_cage(SurfaceMesh{}, 100));
 }
 
 }  // namespace
