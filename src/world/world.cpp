@@ -123,10 +123,12 @@ StepStatus World::step() {
       s.f_control.setZero(body.x.size());
       s.f_momentum.setZero(body.x.size());
       if (!body.squash_stretch) return;
-      // Last step's contacts of this body are the squash's trigger; squash overrides stretch.
+      // Last step's new contacts of this body are the squash's trigger (an impact begins a
+      // contact; one that persists — resting, jostling in a pile — does not squash again); squash
+      // overrides stretch.
       std::vector<ContactEvent> mine;
       for (const ContactEvent& ev : contacts_)
-        if (ev.body == b && ev.stage != ContactStage::end) mine.push_back(ev);
+        if (ev.body == b && ev.stage == ContactStage::begin) mine.push_back(ev);
       if (update_squash(*body.squash_stretch, body.squash_timing, h, mine, body, body.squash_state, s.f_momentum))
         body.stretch_state.initialised = false;  // the stretch starts afresh from the outgoing velocity
       else
@@ -674,25 +676,31 @@ void World::collect_events() {
     ev.point /= ev.nodes;
     contacts_.push_back(ev);
   }
-  // Stages against last step's touching pairs.
-  std::vector<std::pair<Index, std::string>> touching;
+  // Stages, with a little hysteresis: a contact lives while its pair touched within the last
+  // kContactMemory steps, so a contact that flickers for a step (a resting or jostling body) is
+  // one contact, not a string of new impacts: begin when it was not alive, end once it lapses.
+  constexpr long kContactMemory = 3;
   for (ContactEvent& ev : contacts_) {
-    touching.push_back({ev.body, ev.obstacle});
-    ev.stage = std::binary_search(touching_.begin(), touching_.end(), touching.back()) ? ContactStage::persist : ContactStage::begin;
+    const auto key = std::pair{ev.body, ev.obstacle};
+    const auto it = touching_.find(key);
+    ev.stage = it != touching_.end() ? ContactStage::persist : ContactStage::begin;
+    touching_[key] = steps_;
   }
-  std::sort(touching.begin(), touching.end());
-  for (const auto& pair : touching_)
-    if (!std::binary_search(touching.begin(), touching.end(), pair)) {
-      ContactEvent ev;
-      ev.body = pair.first;
-      ev.obstacle = pair.second;
-      ev.stage = ContactStage::end;
-      ev.nodes = 0;
-      for (Index j = 0; j < num_bodies(); ++j)
-        if (bodies_[j]->name() == pair.second && j != pair.first) ev.other_body = j;
-      contacts_.push_back(ev);
+  for (auto it = touching_.begin(); it != touching_.end();) {
+    if (steps_ - it->second < kContactMemory) {
+      ++it;
+      continue;
     }
-  touching_ = std::move(touching);
+    ContactEvent ev;
+    ev.body = it->first.first;
+    ev.obstacle = it->first.second;
+    ev.stage = ContactStage::end;
+    ev.nodes = 0;
+    for (Index j = 0; j < num_bodies(); ++j)
+      if (bodies_[j]->name() == ev.obstacle && j != ev.body) ev.other_body = j;
+    contacts_.push_back(ev);
+    it = touching_.erase(it);
+  }
 }
 
 Real World::penetration(Index i) const {

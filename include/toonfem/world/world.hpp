@@ -90,7 +90,8 @@ class World {
   const StepProfile& last_profile() const { return profile_; }
   const std::vector<SolveReport>& last_solves() const { return solves_; }
   /// Contact events of the last step: one per (body, obstacle) and per (body, other body) pair that
-  /// touched (stage begin or persist), and one with stage end for each pair that stopped touching.
+  /// touched (stage begin or persist), and one with stage end for each pair that stopped touching
+  /// (a contact lives while its pair touched within the last 3 steps: one-step flicker is no new impact).
   const std::vector<ContactEvent>& contacts() const { return contacts_; }
   /// The node-level body–body contacts of the last step, with their impulses.
   const std::vector<BodyContact>& body_contacts() const { return body_contacts_; }
@@ -158,7 +159,7 @@ class World {
   std::vector<BodyContact> body_contacts_;
   std::map<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>> warm_impulse_;  // (body a, node, body b) → last step's normal and friction impulse
   std::map<std::pair<Index, Index>, Real> pair_compliance_;       // body pair → last step's compliance
-  std::vector<std::pair<Index, std::string>> touching_;  // (body, obstacle/body name) pairs in contact last step
+  std::map<std::pair<Index, std::string>, long> touching_;  // live contacts: (body, obstacle/body name) → last step touched
   StepProfile profile_;
   StepProfile collision_parts_;  // this step's refit/broad/narrow/response times
   Real time_ = 0;
