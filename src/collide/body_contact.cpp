@@ -18,6 +18,17 @@ Status validate(const BodyContactSettings& s) {
   return Ok{};
 }
 
+void prepare_contact_body(ContactBody& body) {
+  const auto& tris = body.tree->triangles();
+  body.triangle_normal.resize(tris.size());
+  body.triangle_velocity.resize(tris.size());
+  for (std::size_t t = 0; t < tris.size(); ++t) {
+    const Tri& tri = tris[t];
+    body.triangle_normal[t] = triangle_normal(node(*body.x, tri[0]), node(*body.x, tri[1]), node(*body.x, tri[2]));
+    body.triangle_velocity[t] = (node(*body.v, tri[0]) + node(*body.v, tri[1]) + node(*body.v, tri[2])) / 3;
+  }
+}
+
 std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& margins) {
   const Index n = static_cast<Index>(roots.size());
   std::vector<Index> order(n);
@@ -46,7 +57,6 @@ void test_leaf_pair(Index a, const ContactBody& A, Index la, Index b, const Cont
   const VecX& xa = *A.x;
   const VecX& va = *A.v;
   const VecX& xb = *B.x;
-  const VecX& vb = *B.v;
   const Sphere& sb = B.tree->sphere(lb);
   const Real reach = sb.radius + margin;
   const Real depth_limit = std::max(sb.radius, 4 * settings.skin);  // how far behind a face still counts as touching it
@@ -60,10 +70,10 @@ void test_leaf_pair(Index a, const ContactBody& A, Index la, Index b, const Cont
   const Index n_tris = B.tree->nodes()[lb].count;
   for (Index k = 0; k < n_tris; ++k) {
     const Tri& tri = B.tree->triangles()[tris[k]];
-    const Vec3 P0 = node(xb, tri[0]), P1 = node(xb, tri[1]), P2 = node(xb, tri[2]);
-    const Vec3 n = triangle_normal(P0, P1, P2);
+    const Vec3& n = B.triangle_normal[tris[k]];
     if (n.isZero(0)) continue;
-    const Vec3 v_tri = (node(vb, tri[0]) + node(vb, tri[1]) + node(vb, tri[2])) / 3;
+    const Vec3 P0 = node(xb, tri[0]);
+    const Vec3& v_tri = B.triangle_velocity[tris[k]];
     for (const Index i : candidates) {
       const Vec3 p0 = node(xa, i);
       const Real s0 = n.dot(p0 - P0);
@@ -77,7 +87,7 @@ void test_leaf_pair(Index a, const ContactBody& A, Index la, Index b, const Cont
         toi = std::min<Real>(1, s0 / -nd);
         q = p0 + toi * d - (s0 + toi * nd) * n;
       }
-      Vec3 w = barycentric(q, P0, P1, P2);
+      Vec3 w = barycentric(q, P0, node(xb, tri[1]), node(xb, tri[2]));
       constexpr Real kEdge = 1e-3;
       if (w.minCoeff() < -kEdge) continue;
       w = w.cwiseMax(0);

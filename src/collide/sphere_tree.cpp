@@ -243,29 +243,6 @@ void SphereTree::for_each_leaf_overlapping(const Vec3& c, Real r, const std::fun
   }
 }
 
-void SphereTree::for_each_leaf_pair(const SphereTree& a, Real ma, const SphereTree& b, Real mb,
-                                    const std::function<void(Index, Index)>& f) {
-  if (a.empty() || b.empty()) return;
-  std::vector<std::pair<Index, Index>> stack{{0, 0}};
-  while (!stack.empty()) {
-    const auto [i, j] = stack.back();
-    stack.pop_back();
-    if (!overlap(a.spheres_[i], ma, b.spheres_[j], mb)) continue;
-    const Node& na = a.nodes()[i];
-    const Node& nb = b.nodes()[j];
-    if (na.leaf && nb.leaf) {
-      f(i, j);
-      continue;
-    }
-    // Descend the larger sphere (or the only inner one).
-    const bool descend_a = !na.leaf && (nb.leaf || a.spheres_[i].radius >= b.spheres_[j].radius);
-    if (descend_a)
-      for (Index k = na.first; k < na.first + na.count; ++k) stack.push_back({k, j});
-    else
-      for (Index k = nb.first; k < nb.first + nb.count; ++k) stack.push_back({i, k});
-  }
-}
-
 NearestTriangle SphereTree::nearest(const VecX& x, const Vec3& p, Real max_distance) const {
   NearestTriangle best;
   if (empty()) return best;

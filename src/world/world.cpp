@@ -457,8 +457,13 @@ void World::collide_bodies(Real h) {
   auto broad = std::make_optional<PhaseTimer>(collision_parts_.broad_ms);
   const auto pairs = broad_phase(roots, margins);
   broad.reset();
-  // Narrow phase per pair in parallel (each writes its own list), response in pair order.
   auto narrow = std::make_optional<PhaseTimer>(collision_parts_.narrow_ms);
+  std::vector<char> paired(nb, 0);
+  for (const auto& [a, b] : pairs) paired[a] = paired[b] = 1;
+  executor_->parallel_for(nb, [&](Index b) {
+    if (paired[b]) prepare_contact_body(view[b]);
+  });
+  // Narrow phase per pair in parallel (each writes its own list), response in pair order.
   std::vector<std::vector<BodyContact>> found(pairs.size());
   executor_->parallel_for(static_cast<Index>(pairs.size()), [&](Index k) {
     const auto [a, b] = pairs[k];

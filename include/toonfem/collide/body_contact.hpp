@@ -46,7 +46,13 @@ struct ContactBody {
   const VecX* mass = nullptr;
   const std::vector<char>* fixed = nullptr;
   const SphereTree* tree = nullptr;
+  /// Per tree triangle at x: unit normal and the mean velocity of its nodes (set by
+  /// prepare_contact_body; the narrow phase reads them many times).
+  std::vector<Vec3> triangle_normal, triangle_velocity;
 };
+
+/// Fills the body's per-triangle normals and velocities from x and v.
+void prepare_contact_body(ContactBody& body);
 
 /// Node `node` of body a against the point Σ wₖ x[tri[k]] of body b's surface.
 struct BodyContact {

@@ -92,8 +92,8 @@ class SphereTree {
   void for_each_leaf_overlapping(const Vec3& c, Real r, const std::function<void(Index)>& f) const;
   /// Calls f(leaf_a, leaf_b) for every pair of leaves of a and b whose spheres, each grown by
   /// margin_a resp. margin_b, overlap.
-  static void for_each_leaf_pair(const SphereTree& a, Real margin_a, const SphereTree& b, Real margin_b,
-                                 const std::function<void(Index, Index)>& f);
+  template <class F>
+  static void for_each_leaf_pair(const SphereTree& a, Real margin_a, const SphereTree& b, Real margin_b, F&& f);
   /// The triangle closest to p among those within max_distance (branch and bound), at positions x.
   NearestTriangle nearest(const VecX& x, const Vec3& p, Real max_distance) const;
 
@@ -128,5 +128,32 @@ class SphereTree {
   std::shared_ptr<const Structure> structure_;     // shared by every body with the same rest surface
   std::vector<Sphere> spheres_;                    // this instance's refit spheres
 };
+
+template <class F>
+void SphereTree::for_each_leaf_pair(const SphereTree& a, Real ma, const SphereTree& b, Real mb, F&& f) {
+  if (a.empty() || b.empty()) return;
+  thread_local std::vector<std::pair<Index, Index>> stack;
+  stack.clear();
+  stack.push_back({0, 0});
+  while (!stack.empty()) {
+    const auto [i, j] = stack.back();
+    stack.pop_back();
+    const Sphere& sa = a.spheres_[i];
+    const Sphere& sb = b.spheres_[j];
+    const Real r = sa.radius + ma + sb.radius + mb;
+    if ((sa.center - sb.center).squaredNorm() > r * r) continue;
+    const Node& na = a.nodes()[i];
+    const Node& nb = b.nodes()[j];
+    if (na.leaf && nb.leaf) {
+      f(i, j);
+      continue;
+    }
+    // Descend the larger sphere (or the only inner one).
+    if (!na.leaf && (nb.leaf || sa.radius >= sb.radius))
+      for (Index k = na.first; k < na.first + na.count; ++k) stack.push_back({k, j});
+    else
+      for (Index k = nb.first; k < nb.first + nb.count; ++k) stack.push_back({i, k});
+  }
+}
 
 }  // namespace toonfem
