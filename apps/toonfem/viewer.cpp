@@ -375,12 +375,25 @@ int view_command(const ViewArgs& args) {
     v.panels();
     ImGui::Render();
     ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
-    glfwSwapBuffers(window);
     ++frames;
-    if (args.max_frames > 0 && frames >= args.max_frames) break;
+    const bool last_frame = v.quit || glfwWindowShouldClose(window) || (args.max_frames > 0 && frames >= args.max_frames);
+    if (last_frame && !args.screenshot.empty()) {
+      // The window as shown, panels included: the back buffer before the swap.
+      render::Image shot;
+      shot.width = fb_w;
+      shot.height = fb_h;
+      shot.rgba.resize(4u * fb_w * fb_h);
+      std::vector<std::uint8_t> rows(shot.rgba.size());
+      glReadBuffer(GL_BACK);
+      glPixelStorei(GL_PACK_ALIGNMENT, 1);
+      glReadPixels(0, 0, fb_w, fb_h, GL_RGBA, GL_UNSIGNED_BYTE, rows.data());
+      for (int y = 0; y < fb_h; ++y) std::copy_n(rows.data() + 4u * fb_w * (fb_h - 1 - y), 4u * fb_w, shot.rgba.data() + 4u * fb_w * y);
+      for (std::size_t i = 3; i < shot.rgba.size(); i += 4) shot.rgba[i] = 255;
+      if (auto s = render::write_png(shot, args.screenshot); !s) std::cerr << "toonfem: " << s.error().message() << "\n";
+    }
+    glfwSwapBuffers(window);
+    if (last_frame) break;
   }
-  if (!args.screenshot.empty())
-    if (auto s = render::write_png((*renderer)->read_pixels(), args.screenshot); !s) std::cerr << "toonfem: " << s.error().message() << "\n";
   std::printf("viewed %s: %ld frames, %ld steps, t = %.3f s\n", v.scene.name.c_str(), frames, v.steps, v.world->time());
   renderer->reset();
   ImGui_ImplOpenGL3_Shutdown();

@@ -57,12 +57,14 @@ bool update_squash(const SquashStretchSettings& p, const SquashTiming& timing, R
   // at once (a ball between two walls) combine their normals, weighted by approach speed.
   Vec3 normal_sum = Vec3::Zero();
   Real approach = 0;
+  bool obstacle_impact = false;
   for (const ContactEvent& ev : events) {
     if (!squashes_with(p, ev.obstacle)) continue;
     const Real vn = ev.approach_speed;  // the contact's arriving normal speed (before it was stopped)
     if (vn <= p.squash_threshold) continue;
     normal_sum += vn * ev.normal;
     approach = std::max(approach, vn);
+    obstacle_impact = obstacle_impact || ev.other_body < 0;
   }
   // A new impact starts (or, after the compression, restarts) a squash.
   if (approach > 0 && normal_sum.norm() > 0 && st.phase != SquashPhase::compress) {
@@ -71,6 +73,10 @@ bool update_squash(const SquashStretchSettings& p, const SquashTiming& timing, R
     st.normal = normal_sum.normalized();
     st.impact_speed = approach;
     st.target = squash_factor(p, approach);
+    // Against an obstacle the squash controls the rebound (the obstacle stops the body); against
+    // another body the contact impulses already part them, and a controlled rebound on top would
+    // add e × the impact speed every time (a squashable pile throws its balls out of the box).
+    st.control_rebound = obstacle_impact;
     st.spin = angular_velocity(body, c);
   }
   if (st.phase == SquashPhase::free) {
@@ -110,7 +116,7 @@ bool update_squash(const SquashStretchSettings& p, const SquashTiming& timing, R
   for (Index e = 0; e < body.rest().num_tets(); ++e)
     body.control_strain[e] = control_strain_from_world_stretch(S, body.solver().element_rotation(e));
   // Momentum control: uniform forces for the normal velocity, and the held spin.
-  const Real dvn = outgoing - st.normal.dot(vc);
+  const Real dvn = st.control_rebound ? outgoing - st.normal.dot(vc) : 0.0;
   const Vec3 dw = p.hold_spin ? Vec3(st.spin - angular_velocity(body, c)) : Vec3::Zero();
   for (Index i = 0; i < body.num_nodes(); ++i) {
     const Real m = body.rest().mass[i];

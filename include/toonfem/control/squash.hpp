@@ -39,6 +39,7 @@ struct SquashState {
   Vec3 normal = Vec3::UnitY();     ///< combined contact normal, unit
   Real impact_speed = 0;           ///< normal approach speed of the centre of mass, m/s
   Vec3 spin = Vec3::Zero();        ///< angular velocity held during the squash, rad/s
+  bool control_rebound = true;     ///< drive the centre's normal velocity (obstacle impacts; not body–body)
 };
 
 /// One step of the squash controller for a body. events: last step's contacts of this body;
