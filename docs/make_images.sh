@@ -23,5 +23,8 @@ still pile 75 pile
 still paddle 24 paddle
 still press 40 press
 for p in subtle classic rubbery jelly; do timelapse "preset_$p" 12 "preset_$p"; done
+# The viewer, panels included (under Xvfb: no display needed).
+xvfb-run -a -s "-screen 0 1280x720x24" "$toonfem" view scenes/fig3.json --width 1280 --height 720 \
+  --keys "pppppppppppppppppppp " --max-frames 40 --screenshot "$img/viewer.png" >/dev/null
 rm -rf "$out"
 echo "pictures in $img/"
