@@ -37,8 +37,8 @@ Result<SurfaceEmbedding> embed_surface(const TetMesh& tets, const SurfaceMesh& s
   for (Index i = 0; i < tets.num_nodes(); ++i) box.extend(Vec3(tets.nodes.col(i)));
   const Vec3 lo = box.min(), size = box.sizes().cwiseMax(1e-9);
   const int n = std::clamp(static_cast<int>(std::cbrt(static_cast<double>(tets.num_tets()))), 1, 64);
-  const auto cell_of = [&](const Vec3& p) {
-    Eigen::Array3i c = (((p - lo).array() / size.array()) * n).floor().cast<int>();
+  const auto cell_of = [&](const Vec3& p) -> Eigen::Array3i {  // a value, not an expression of the local
+    const Eigen::Array3i c = (((p - lo).array() / size.array()) * n).floor().cast<int>();
     return c.max(0).min(n - 1);
   };
   std::vector<std::vector<Index>> grid(static_cast<std::size_t>(n) * n * n);
