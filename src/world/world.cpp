@@ -328,6 +328,15 @@ VelocityConstraints World::contact_constraints(Index b) const {
   return c;
 }
 
+void World::resolve_under_contacts(Index b) {
+  Scratch& s = scratch_[b];
+  const SolveReport r = bodies_[b]->solver().solve(s.rhs, s.v_new, contact_constraints(b));
+  SolveReport& total = solves_[b];
+  total.iterations += r.iterations;
+  total.converged = total.converged && r.converged;
+  total.relative_residual = std::max(total.relative_residual, r.relative_residual);
+}
+
 void World::solve_obstacle_contacts(Index b, Real h) {
   Body& body = *bodies_[b];
   Scratch& s = scratch_[b];
@@ -343,10 +352,7 @@ void World::solve_obstacle_contacts(Index b, Real h) {
   constexpr int kPasses = 4;
   for (int pass = 0; pass < kPasses; ++pass) {
     if (need_solve) {
-      const SolveReport r = body.solver().solve(s.rhs, s.v_new, contact_constraints(b));
-      solves_[b].iterations += r.iterations;
-      solves_[b].converged = solves_[b].converged && r.converged;
-      solves_[b].relative_residual = std::max(solves_[b].relative_residual, r.relative_residual);
+      resolve_under_contacts(b);
       need_solve = false;
       if (pass < kPasses - 1 && add_new_contacts(b, h)) {
         need_solve = true;
@@ -606,13 +612,8 @@ void World::keep_deep_contacts(const std::vector<ContactBody>& view) {
 }
 
 void World::resolve_with_contact_impulses(Index b, Real h) {
-  Body& body = *bodies_[b];
-  Scratch& s = scratch_[b];
   for (int pass = 0; pass < 2; ++pass) {
-    const SolveReport r = body.solver().solve(s.rhs, s.v_new, contact_constraints(b));
-    solves_[b].iterations += r.iterations;
-    solves_[b].converged = solves_[b].converged && r.converged;
-    solves_[b].relative_residual = std::max(solves_[b].relative_residual, r.relative_residual);
+    resolve_under_contacts(b);
     if (!add_new_contacts(b, h)) break;
   }
 }

@@ -129,6 +129,8 @@ class World {
   /// Contact events from the hits and body contacts, with stages against last step's pairs.
   void collect_events();
   VelocityConstraints contact_constraints(Index b) const;
+  /// Solves body b again under its current obstacle contacts; the report adds to the step's.
+  void resolve_under_contacts(Index b);
   /// Phase 6 for body b: corrects the obstacle contact set of the solve (adds crossings, releases
   /// pulling contacts, re-solves); what it leaves crossing lands on the obstacle.
   void solve_obstacle_contacts(Index b, Real h);
