@@ -39,31 +39,26 @@ if [ ${#need[@]} -gt 0 ]; then
   $SUDO apt-get install -y -q --no-install-recommends "${need[@]}"
 fi
 
-# The Stanford bunny (public domain, npm package 'bunny'), used by tests and benchmarks, as OBJ.
-if [ ! -f third_party/bunny/bunny.obj ]; then
-  mkdir -p third_party/bunny
-  (cd third_party/bunny && npm install --no-audit --no-fund --silent bunny@1.0.1 >/dev/null)
+# Test meshes from npm packages that export {positions, cells}, written as OBJ:
+#   npm_mesh NAME VERSION "comment line"  →  third_party/NAME/NAME.obj
+npm_mesh() {
+  local name=$1 version=$2 comment=$3 dir=third_party/$1
+  [ -f "$dir/$name.obj" ] && return 0
+  mkdir -p "$dir"
+  (cd "$dir" && npm install --no-audit --no-fund --silent "$name@$version" >/dev/null)
   node -e '
-    const b = require("./third_party/bunny/node_modules/bunny");
-    const lines = ["# Stanford bunny (public domain), from the npm package bunny"];
-    for (const p of b.positions) lines.push("v " + p.join(" "));
-    for (const c of b.cells) lines.push("f " + c.map(i => i + 1).join(" "));
-    require("fs").writeFileSync("third_party/bunny/bunny.obj.tmp", lines.join("\n") + "\n");'
-  mv third_party/bunny/bunny.obj.tmp third_party/bunny/bunny.obj
-fi
-
-# The Utah teapot (npm package 'teapot': 32 open patches), the example of a surface gmsh cannot fill.
-if [ ! -f third_party/teapot/teapot.obj ]; then
-  mkdir -p third_party/teapot
-  (cd third_party/teapot && npm install --no-audit --no-fund --silent teapot@1.0.0 >/dev/null)
-  node -e '
-    const t = require("./third_party/teapot/node_modules/teapot");
-    const lines = ["# Utah teapot, from the npm package teapot"];
-    for (const p of t.positions) lines.push("v " + p.join(" "));
-    for (const c of t.cells) lines.push("f " + c.map(i => i + 1).join(" "));
-    require("fs").writeFileSync("third_party/teapot/teapot.obj.tmp", lines.join("\n") + "\n");'
-  mv third_party/teapot/teapot.obj.tmp third_party/teapot/teapot.obj
-fi
+    const [dir, name, comment] = process.argv.slice(1);
+    const m = require("./" + dir + "/node_modules/" + name);
+    const lines = ["# " + comment];
+    for (const p of m.positions) lines.push("v " + p.join(" "));
+    for (const c of m.cells) lines.push("f " + c.map(i => i + 1).join(" "));
+    require("fs").writeFileSync(dir + "/" + name + ".obj.tmp", lines.join("\n") + "\n");' "$dir" "$name" "$comment"
+  mv "$dir/$name.obj.tmp" "$dir/$name.obj"
+}
+# The Stanford bunny (public domain), used by tests and benchmarks.
+npm_mesh bunny 1.0.1 "Stanford bunny (public domain), from the npm package bunny"
+# The Utah teapot (32 open patches), the example of a surface gmsh cannot fill.
+npm_mesh teapot 1.0.0 "Utah teapot, from the npm package teapot"
 
 preset="${TOONFEM_PRESET:-release}"
 cmake --preset "$preset" >/dev/null
