@@ -15,6 +15,8 @@ option(TOONFEM_BUILD_BENCH  "Build the benchmarks (Google Benchmark, Bullet peer
 option(TOONFEM_BUILD_APPS   "Build the toonfem command line (links gmsh: GPL)" ON)
 option(TOONFEM_BUILD_VIEWER "Build the interactive viewer"              OFF)
 option(TOONFEM_SANITIZE     "Build with address and undefined-behaviour sanitizers" OFF)
+option(TOONFEM_WITH_CHOLMOD "Sparse factorisations with CHOLMOD (SuiteSparse; its supernodal module is GPL)" ON)
+option(TOONFEM_NATIVE       "Compile the library for this machine's instruction set (-march=native)" ON)
 
 if(TOONFEM_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
@@ -26,6 +28,33 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 
 set(TOONFEM_WARNINGS -Wall -Wextra -Wpedantic -Wno-maybe-uninitialized -Wno-missing-field-initializers)
+# The element kernels are vectorised across elements (Eigen packets); -march=native lets them use
+# the widest vectors of the build machine. Code built with and without it (the library and an
+# application, say) must agree on Eigen's ABI, so on every target that sees our headers the
+# alignment of fixed-size types is pinned to 16 bytes (Eigen vectorises with unaligned loads above
+# that) and heap blocks always use Eigen's own aligned allocator, which records the block it came
+# from: without that, an AVX-512 unit (64-byte blocks, own allocator) and an SSE unit (16-byte
+# blocks, plain malloc) free each other's vectors with the wrong function.
+set(TOONFEM_EIGEN_ABI EIGEN_MAX_ALIGN_BYTES=16 EIGEN_MAX_STATIC_ALIGN_BYTES=16 EIGEN_MALLOC_ALREADY_ALIGNED=0)
+set(TOONFEM_ARCH_FLAGS "")
+if(TOONFEM_NATIVE)
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag(-march=native TOONFEM_HAS_MARCH_NATIVE)
+  if(TOONFEM_HAS_MARCH_NATIVE)
+    set(TOONFEM_ARCH_FLAGS -march=native)
+  endif()
+endif()
+
+if(TOONFEM_WITH_CHOLMOD)
+  find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse)
+  find_library(CHOLMOD_LIBRARY NAMES cholmod)
+  if(CHOLMOD_INCLUDE_DIR AND CHOLMOD_LIBRARY)
+    message(STATUS "toonfem: CHOLMOD ${CHOLMOD_LIBRARY}")
+  else()
+    message(WARNING "CHOLMOD not found (Debian: libsuitesparse-dev): factorisations use Eigen's simplicial LLT")
+    set(TOONFEM_WITH_CHOLMOD OFF)
+  endif()
+endif()
 
 # ---- toonfem::core — Eigen only: no GL, no files, no GPL code. -------------------------------
 add_library(toonfem_core
@@ -37,9 +66,13 @@ add_library(toonfem_core
   src/fem/material.cpp
   src/fem/tet_kernels.cpp
   src/fem/rest_model.cpp
+  src/fem/element_lanes.cpp
   src/solve/pcg.cpp
   src/solve/constraints.cpp
-  src/solve/corotational_system.cpp
+  src/solve/shared_solver_data.cpp
+  src/solve/element_rotation_system.cpp
+  src/solve/capacitance.cpp
+  src/solve/split_system.cpp
   src/solve/global_rotation_system.cpp
   src/solve/solvers.cpp
   src/collide/body_contact.cpp
@@ -53,7 +86,8 @@ add_library(toonfem_core
   src/control/squash.cpp
   src/world/body.cpp
   src/world/world.cpp
-  src/world/executor.cpp
+  src/parallel/executor.cpp
+  src/solve/node_cholesky.cpp
 )
 add_library(toonfem::core ALIAS toonfem_core)
 set_target_properties(toonfem_core PROPERTIES EXPORT_NAME core OUTPUT_NAME toonfem_core)
@@ -61,7 +95,13 @@ target_include_directories(toonfem_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(toonfem_core PUBLIC Eigen3::Eigen Threads::Threads)
-target_compile_options(toonfem_core PRIVATE ${TOONFEM_WARNINGS})
+target_compile_definitions(toonfem_core PUBLIC ${TOONFEM_EIGEN_ABI})
+target_compile_options(toonfem_core PRIVATE ${TOONFEM_WARNINGS} ${TOONFEM_ARCH_FLAGS})
+if(TOONFEM_WITH_CHOLMOD)
+  target_include_directories(toonfem_core PRIVATE ${CHOLMOD_INCLUDE_DIR})
+  target_link_libraries(toonfem_core PRIVATE ${CHOLMOD_LIBRARY})
+  target_compile_definitions(toonfem_core PRIVATE TOONFEM_HAVE_CHOLMOD)
+endif()
 target_compile_features(toonfem_core PUBLIC cxx_std_20)
 
 # ---- toonfem::io — mesh files, surfaces (assimp), scenes (JSON), run outputs. ---------------

@@ -9,7 +9,9 @@ cd "$(dirname "$0")/.."
 
 PACKAGES=(
   build-essential cmake ninja-build pkg-config git ca-certificates
-  libeigen3-dev            # toonfem::core: the only dependency of the core
+  libeigen3-dev            # toonfem::core
+  libsuitesparse-dev libmetis-dev  # toonfem::core: CHOLMOD sparse factorisations (supernodal, METIS ordering)
+  libopenblas0-serial      # a fast BLAS/LAPACK for CHOLMOD's supernodes (one thread: the solvers run their own)
   nlohmann-json3-dev       # scene files, stats.json
   libcli11-dev             # command line
   libassimp-dev            # surface import (OBJ/PLY/STL/OFF/glTF)

@@ -6,6 +6,7 @@ add_executable(toonfem_tests
   mesh/test_tet_mesh.cpp
   fem/test_tet_kernels.cpp
   solve/test_solvers.cpp
+  solve/test_node_cholesky.cpp
   world/test_dynamics.cpp
   world/test_cantilever.cpp
   io/test_mesh_io.cpp

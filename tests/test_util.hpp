@@ -32,6 +32,6 @@ inline VecX random_perturbation(Eigen::Index size, Real amplitude, std::mt19937&
   return d;
 }
 
-inline constexpr SolverKind kAllSolvers[] = {SolverKind::element, SolverKind::global, SolverKind::hybrid};
+inline constexpr SolverKind kAllSolvers[] = {SolverKind::element, SolverKind::global, SolverKind::hybrid, SolverKind::split};
 
 }  // namespace toonfem::test

@@ -167,6 +167,11 @@ int run_command(const RunArgs& a) {
   if (!a.solver.empty()) opt.solver = *parse_solver_kind(a.solver);
   opt.threads = a.threads;
   const bool bar = !a.quiet && ::isatty(STDERR_FILENO);
+  if (!a.quiet)
+    opt.factor_progress = [](const FactorProgress& p) {
+      std::fprintf(stderr, "%s  factorising %s: %d unknowns, %.2g flops, %.0f s%s", ::isatty(STDERR_FILENO) ? "\r" : "",
+                   p.what.c_str(), p.unknowns, p.flops, p.elapsed_s, p.done ? " done\n" : (::isatty(STDERR_FILENO) ? "" : "\n"));
+    };
   if (bar)
     opt.progress = [](long done, long total) {
       const int width = 40, filled = static_cast<int>(width * done / total);
@@ -207,9 +212,11 @@ int run_command(const RunArgs& a) {
   }
   if (!a.quiet) {
     std::printf("%s: %s, %ld steps of %.4g s in %.2f s wall (%.3f ms/step: rotations %.3f, forces %.3f, solve %.3f, "
-                "collision %.3f)\n",
+                "collision %.3f, factor %.3f)\n",
                 scene->name.c_str(), s.status.c_str(), s.steps, s.time_step, s.wall_time_s, s.mean_profile.total_ms,
-                s.mean_profile.rotations_ms, s.mean_profile.forces_ms, s.mean_profile.solve_ms, s.mean_profile.collision_ms);
+                s.mean_profile.rotations_ms, s.mean_profile.forces_ms, s.mean_profile.solve_ms, s.mean_profile.collision_ms,
+                s.mean_profile.factor_ms);
+    for (const std::string& w : s.warnings) std::printf("  warning: %s\n", w.c_str());
     for (const BodyRunStats& b : s.bodies)
       std::printf("  %-12s %5d nodes %6d tets  final box [%.3f %.3f %.3f]..[%.3f %.3f %.3f]  min volume ratio %.3f\n",
                   b.name.c_str(), b.nodes, b.tets, b.aabb_min.x(), b.aabb_min.y(), b.aabb_min.z(), b.aabb_max.x(),
@@ -247,10 +254,10 @@ int bench_command(const BenchArgs& a) {
   long tets = 0;
   for (Index b = 0; b < (*world)->num_bodies(); ++b) tets += (*world)->body(b).rest().num_tets();
   std::printf("%s: %d bodies, %ld tets, %ld steps, ms per step:\n", scene->name.c_str(), (*world)->num_bodies(), tets, a.steps);
-  std::printf("  external %.4f  control %.4f  rotations %.4f  forces %.4f  solve %.4f  collision %.4f  integrate %.4f  "
-              "total %.4f  (PCG iterations %.1f)\n",
-              p.external_ms, p.control_ms, p.rotations_ms, p.forces_ms, p.solve_ms, p.collision_ms, p.integrate_ms,
-              p.total_ms, double(sum.iterations) / a.steps);
+  std::printf("  external %.4f  control %.4f  factor %.4f  rotations %.4f  forces %.4f  solve %.4f  collision %.4f  "
+              "integrate %.4f  total %.4f  (PCG iterations %.1f, direct solves %ld)\n",
+              p.external_ms, p.control_ms, p.factor_ms, p.rotations_ms, p.forces_ms, p.solve_ms, p.collision_ms,
+              p.integrate_ms, p.total_ms, double(sum.iterations) / a.steps, sum.direct_solves);
   std::printf("  collision: refit %.4f  broad %.4f  narrow %.4f  response %.4f\n", p.refit_ms, p.broad_ms, p.narrow_ms,
               p.response_ms);
   return kExitOk;

@@ -31,7 +31,7 @@ int main(int argc, char** argv) {
   run_cmd->add_option("scene", run.scene, "scene file (JSON)")->required();
   run_cmd->add_option("--out", run.out, "output folder (default out/<scene name>)");
   run_cmd->add_option("--duration", run.duration, "simulated time in seconds (overrides the scene)");
-  run_cmd->add_option("--solver", run.solver, "override every body's solver")->check(CLI::IsMember({"element", "global", "hybrid"}));
+  run_cmd->add_option("--solver", run.solver, "override every body's solver")->check(CLI::IsMember({"element", "global", "hybrid", "split"}));
   run_cmd->add_option("--threads", run.threads, "worker threads over bodies (results do not depend on it)")->check(CLI::Range(1, 256));
   run_cmd->add_flag("-q,--quiet", run.quiet, "no progress or summary");
   run_cmd->add_flag("--video", run.video, "render <scene>.mp4 (as output.video)");
@@ -53,7 +53,7 @@ int main(int argc, char** argv) {
   auto* bench_cmd = app.add_subcommand("bench", "Time a scene's steps and print milliseconds per phase");
   bench_cmd->add_option("scene", bench.scene, "scene file (JSON)")->required();
   bench_cmd->add_option("--steps", bench.steps, "steps to time")->check(CLI::Range(1, 1000000));
-  bench_cmd->add_option("--solver", bench.solver, "override every body's solver")->check(CLI::IsMember({"element", "global", "hybrid"}));
+  bench_cmd->add_option("--solver", bench.solver, "override every body's solver")->check(CLI::IsMember({"element", "global", "hybrid", "split"}));
   bench_cmd->add_option("--threads", bench.threads, "worker threads over bodies")->check(CLI::Range(1, 256));
 
   try {

@@ -36,11 +36,22 @@ Vec6 control_strain_from_world_stretch(const Mat3& S, const Mat3& R) { return st
 void add_control_forces(const RestModel& rest, const DeformableSolver& solver, const std::vector<Vec6>& xi, VecX& f) {
   if (xi.empty()) return;
   const bool uniform = xi.size() == 1;
+  const Real mu = rest.mu, lambda = rest.lambda;
   for (Index e = 0; e < rest.num_tets(); ++e) {
+    const Vec6& x = xi[uniform ? 0 : e];
+    if (x.isZero(0)) continue;
+    // (15) σc = E ξc (ξc in Voigt form with engineering shears), (16) fc = R V Bᵀ σc: at corner a,
+    // V R σc gₐ with gₐ the shape-function gradient (rows of Dm⁻¹, g₄ = −g₁ − g₂ − g₃).
+    const Real tr = x[0] + x[1] + x[2];
+    Mat3 sigma;
+    sigma << 2 * mu * x[0] + lambda * tr, mu * x[3], mu * x[5],  //
+        mu * x[3], 2 * mu * x[1] + lambda * tr, mu * x[4],       //
+        mu * x[5], mu * x[4], 2 * mu * x[2] + lambda * tr;
+    const Mat3 P = rest.volume[e] * solver.element_rotation(e) * sigma;
+    const Mat3 PD = P * rest.Dm_inv[e].transpose();  // column a: V R σc gₐ for a < 3
     const Tet& t = rest.mesh.tets[e];
-    const Mat3 R = solver.element_rotation(e);
-    const Vec12 local = rest.control[e] * xi[uniform ? 0 : e];  // (15) σc = E ξc, times V Beᵀ
-    for (int a = 0; a < 4; ++a) node(f, t[a]) += R * local.segment<3>(3 * a);  // (16) fc = R V Bᵀ σc
+    for (int a = 0; a < 3; ++a) node(f, t[a]) += PD.col(a);
+    node(f, t[3]) -= PD.rowwise().sum();
   }
 }
 

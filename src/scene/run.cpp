@@ -28,12 +28,16 @@ std::string stats_json(const RunSummary& s) {
   j["steps"] = s.steps;
   j["time_step"] = s.time_step;
   j["wall_time_s"] = s.wall_time_s;
-  j["profile_ms"] = {{"external", p.external_ms}, {"control", p.control_ms},   {"rotations", p.rotations_ms},
-                     {"forces", p.forces_ms},     {"solve", p.solve_ms},       {"collision", p.collision_ms},
-                     {"integrate", p.integrate_ms}, {"total", p.total_ms}};
+  j["profile_ms"] = {{"external", p.external_ms},   {"control", p.control_ms}, {"factor", p.factor_ms},
+                     {"rotations", p.rotations_ms}, {"forces", p.forces_ms},   {"solve", p.solve_ms},
+                     {"collision", p.collision_ms}, {"integrate", p.integrate_ms}, {"total", p.total_ms}};
   // The parts of profile_ms.collision (kept apart so profile_ms stays phases and their sum).
   j["collision_ms"] = {{"refit", p.refit_ms}, {"broad", p.broad_ms}, {"narrow", p.narrow_ms}, {"response", p.response_ms}};
-  j["solver"] = {{"mean_iterations", s.mean_iterations}, {"not_converged_steps", s.not_converged_steps}};
+  j["solver"] = {{"mean_iterations", s.mean_iterations},
+                 {"not_converged_steps", s.not_converged_steps},
+                 {"direct_solves", s.direct_solves},
+                 {"factorizations", s.factorizations}};
+  j["warnings"] = s.warnings;
   j["bodies"] = json::array();
   for (const BodyRunStats& b : s.bodies)
     j["bodies"].push_back({{"name", b.name},
@@ -61,6 +65,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   auto built = build_world(scene, tetrahedralize, make_thread_pool_executor(opt.threads));
   if (!built) return built.take_error().in_file(scene.source);
   World& world = **built;
+  if (opt.factor_progress) world.set_factor_progress(opt.factor_progress);
 
   RunSummary summary;
   summary.out_dir = opt.out_dir.empty() ? (std::filesystem::path("out") / scene.name).string() : opt.out_dir;
@@ -108,6 +113,8 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     sum += world.last_profile();
     ++summary.steps;
     if (status.code == StepCode::not_converged) ++summary.not_converged_steps;
+    summary.direct_solves += world.last_profile().direct_solves;
+    summary.factorizations += world.last_profile().factorizations;
     for (Index b = 0; b < nb; ++b) {
       const Body& body = world.body(b);
       BodyRunStats& st = summary.bodies[b];
@@ -130,6 +137,14 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   summary.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   summary.mean_profile = sum.scaled(1.0 / std::max<long>(1, summary.steps));
   summary.mean_iterations = double(sum.iterations) / std::max<long>(1, summary.steps);
+  if (summary.not_converged_steps > 0)
+    summary.warnings.push_back(std::to_string(summary.not_converged_steps) + " of " + std::to_string(summary.steps) +
+                               " steps kept a solve that missed its tolerance (raise solver_settings.max_iterations, or "
+                               "allow the direct fallback)");
+  if (summary.direct_solves > 0)
+    summary.warnings.push_back(std::to_string(summary.direct_solves) +
+                               " solves did not converge by PCG within max_iterations and were solved directly (slow): "
+                               "a stiffer material or finer mesh than the solver's settings suit");
 
   namespace fs = std::filesystem;
   for (Index b = 0; b < nb; ++b) {

@@ -183,10 +183,19 @@ Result<SolverSettings> parse_solver(ObjectReader& r) {
     ObjectReader o(r.raw("solver_settings"), r.path("solver_settings"));
     TRY(o.check_object());
     TRY(o.number("tolerance", s.pcg.tolerance));
+    TRY(o.number("absolute_tolerance", s.pcg.absolute_tolerance));
     TRY(o.integer("max_iterations", s.pcg.max_iterations));
+    TRY(o.integer("split_iterations", s.split_iterations));
+    TRY(o.boolean("direct_fallback", s.direct_fallback));
+    if (o.has("preconditioner")) {
+      std::string p;
+      TRY(o.string("preconditioner", p));
+      auto pc = parse_preconditioner(p);
+      if (!pc) return o.err("preconditioner", pc.error().reason);
+      s.preconditioner = *pc;
+    }
     TRY(o.finish());
-    if (!(s.pcg.tolerance > 0 && s.pcg.tolerance < 1)) return o.err("tolerance", "must be in (0, 1)");
-    if (s.pcg.max_iterations < 1) return o.err("max_iterations", "must be at least 1");
+    if (auto v = validate(s); !v) return o.err(v.error().field, v.error().reason);
   }
   return s;
 }

@@ -2,7 +2,6 @@
 
 #include <Eigen/Dense>
 
-#include "solve/corotational_system.hpp"
 #include "toonfem/math/mass_properties.hpp"
 
 namespace toonfem::detail {
@@ -35,29 +34,33 @@ void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_dampin
   restore_angular_momentum(mass, x, target / (1 + h * mass_damping), v);
 }
 
-GlobalRotationSystem::GlobalRotationSystem(const RestModel& rest) : rest_(rest) {
-  ElementPattern pattern(rest);
-  for (Index e = 0; e < rest.num_tets(); ++e) pattern.scatter(e, rest.Ke[e], 1.0);
-  K0_ = pattern.matrix;
+void restore_linear_momentum(const RestModel& rest, Real h, const VecX& rhs, VecX& v) {
+  Vec3 target = Vec3::Zero(), actual = Vec3::Zero();
+  for (Index i = 0; i < rest.num_nodes(); ++i) {
+    target += node(rhs, i);
+    actual += rest.mass[i] * node(v, i);
+  }
+  target /= (1 + h * rest.material.mass_damping);
+  const Vec3 dv = (target - actual) / rest.total_mass;
+  for (Index i = 0; i < rest.num_nodes(); ++i) node(v, i) += dv;
 }
 
-bool GlobalRotationSystem::prepare(Real h, const std::vector<char>& fixed_nodes) {
-  if (factored_ && h == h_ && fixed_nodes == fixed_nodes_) return false;
-  h_ = h;
-  fixed_nodes_ = fixed_nodes;
+GlobalRotationSystem::GlobalRotationSystem(const RestModel& rest) : rest_(rest), K0_(rest.shared->rest_stiffness(rest)) {}
+
+Result<bool> GlobalRotationSystem::prepare(Real h, const std::vector<char>& fixed_nodes, const FactorOptions& options) {
   const Material& mat = rest_.material;
-  G0_ = (h * mat.stiffness_damping + h * h) * K0_;
-  for (Index i = 0; i < rest_.num_nodes(); ++i)
-    for (int r = 0; r < 3; ++r) G0_.coeffRef(3 * i + r, 3 * i + r) += (1 + h * mat.mass_damping) * rest_.mass[i];
-  if (!fixed_nodes_.empty()) {
-    // Fixed DOFs: identity rows and columns (their right-hand side is zeroed in solve()).
-    const auto fixed_dof = [&](Eigen::Index dof) { return fixed_nodes_[dof / 3] != 0; };
-    for (int col = 0; col < G0_.outerSize(); ++col)
-      for (SparseMatrix::InnerIterator it(G0_, col); it; ++it)
-        if (fixed_dof(it.row()) || fixed_dof(it.col())) it.valueRef() = (it.row() == it.col()) ? 1.0 : 0.0;
-  }
-  llt_.compute(G0_);
-  factored_ = llt_.info() == Eigen::Success;
+  FactorKey key{FactorKey::System::rest_stiffness, 1 + h * mat.mass_damping, h * mat.stiffness_damping + h * h, fixed_nodes};
+  if (std::find(key.pinned.begin(), key.pinned.end(), 1) == key.pinned.end()) key.pinned.clear();
+  if (factor_ && !(key < key_) && !(key_ < key)) return false;
+  auto f = rest_.shared->factor(rest_, key, options);
+  if (!f) return f.take_error();
+  factor_ = *f;
+  key_ = std::move(key);
+  fixed_ = fixed_nodes;
+  free_ = key_.pinned.empty();
+  mass_scale_ = key_.mass_scale;
+  stiffness_scale_ = key_.stiffness_scale;
+  contacts_.reset();
   return true;
 }
 
@@ -82,37 +85,41 @@ void GlobalRotationSystem::rotate(const Mat3& R, const VecX& in, VecX& out) {
 }
 
 void GlobalRotationSystem::internal_forces(const VecX& x, VecX& f) const {
-  VecX u;
-  rotate(R_.transpose(), x, u);
-  u -= rest_.X;  // K0 annihilates translations, so no centring is needed
-  const VecX k = K0_ * u;
-  rotate(R_, k, f);
+  rotate(R_.transpose(), x, scratch_a_);
+  scratch_a_ -= rest_.X;  // K0 annihilates translations, so no centring is needed
+  scratch_b_.noalias() = K0_ * scratch_a_;
+  rotate(R_, scratch_b_, f);
   f = -f;
-  const bool free_body = std::find(fixed_nodes_.begin(), fixed_nodes_.end(), 1) == fixed_nodes_.end();
-  if (free_body) remove_net_force(rest_.mass, f);
-}
-
-void GlobalRotationSystem::solve_conserving_momentum(const VecX& x, const VecX& f_in, const VecX& rhs, VecX& v) const {
-  solve(rhs, v);
-  if (std::find(fixed_nodes_.begin(), fixed_nodes_.end(), 1) != fixed_nodes_.end()) return;
-  // Removes the spurious torque of a single rotation.
-  keep_angular_momentum_of_external_forces(rest_.mass, rest_.material.mass_damping, h_, x, f_in, rhs, v);
+  if (free_) remove_net_force(rest_.mass, f);
 }
 
 void GlobalRotationSystem::solve(const VecX& in, VecX& out) const {
-  VecX b;
-  rotate(R_.transpose(), in, b);
-  for (std::size_t i = 0; i < fixed_nodes_.size(); ++i)
-    if (fixed_nodes_[i]) node(b, static_cast<Index>(i)).setZero();
-  const VecX y = llt_.solve(b);
-  rotate(R_, y, out);
+  rotate(R_.transpose(), in, scratch_a_);
+  for (std::size_t i = 0; i < fixed_.size(); ++i)
+    if (fixed_[i]) node(scratch_a_, static_cast<Index>(i)).setZero();
+  factor_->solve(scratch_a_, scratch_b_, work_);
+  rotate(R_, scratch_b_, out);
+}
+
+void GlobalRotationSystem::solve_node_rotated(const std::vector<Mat3>& Q, const VecX& in, VecX& out) const {
+  const Index n = rest_.num_nodes();
+  scratch_a_.resize(in.size());
+  for (Index i = 0; i < n; ++i)
+    node(scratch_a_, i) = (!fixed_.empty() && fixed_[i]) ? Vec3::Zero() : Vec3(Q[i].transpose() * node(in, i));
+  factor_->solve(scratch_a_, scratch_b_, work_);
+  out.resize(in.size());
+  for (Index i = 0; i < n; ++i) node(out, i) = Q[i] * node(scratch_b_, i);
+}
+
+void GlobalRotationSystem::solve_constrained(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses) {
+  contacts_.solve(*factor_, R_, rhs, c, v, impulses, work_);
 }
 
 void GlobalRotationSystem::apply(const VecX& in, VecX& out) const {
-  VecX b;
-  rotate(R_.transpose(), in, b);
-  const VecX y = G0_ * b;
-  rotate(R_, y, out);
+  rotate(R_.transpose(), in, scratch_a_);
+  scratch_b_.noalias() = stiffness_scale_ * (K0_ * scratch_a_);
+  for (Index i = 0; i < rest_.num_nodes(); ++i) node(scratch_b_, i) += mass_scale_ * rest_.mass[i] * node(scratch_a_, i);
+  rotate(R_, scratch_b_, out);
 }
 
 Real GlobalRotationSystem::energy(const VecX& x, const RotationExtraction& settings) const {

@@ -1,12 +1,14 @@
-// One rotation per body (GRS; also the hybrid's preconditioner). Rg is the polar rotation of the
-// shape-matching matrix Apq = Σ mᵢ (xᵢ − c)(Xᵢ − c0)ᵀ. Because M is lumped and D is Rayleigh, Rg
-// commutes with M, so G = Rg G0 Rgᵀ with G0 = (1 + hα)M + (hβ + h²)K0 factored once per (h, fixed
-// set); a solve is rotate, back-substitute, rotate.
+// One rotation per body (GRS; its factor is also the hybrid's preconditioner). Rg is the polar
+// rotation of the shape-matching matrix Apq = Σ mᵢ (xᵢ − c)(Xᵢ − c0)ᵀ. Because M is lumped and D
+// is Rayleigh, Rg commutes with M, so G = Rg G0 Rgᵀ with G0 = (1 + hα)M + (hβ + h²)K0 factored once
+// per (rest model, h, damping, pinned set) and shared by every body of that rest model; a solve is
+// rotate, back-substitute, rotate. Contacts are constraints on that same factor (capacitance.hpp).
 #pragma once
 
-#include <Eigen/SparseCholesky>
 #include <vector>
 
+#include "solve/capacitance.hpp"
+#include "solve/shared_solver_data.hpp"
 #include "toonfem/fem/rest_model.hpp"
 #include "toonfem/math/rotation.hpp"
 
@@ -16,39 +18,44 @@ class GlobalRotationSystem {
  public:
   explicit GlobalRotationSystem(const RestModel& rest);
 
-  /// Refactors G0 if h or the fixed set differs from the last call. Returns true if it factored.
-  bool prepare(Real h, const std::vector<char>& fixed_nodes);
+  /// Gets the factor of G0 for (h, fixed set) (building it if no body has). Returns whether it
+  /// was built now; an error if G0 is not positive definite.
+  Result<bool> prepare(Real h, const std::vector<char>& fixed_nodes, const FactorOptions& options);
   void update_rotation(const VecX& x, const RotationExtraction& settings);
-  /// f = −Rg K0 (Rgᵀ x − X) (net force removed: it is zero up to round-off).
+  /// f = −Rg K0 (Rgᵀ x − X) (net force removed on free bodies: it is zero up to round-off).
   void internal_forces(const VecX& x, VecX& f) const;
   /// out = Rg G0⁻¹ Rgᵀ in (fixed nodes' entries zero).
   void solve(const VecX& in, VecX& out) const;
-  /// solve(), then the momentum correction of a free body: a single rotation leaves the internal
-  /// forces with a net torque when the body bends; removing it from the forces before the solve
-  /// treats a stiff term explicitly and explodes for stiff bodies, so the angular momentum the
-  /// internal forces added is removed from the solved velocities instead (a rigid spin correction).
-  void solve_conserving_momentum(const VecX& x, const VecX& f_in, const VecX& rhs, VecX& v) const;
+  /// out = Q G0⁻¹ Qᵀ in with one rotation per node (hybrid's preconditioner).
+  void solve_node_rotated(const std::vector<Mat3>& Q, const VecX& in, VecX& out) const;
+  /// Solves G v = rhs + Cᵀλ under the contact constraints exactly on the factor (capacitance).
+  void solve_constrained(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses);
   /// out = Rg G0 Rgᵀ in.
   void apply(const VecX& in, VecX& out) const;
   const Mat3& rotation() const { return R_; }
   void reset_rotation(const Mat3& R) { q_ = Quat(R); R_ = R; }
   /// ½ uᵀ K0 u, u = Rgᵀ x − X, with Rg extracted from x.
   Real energy(const VecX& x, const RotationExtraction& settings) const;
-  bool factored() const { return factored_; }
+  bool factored() const { return factor_ != nullptr; }
+  bool free_body() const { return free_; }
+  const NodeCholesky* factor() const { return factor_.get(); }
 
  private:
   Quat shape_matching_rotation(const VecX& x, Quat warm, const RotationExtraction& settings) const;
   static void rotate(const Mat3& R, const VecX& in, VecX& out);
 
   const RestModel& rest_;
-  SparseMatrix K0_;
-  SparseMatrix G0_;
-  Eigen::SimplicialLLT<SparseMatrix, Eigen::Lower, Eigen::AMDOrdering<int>> llt_;
-  std::vector<char> fixed_nodes_;
-  Real h_ = -1;
-  bool factored_ = false;
+  const SparseMatrix& K0_;
+  SharedFactor factor_;
+  FactorKey key_;
+  std::vector<char> fixed_;
+  bool free_ = true;
+  Real mass_scale_ = 1, stiffness_scale_ = 0;
   Quat q_ = Quat::Identity();
   Mat3 R_ = Mat3::Identity();
+  mutable NodeCholesky::Workspace work_;
+  mutable VecX scratch_a_, scratch_b_;
+  CapacitanceSolver contacts_;
 };
 
 /// Removes the net force from f with corrections proportional to mass: fᵢ −= mᵢ F / M.
@@ -60,5 +67,10 @@ void restore_angular_momentum(const VecX& mass, const VecX& x, const Vec3& targe
 /// linearised step change none of it.
 void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x,
                                               const VecX& f_in, const VecX& rhs, VecX& v);
+/// An inexact solution does not conserve linear momentum, while the exact one does: with 1ᵀK = 0
+/// and Σ f_in = 0, summing G v = b over nodes gives (1 + hα) Σ mᵢ vᵢ = Σ bᵢ. For a free body the
+/// uniform velocity shift that restores this is the M-orthogonal projection of the error onto
+/// translations, and it changes no deformation.
+void restore_linear_momentum(const RestModel& rest, Real h, const VecX& rhs, VecX& v);
 
 }  // namespace toonfem::detail

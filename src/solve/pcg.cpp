@@ -1,55 +1,103 @@
 #include "toonfem/solve/pcg.hpp"
 
 #include <cmath>
+#include <vector>
+
+#include "toonfem/parallel/executor.hpp"
 
 namespace toonfem {
+namespace {
+
+/// Dot products and updates in fixed chunks of nodes: partial sums per chunk, added in chunk order.
+class ChunkedVectors {
+ public:
+  static constexpr Index kGrain = 2048;  // nodes per chunk
+  ChunkedVectors(Index nodes, Executor* ex) : n_(nodes), ex_(nodes >= 4 * kGrain ? ex : nullptr), partial_(chunk_count(nodes, kGrain)) {}
+
+  template <class F>  // F(node) -> Real contribution
+  Real sum(F&& term) {
+    for_chunks(ex_, n_, kGrain, [&](Index begin, Index end, Index c) {
+      Real s = 0;
+      for (Index i = begin; i < end; ++i) s += term(i);
+      partial_[c] = s;
+    });
+    Real s = 0;
+    for (Real p : partial_) s += p;
+    return s;
+  }
+  template <class F>  // F(node)
+  void each(F&& f) {
+    for_chunks(ex_, n_, kGrain, [&](Index begin, Index end, Index) {
+      for (Index i = begin; i < end; ++i) f(i);
+    });
+  }
+
+ private:
+  Index n_;
+  Executor* ex_;
+  std::vector<Real> partial_;
+};
+
+}  // namespace
 
 PcgReport pcg_solve(const LinearOperator& A, const LinearOperator& M_inv, const VecX& b_in, VecX& x,
-                    const VelocityConstraints& c, const PcgSettings& s) {
+                    const VelocityConstraints& c, const VecX& inverse_mass, const PcgSettings& s, Executor* ex) {
   PcgReport report;
+  const Index n = static_cast<Index>(inverse_mass.size());
+  ChunkedVectors vec(n, ex);
   const bool filtered = !c.empty();
   const auto filter = [&](VecX& v) { if (filtered) c.project(v); };
   if (filtered) c.impose(x);
   VecX r(b_in.size()), z(b_in.size()), p(b_in.size()), Ap(b_in.size());
-  VecX b = b_in;
-  filter(b);
-  const Real b_norm = b.norm();
-  A(x, Ap);
-  r = b_in - Ap;
+  const auto dot = [&](const VecX& a, const VecX& b) { return vec.sum([&](Index i) { return a.segment<3>(3 * i).dot(b.segment<3>(3 * i)); }); };
+  const auto mass_norm_inv = [&](const VecX& v) {  // ‖v‖_M⁻¹ = √(Σ vᵢ²/mᵢ)
+    return std::sqrt(vec.sum([&](Index i) { return v.segment<3>(3 * i).squaredNorm() * inverse_mass[i]; }));
+  };
+  // The impulse the solve distributes: b − M x₀ (the step's forces times h, without the inertia
+  // M v(n) a warm start carries), in the free directions.
+  vec.each([&](Index i) { r.segment<3>(3 * i) = b_in.segment<3>(3 * i) - x.segment<3>(3 * i) / inverse_mass[i]; });
   filter(r);
-  Real r_norm = r.norm();
-  const Real scale = b_norm > 0 ? b_norm : 1.0;
-  if (r_norm <= s.tolerance * scale) {
-    report.relative_residual = r_norm / scale;
-    report.converged = true;
+  const Real impulse = mass_norm_inv(r);
+  A(x, Ap);
+  vec.each([&](Index i) { r.segment<3>(3 * i) = b_in.segment<3>(3 * i) - Ap.segment<3>(3 * i); });
+  filter(r);
+  const Real total_mass = vec.sum([&](Index i) { return 1.0 / inverse_mass[i]; });
+  const Real target = std::max(s.tolerance * impulse, s.absolute_tolerance * std::sqrt(total_mass));
+  const Real r0 = mass_norm_inv(r);
+  const auto finish = [&](Real r_norm, bool converged) {
+    report.relative_residual = impulse > 0 ? r_norm / impulse : 0;
+    report.velocity_residual = r_norm / std::sqrt(total_mass);
+    report.converged = converged;
     return report;
-  }
+  };
+  if (!std::isfinite(r0)) return finish(r0, false);
+  if (r0 <= target) return finish(r0, true);
   M_inv(r, z);
   filter(z);
+  Real rz = dot(r, z);
   p = z;
-  Real rz = r.dot(z);
+  Real r_norm = r0;
   for (int it = 1; it <= s.max_iterations; ++it) {
     A(p, Ap);
     filter(Ap);
-    const Real pAp = p.dot(Ap);
+    const Real pAp = dot(p, Ap);
     if (!(pAp > 0)) break;  // not SPD along p (or NaN): stop with what we have
     const Real alpha = rz / pAp;
-    x.noalias() += alpha * p;
-    r.noalias() -= alpha * Ap;
-    r_norm = r.norm();
+    vec.each([&](Index i) {
+      x.segment<3>(3 * i) += alpha * p.segment<3>(3 * i);
+      r.segment<3>(3 * i) -= alpha * Ap.segment<3>(3 * i);
+    });
     report.iterations = it;
-    if (r_norm <= s.tolerance * scale) {
-      report.converged = true;
-      break;
-    }
+    r_norm = mass_norm_inv(r);
+    if (r_norm <= target) return finish(r_norm, true);
     M_inv(r, z);
     filter(z);
-    const Real rz_new = r.dot(z);
-    p = z + (rz_new / rz) * p;
+    const Real rz_new = dot(r, z);
+    const Real beta = rz_new / rz;
+    vec.each([&](Index i) { p.segment<3>(3 * i) = z.segment<3>(3 * i) + beta * p.segment<3>(3 * i); });
     rz = rz_new;
   }
-  report.relative_residual = r_norm / scale;
-  return report;
+  return finish(r_norm, false);
 }
 
 }  // namespace toonfem

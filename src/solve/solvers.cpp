@@ -1,8 +1,14 @@
-// The three solvers, composed from the per-element and the per-body rotation systems.
+// The four solvers, composed from the per-element rotation system, the per-body rotation system
+// and the split system; the PCG solvers (element, hybrid) differ only in their preconditioner.
 #include <algorithm>
+#include <chrono>
+#include <cmath>
 
-#include "solve/corotational_system.hpp"
+#include "solve/element_rotation_system.hpp"
 #include "solve/global_rotation_system.hpp"
+#include "solve/split_system.hpp"
+#include "toonfem/math/mass_properties.hpp"
+#include "toonfem/parallel/executor.hpp"
 #include "toonfem/solve/solver.hpp"
 
 namespace toonfem {
@@ -12,6 +18,7 @@ std::string_view to_string(SolverKind kind) {
     case SolverKind::element: return "element";
     case SolverKind::global: return "global";
     case SolverKind::hybrid: return "hybrid";
+    case SolverKind::split: return "split";
   }
   return "?";
 }
@@ -20,107 +27,280 @@ Result<SolverKind> parse_solver_kind(std::string_view name) {
   if (name == "element" || name == "ers") return SolverKind::element;
   if (name == "global" || name == "grs") return SolverKind::global;
   if (name == "hybrid") return SolverKind::hybrid;
-  return Error{"unknown solver '" + std::string(name) + "' (expected element, global or hybrid)"};
+  if (name == "split") return SolverKind::split;
+  return Error{"unknown solver '" + std::string(name) + "' (expected element, global, hybrid or split)"};
+}
+
+std::string_view to_string(Preconditioner p) {
+  switch (p) {
+    case Preconditioner::automatic: return "automatic";
+    case Preconditioner::block_jacobi: return "block_jacobi";
+    case Preconditioner::laplacian: return "laplacian";
+    case Preconditioner::rest_system: return "rest_system";
+  }
+  return "?";
+}
+
+Result<Preconditioner> parse_preconditioner(std::string_view name) {
+  for (Preconditioner p : {Preconditioner::automatic, Preconditioner::block_jacobi, Preconditioner::laplacian,
+                           Preconditioner::rest_system})
+    if (name == to_string(p)) return p;
+  return Error{"unknown preconditioner '" + std::string(name) + "' (expected automatic, block_jacobi, laplacian or rest_system)"};
+}
+
+Status validate(const SolverSettings& s) {
+  if (!(s.pcg.tolerance > 0 && s.pcg.tolerance < 1)) return Error{"must be in (0, 1)", "", 0, "tolerance"};
+  if (!(s.pcg.absolute_tolerance >= 0) || !std::isfinite(s.pcg.absolute_tolerance))
+    return Error{"must be a non-negative speed in m/s", "", 0, "absolute_tolerance"};
+  if (s.pcg.max_iterations < 1 || s.pcg.max_iterations > 100000) return Error{"must be between 1 and 100000", "", 0, "max_iterations"};
+  if (s.split_iterations < 1 || s.split_iterations > 1000) return Error{"must be between 1 and 1000", "", 0, "split_iterations"};
+  if (s.direct_fallback_max_unknowns < 0) return Error{"must be ≥ 0", "", 0, "direct_fallback_max_unknowns"};
+  return Ok{};
 }
 
 namespace {
 
-/// An inexact PCG solution does not conserve linear momentum, while the exact one does: with
-/// 1ᵀK = 0 (K annihilates translations) and Σ f_in = 0, summing G v = b over nodes gives
-/// (1 + hα) Σ mᵢ vᵢ = Σ bᵢ. For a free body the uniform velocity shift that restores this is the
-/// M-orthogonal projection of the error onto translations, and it changes no deformation.
-void restore_linear_momentum(const RestModel& rest, Real h, const VecX& rhs, VecX& v) {
-  Vec3 target = Vec3::Zero(), actual = Vec3::Zero();
-  for (Index i = 0; i < rest.num_nodes(); ++i) {
-    target += node(rhs, i);
-    actual += rest.mass[i] * node(v, i);
-  }
-  target /= (1 + h * rest.material.mass_damping);
-  const Vec3 dv = (target - actual) / rest.total_mass;
-  for (Index i = 0; i < rest.num_nodes(); ++i) node(v, i) += dv;
-}
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
 RotationExtraction body_rotation(const SolverSettings& s) {
   return {s.rotation.max_iterations, std::max(s.rotation.tolerance, s.body_rotation_tolerance)};
 }
 
-class ElementRotationSolver : public DeformableSolver {
- public:
-  ElementRotationSolver(std::shared_ptr<const RestModel> rest, const SolverSettings& s)
-      : DeformableSolver(std::move(rest)), settings_(s), ers_(*rest_) {}
-  SolverKind kind() const override { return SolverKind::element; }
-  void prepare(Real h, const std::vector<char>& fixed_nodes) override {
-    h_ = h;
-    pinned_ = fixed_nodes;
-  }
-  void update_rotations(const VecX& x) override { ers_.update_rotations(x, settings_.rotation); }
-  void internal_forces(const VecX& x, VecX& f) override {
-    ers_.assemble(x, h_, f);
-    blocks_stale_ = true;
-  }
-  using DeformableSolver::solve;
-  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c) override {
-    if (blocks_stale_) {  // once per assembled system, not once per (re-)solve
-      ers_.inverse_diagonal_blocks(block_inverse_);
-      blocks_stale_ = false;
+/// Factorisations done since the last solve, for its report.
+struct PendingFactors {
+  int count = 0;
+  double ms = 0;
+  void add(bool built, double t) {
+    if (built) {
+      ++count;
+      ms += t;
     }
-    const auto A = [&](const VecX& in, VecX& out) { ers_.apply(in, out); };
-    const auto jacobi = [&](const VecX& in, VecX& out) {  // block Jacobi: one 3×3 block per node
-      out.resize(in.size());
-      for (std::size_t i = 0; i < block_inverse_.size(); ++i) out.segment<3>(3 * i) = block_inverse_[i] * in.segment<3>(3 * i);
-    };
-    const PcgReport r = pcg_solve(A, jacobi, rhs, v, c, settings_.pcg);
-    if (c.empty()) restore_linear_momentum(*rest_, h_, rhs, v);
-    return {r.iterations, r.relative_residual, r.converged, 0};
+  }
+  void move_into(SolveReport& r) {
+    r.factorizations += count;
+    r.factor_ms += ms;
+    count = 0;
+    ms = 0;
+  }
+};
+
+/// The constrained system of the direct fallback: with S the projection onto the free directions
+/// (0 at pinned nodes, I − n nᵀ at contact nodes, I elsewhere) and z the prescribed part,
+/// (S G S + I − S) y = S (b − G z), v = S y + z: symmetric positive definite, and its solution
+/// solves G v = b on the free subspace, exactly as PCG's filtered iteration does.
+bool direct_constrained_solve(const SparseMatrix& G_lower, const VecX& b, const VelocityConstraints& c, VecX& v,
+                              const detail::FactorOptions& options, double& factor_ms) {
+  const Index n = static_cast<Index>(b.size() / 3);
+  std::vector<Mat3> S(n, Mat3::Identity());
+  for (std::size_t i = 0; i < c.fixed_nodes.size(); ++i)
+    if (c.fixed_nodes[i]) S[i].setZero();
+  for (const NormalConstraint& k : c.normals)
+    if (c.fixed_nodes.empty() || !c.fixed_nodes[k.node]) S[k.node] = Mat3::Identity() - k.normal * k.normal.transpose();
+  VecX z = VecX::Zero(b.size());
+  c.impose(z);
+  std::vector<Eigen::Triplet<Real, int>> t;
+  t.reserve(9 * n);
+  for (Index i = 0; i < n; ++i)
+    for (int r = 0; r < 3; ++r)
+      for (int col = 0; col < 3; ++col)
+        if (S[i](r, col) != 0) t.emplace_back(3 * i + r, 3 * i + col, S[i](r, col));
+  SparseMatrix P(b.size(), b.size());
+  P.setFromTriplets(t.begin(), t.end());
+  const SparseMatrix G = G_lower.selfadjointView<Eigen::Lower>();
+  SparseMatrix A = P * G * P;
+  t.clear();
+  for (Index i = 0; i < n; ++i) {
+    const Mat3 C = Mat3::Identity() - S[i];
+    for (int r = 0; r < 3; ++r)
+      for (int col = 0; col < 3; ++col)
+        if (C(r, col) != 0) t.emplace_back(3 * i + r, 3 * i + col, C(r, col));
+  }
+  SparseMatrix I_S(b.size(), b.size());
+  I_S.setFromTriplets(t.begin(), t.end());
+  A += I_S;
+  const SparseMatrix A_lower = A.triangularView<Eigen::Lower>();
+  const auto start = Clock::now();
+  auto f = detail::NodeCholesky::factor(A_lower, detail::NodeCholesky::Structure::block, options);
+  factor_ms += ms_since(start);
+  if (!f) return false;
+  const VecX rhs = P * (b - G * z);
+  VecX y;
+  detail::NodeCholesky::Workspace w;
+  (*f)->solve(rhs, y, w);
+  v = P * y + z;
+  return v.allFinite();
+}
+
+/// ERS forces and system, solved by PCG (element, hybrid): they differ in the preconditioner.
+class PcgSolver final : public DeformableSolver {
+ public:
+  PcgSolver(SolverKind kind, std::shared_ptr<const RestModel> rest, const SolverSettings& s)
+      : DeformableSolver(std::move(rest)), kind_(kind), settings_(s), ers_(*rest_) {
+    preconditioner_ = s.preconditioner;
+    if (preconditioner_ == Preconditioner::automatic) {
+      const bool too_big = 3 * rest_->num_nodes() > s.direct_fallback_max_unknowns;
+      preconditioner_ = kind == SolverKind::hybrid ? Preconditioner::rest_system
+                        : too_big                  ? Preconditioner::block_jacobi
+                                                   : Preconditioner::laplacian;
+    }
+    inverse_mass_ = rest_->mass.cwiseInverse();
+  }
+  SolverKind kind() const override { return kind_; }
+  void set_executor(Executor* ex) override {
+    ex_ = ex;
+    ers_.set_executor(ex);
+  }
+
+  Status prepare(Real h, const std::vector<char>& fixed) override {
+    const Material& m = rest_->material;
+    h_ = h;
+    mass_scale_ = 1 + h * m.mass_damping;            // M + h α M
+    stiffness_scale_ = h * m.stiffness_damping + h * h;  // h β K + h² K
+    pinned_ = fixed;
+    const detail::FactorOptions o{progress_what_, progress_};
+    const auto start = Clock::now();
+    if (preconditioner_ == Preconditioner::rest_system) {
+      if (!grs_) grs_ = std::make_unique<detail::GlobalRotationSystem>(*rest_);
+      auto built = grs_->prepare(h, fixed, o);
+      if (!built) return built.take_error();
+      pending_.add(*built, ms_since(start));
+    } else if (preconditioner_ == Preconditioner::laplacian) {
+      if (!split_) split_ = std::make_unique<detail::SplitSystem>(*rest_);
+      auto built = split_->prepare(h, fixed, o);
+      if (!built) return built.take_error();
+      pending_.add(*built, ms_since(start));
+    }
+    return Ok{};
+  }
+  void update_rotations(const VecX& x, const VecX&) override {
+    ers_.update_rotations(x, settings_.rotation);
+    stale_ = true;
+  }
+  void internal_forces(const VecX& x, VecX& f) override {
+    ers_.internal_forces(x, f);
+    x_ = x;
+    f_in_ = f;
+  }
+
+  using DeformableSolver::solve;
+  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
+    if (stale_) {  // once per step's rotations, not once per (re-)solve
+      if (preconditioner_ == Preconditioner::block_jacobi) ers_.inverse_diagonal_blocks(mass_scale_, stiffness_scale_, block_inverse_);
+      if (preconditioner_ == Preconditioner::rest_system) {
+        ers_.node_rotations(node_q_);
+        node_R_.resize(node_q_.size());
+        for (std::size_t i = 0; i < node_q_.size(); ++i) node_R_[i] = node_q_[i].toRotationMatrix();
+      }
+      stale_ = false;
+    }
+    const auto A = [&](const VecX& in, VecX& out) { ers_.apply_system(mass_scale_, stiffness_scale_, in, out); };
+    const auto P = [&](const VecX& in, VecX& out) { precondition(in, out); };
+    const VecX v_start = v;
+    const PcgReport p = pcg_solve(A, P, rhs, v, c, inverse_mass_, settings_.pcg, ex_);
+    SolveReport r{p.iterations, p.relative_residual, p.converged, false, 0, 0};
+    if (!p.converged && settings_.direct_fallback && 3 * rest_->num_nodes() <= settings_.direct_fallback_max_unknowns) {
+      VecX direct = v_start;
+      const detail::FactorOptions o{progress_what_ + " (direct solve)", progress_};
+      if (direct_constrained_solve(ers_.assemble(mass_scale_, stiffness_scale_), rhs, c, direct, o, r.factor_ms)) {
+        v = direct;
+        r.direct = true;
+        r.converged = true;
+        ++r.factorizations;
+      }
+    }
+    if (c.empty()) {
+      // A free body: only external forces change its momentum. Per-element forces are torque-free,
+      // but an inexact solve is not (PCG leaves errors in the slow modes, rigid spin among them,
+      // and a stiff body's stop test is dominated by its fast ones), and the linearised step is
+      // so only to first order: restore both exactly (projections onto rigid motion: no deformation).
+      detail::restore_linear_momentum(*rest_, h_, rhs, v);
+      detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, f_in_, rhs, v);
+    }
+    if (impulses) {
+      impulses->assign(c.normals.size(), 0.0);
+      if (!c.normals.empty()) {
+        A(v, Gv_);
+        for (std::size_t k = 0; k < c.normals.size(); ++k) {  // G v = rhs + λ n on a constrained node
+          const NormalConstraint& n = c.normals[k];
+          (*impulses)[k] = n.normal.dot(Vec3(node(Gv_, n.node) - node(rhs, n.node)));
+        }
+      }
+    }
+    pending_.move_into(r);
+    return r;
   }
   Mat3 element_rotation(Index e) const override { return ers_.rotation(e); }
   Real elastic_energy(const VecX& x) const override { return ers_.energy(x, settings_.rotation); }
-  void apply_system(const VecX& in, VecX& out) const override { ers_.apply(in, out); }
-  void reset_rotations(const Mat3& R) override { ers_.reset_rotations(R); }
+  void apply_system(const VecX& in, VecX& out) const override { ers_.apply_system(mass_scale_, stiffness_scale_, in, out); }
+  void reset_rotations(const Mat3& R) override {
+    ers_.reset_rotations(R);
+    if (grs_) grs_->reset_rotation(R);
+    node_q_.assign(rest_->num_nodes(), Quat(R));
+  }
 
- protected:
+ private:
+  void precondition(const VecX& in, VecX& out) {
+    switch (preconditioner_) {
+      case Preconditioner::rest_system: grs_->solve_node_rotated(node_R_, in, out); return;  // Q G0⁻¹ Qᵀ
+      case Preconditioner::laplacian: split_->global_step(in, VelocityConstraints{pinned_, {}}, out, nullptr); return;
+      default: {
+        out.resize(in.size());  // block Jacobi: one 3×3 block per node
+        for (std::size_t i = 0; i < block_inverse_.size(); ++i)
+          out.segment<3>(3 * i) = block_inverse_[i] * in.segment<3>(3 * i);
+      }
+    }
+  }
+
+  SolverKind kind_;
   SolverSettings settings_;
-  detail::CorotationalSystem ers_;
-  Real h_ = 0;
-  std::vector<Mat3> block_inverse_;
-  bool blocks_stale_ = true;
+  Preconditioner preconditioner_;
+  detail::ElementRotationSystem ers_;
+  std::unique_ptr<detail::GlobalRotationSystem> grs_;  // rest_system preconditioner
+  std::unique_ptr<detail::SplitSystem> split_;          // laplacian preconditioner (its factor)
+  Real h_ = 0, mass_scale_ = 1, stiffness_scale_ = 0;
+  VecX inverse_mass_, Gv_, x_, f_in_;
+  std::vector<Mat3> block_inverse_, node_R_;
+  std::vector<Quat> node_q_;
+  bool stale_ = true;
+  PendingFactors pending_;
 };
 
-class GlobalRotationSolver : public DeformableSolver {
+class GlobalRotationSolver final : public DeformableSolver {
  public:
   GlobalRotationSolver(std::shared_ptr<const RestModel> rest, const SolverSettings& s)
       : DeformableSolver(std::move(rest)), settings_(s), grs_(*rest_) {}
   SolverKind kind() const override { return SolverKind::global; }
-  void prepare(Real h, const std::vector<char>& fixed_nodes) override {
-    pinned_ = fixed_nodes;
-    factorizations_ += grs_.prepare(h, fixed_nodes) ? 1 : 0;
+  Status prepare(Real h, const std::vector<char>& fixed) override {
+    pinned_ = fixed;
+    h_ = h;
+    const auto start = Clock::now();
+    auto built = grs_.prepare(h, fixed, detail::FactorOptions{progress_what_, progress_});
+    if (!built) return built.take_error();
+    pending_.add(*built, ms_since(start));
+    return Ok{};
   }
-  void update_rotations(const VecX& x) override { grs_.update_rotation(x, body_rotation(settings_)); }
+  void update_rotations(const VecX& x, const VecX&) override { grs_.update_rotation(x, body_rotation(settings_)); }
   void internal_forces(const VecX& x, VecX& f) override {
     grs_.internal_forces(x, f);
     x_ = x;
     f_in_ = f;
   }
   using DeformableSolver::solve;
-  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c) override {
-    SolveReport r{0, 0, grs_.factored(), factorizations_};
-    factorizations_ = 0;
+  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
+    SolveReport r;
     if (c.normals.empty()) {
-      grs_.solve_conserving_momentum(x_, f_in_, rhs, v);
-      return r;
+      grs_.solve(rhs, v);
+      // Removes the spurious torque of a single rotation.
+      if (grs_.free_body())
+        detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, f_in_, rhs, v);
+      if (impulses) impulses->clear();
+    } else {
+      // Contacts: exactly, on the factor (capacitance). Their impulses change the momentum
+      // legitimately, so the spin correction of the free solve does not apply.
+      grs_.solve_constrained(rhs, c, v, impulses);
     }
-    // Contacts: solve G v = rhs under the contact constraints by PCG, preconditioned by the
-    // factorisation itself (it differs from G⁻¹ only on the few constrained nodes, so a few
-    // iterations suffice). The contact impulses change the momentum legitimately, so the spin
-    // correction of the free solve does not apply here.
-    const auto A = [&](const VecX& in, VecX& out) { grs_.apply(in, out); };
-    const auto preconditioner = [&](const VecX& in, VecX& out) { grs_.solve(in, out); };
-    PcgSettings contact_pcg = settings_.pcg;
-    contact_pcg.tolerance = std::max(contact_pcg.tolerance, settings_.global_contact_tolerance);
-    const PcgReport p = pcg_solve(A, preconditioner, rhs, v, c, contact_pcg);
-    r.iterations = p.iterations;
-    r.relative_residual = p.relative_residual;
-    r.converged = r.converged && p.converged;
+    pending_.move_into(r);
     return r;
   }
   Mat3 element_rotation(Index) const override { return grs_.rotation(); }
@@ -131,50 +311,119 @@ class GlobalRotationSolver : public DeformableSolver {
  private:
   SolverSettings settings_;
   detail::GlobalRotationSystem grs_;
-  int factorizations_ = 0;
+  Real h_ = 0;
   VecX x_, f_in_;  // of the current step, for the momentum correction
+  PendingFactors pending_;
 };
 
-class HybridSolver : public ElementRotationSolver {
- public:
-  HybridSolver(std::shared_ptr<const RestModel> rest, const SolverSettings& s)
-      : ElementRotationSolver(std::move(rest), s), grs_(*rest_) {}
-  SolverKind kind() const override { return SolverKind::hybrid; }
-  void prepare(Real h, const std::vector<char>& fixed_nodes) override {
-    ElementRotationSolver::prepare(h, fixed_nodes);
-    factorizations_ += grs_.prepare(h, fixed_nodes) ? 1 : 0;
+/// The rigid motion closest to v in the mass-weighted sense (the body's linear and angular
+/// momentum: centre-of-mass velocity v_c and spin ω about the centre c), as the velocity u that
+/// carries x along it for a step of h exactly: x + h u = c + h v_c + exp(h [ω]×)(x − c) (a linear
+/// ω × r would stretch a spinning body radially by √(1 + (ω h)²) in its prediction).
+void rigid_part(const RestModel& rest, const VecX& x, const VecX& v, Real h, VecX& u) {
+  const Index n = rest.num_nodes();
+  const Vec3 c = mass_center(rest.mass, x);
+  Vec3 p = Vec3::Zero(), L = Vec3::Zero();
+  for (Index i = 0; i < n; ++i) {
+    p += rest.mass[i] * node(v, i);
+    L += rest.mass[i] * Vec3(node(x, i) - c).cross(Vec3(node(v, i)));
   }
-  void update_rotations(const VecX& x) override {
-    ElementRotationSolver::update_rotations(x);
-    grs_.update_rotation(x, body_rotation(settings_));
+  const Vec3 vc = p / rest.total_mass;
+  const Vec3 w = inertia_about(rest.mass, x, c).completeOrthogonalDecomposition().solve(L);
+  const Real angle = h * w.norm();
+  const Mat3 Q = angle > 0 ? Mat3(Eigen::AngleAxis<Real>(angle, w.normalized())) : Mat3::Identity();
+  u.resize(v.size());
+  for (Index i = 0; i < n; ++i) {
+    const Vec3 r = node(x, i) - c;
+    node(u, i) = vc + (Q * r - r) / h;
+  }
+}
+
+class SplitSolver final : public DeformableSolver {
+ public:
+  SplitSolver(std::shared_ptr<const RestModel> rest, const SolverSettings& s)
+      : DeformableSolver(std::move(rest)), settings_(s), split_(*rest_) {}
+  SolverKind kind() const override { return SolverKind::split; }
+  void set_executor(Executor* ex) override {
+    ex_ = ex;
+    split_.set_executor(ex);
+  }
+  Status prepare(Real h, const std::vector<char>& fixed) override {
+    pinned_ = fixed;
+    pinned_any_ = std::find(fixed.begin(), fixed.end(), 1) != fixed.end();
+    h_ = h;
+    const auto start = Clock::now();
+    auto built = split_.prepare(h, fixed, detail::FactorOptions{progress_what_, progress_});
+    if (!built) return built.take_error();
+    pending_.add(*built, ms_since(start));
+    return Ok{};
+  }
+  void update_rotations(const VecX& x, const VecX& v) override {
+    split_.begin_step(x, v, control_);
+    x_ = x;
+    // The first local step is taken at x₀ = xₙ + h u with u the rigid part of vₙ: rigid motion is
+    // predicted exactly (A, which resists local rotation, would otherwise damp a spin), while the
+    // deformation velocity is left to the global step, as implicit Euler treats it — a node kicked
+    // by a contact is then smoothed by the solve instead of being fitted as a deformed element.
+    // At rest x₀ = xₙ: a resting body sits exactly at its static equilibrium.
+    if (pinned_any_) v_ = VecX::Zero(v.size());
+    else rigid_part(*rest_, x, v, h_, v_);
+  }
+  void internal_forces(const VecX&, VecX& f) override {
+    split_.local_step(v_, f0_, settings_.rotation);  // at x₀ = xₙ + h u, u the rigid part of vₙ
+    f = f0_;
+    f_last_ = f0_;
+    first_solve_ = true;
   }
   using DeformableSolver::solve;
-  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c) override {
-    const auto A = [&](const VecX& in, VecX& out) { ers_.apply(in, out); };
-    const auto preconditioner = [&](const VecX& in, VecX& out) { grs_.solve(in, out); };  // Rg G0⁻¹ Rgᵀ
-    const PcgReport r = pcg_solve(A, preconditioner, rhs, v, c, settings_.pcg);
-    if (c.empty()) restore_linear_momentum(*rest_, h_, rhs, v);
-    SolveReport report{r.iterations, r.relative_residual, r.converged && grs_.factored(), factorizations_};
-    factorizations_ = 0;
-    return report;
+  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
+    // A v = rhs + h (f(x_k) − f(x₀)). The first solve of a step makes its passes from x₀; the
+    // contact phase's re-solves (new constraints, contact impulses) keep the last fit, so the
+    // response to contact is the linear one of A the contact solver's compliance estimates assume.
+    // (Refitting there too lets a stack of boxes find a softer state each round and sink.)
+    const int passes = first_solve_ ? settings_.split_iterations : 1;
+    const bool refit = first_solve_;
+    first_solve_ = false;
+    for (int pass = 0; pass < passes; ++pass) {
+      if (pass > 0 && refit) split_.local_step(v, f_last_, settings_.rotation);
+      rhs_k_ = rhs + h_ * (f_last_ - f0_);
+      split_.global_step(rhs_k_, c, v, impulses);
+    }
+    if (c.empty() && split_.free_body())  // only external forces change a free body's angular momentum
+      detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, f0_, rhs, v);
+    SolveReport r;
+    r.iterations = passes;
+    pending_.move_into(r);
+    return r;
   }
-  void reset_rotations(const Mat3& R) override {
-    ElementRotationSolver::reset_rotations(R);
-    grs_.reset_rotation(R);
+  void set_control_strain(const std::vector<Vec6>* xi) override { control_ = xi; }
+  bool handles_control() const override { return true; }
+  Mat3 element_rotation(Index e) const override { return split_.rotation(e); }
+  Real elastic_energy(const VecX& x) const override {
+    return detail::corotated_energy(*rest_, split_.rotations(), x, settings_.rotation, ex_);
   }
+  void apply_system(const VecX& in, VecX& out) const override { split_.apply(in, out); }
+  void reset_rotations(const Mat3& R) override { split_.reset_rotations(R); }
 
  private:
-  detail::GlobalRotationSystem grs_;
-  int factorizations_ = 0;
+  SolverSettings settings_;
+  detail::SplitSystem split_;
+  const std::vector<Vec6>* control_ = nullptr;
+  Real h_ = 0;
+  VecX x_, v_, f0_, f_last_, rhs_k_;
+  bool first_solve_ = true;
+  bool pinned_any_ = false;
+  PendingFactors pending_;
 };
 
 }  // namespace
 
 std::unique_ptr<DeformableSolver> make_solver(std::shared_ptr<const RestModel> rest, const SolverSettings& s) {
   switch (s.kind) {
-    case SolverKind::element: return std::make_unique<ElementRotationSolver>(std::move(rest), s);
+    case SolverKind::element:
+    case SolverKind::hybrid: return std::make_unique<PcgSolver>(s.kind, std::move(rest), s);
     case SolverKind::global: return std::make_unique<GlobalRotationSolver>(std::move(rest), s);
-    case SolverKind::hybrid: return std::make_unique<HybridSolver>(std::move(rest), s);
+    case SolverKind::split: return std::make_unique<SplitSolver>(std::move(rest), s);
   }
   return nullptr;
 }

@@ -34,6 +34,9 @@ Status validate(const WorldSettings& s) {
   if (!(s.time_step > 0) || !std::isfinite(s.time_step))
     return Error{"time step must be a positive number of seconds", "", 0, "time_step"};
   if (!s.gravity.allFinite()) return Error{"gravity must be finite", "", 0, "gravity"};
+  if (!(s.max_coordinate > 0) || !std::isfinite(s.max_coordinate))
+    return Error{"must be a positive distance in m", "", 0, "max_coordinate"};
+  if (!(s.max_speed > 0) || !std::isfinite(s.max_speed)) return Error{"must be a positive speed in m/s", "", 0, "max_speed"};
   if (auto st = validate(s.body_contact); !st) return st.take_error().at_field("body_contact");
   if (auto st = validate(s.sphere_tree); !st) return st.take_error().at_field("sphere_tree");
   return Ok{};
@@ -51,16 +54,20 @@ StepProfile& StepProfile::operator+=(const StepProfile& o) {
   narrow_ms += o.narrow_ms;
   response_ms += o.response_ms;
   integrate_ms += o.integrate_ms;
+  factor_ms += o.factor_ms;
   total_ms += o.total_ms;
   iterations += o.iterations;
+  direct_solves += o.direct_solves;
+  unconverged_solves += o.unconverged_solves;
+  factorizations += o.factorizations;
   worst_residual = std::max(worst_residual, o.worst_residual);
   return *this;
 }
 
 StepProfile StepProfile::scaled(double f) const {
   StepProfile p = *this;
-  for (double* v : {&p.external_ms, &p.control_ms, &p.rotations_ms, &p.forces_ms, &p.solve_ms,
-                    &p.collision_ms, &p.refit_ms, &p.broad_ms, &p.narrow_ms, &p.response_ms, &p.integrate_ms, &p.total_ms})
+  for (double* v : {&p.external_ms, &p.control_ms, &p.factor_ms, &p.rotations_ms, &p.forces_ms, &p.solve_ms, &p.collision_ms,
+                    &p.refit_ms, &p.broad_ms, &p.narrow_ms, &p.response_ms, &p.integrate_ms, &p.total_ms})
     *v *= f;
   p.iterations = std::lround(p.iterations * f);
   return p;
@@ -95,6 +102,7 @@ StepStatus World::step() {
   const Index nb = num_bodies();
   StepProfile prof;
   solves_.assign(nb, SolveReport{});
+  failures_.assign(nb, std::string());
   const auto t0 = std::chrono::steady_clock::now();
   pose_now_.resize(obstacles_.size());
   pose_next_.resize(obstacles_.size());
@@ -135,22 +143,36 @@ StepStatus World::step() {
         update_stretch(*body.squash_stretch, h, body, body.stretch_state);
     });
   }
-  {  // 3. rotations
-    PhaseTimer timer(prof.rotations_ms);
+  {  // 3a. factorisations: each solver gets the factor for this (h, fixed set), built by the
+     //     first body of its rest model that needs it (usually only at the first step)
+    PhaseTimer timer(prof.factor_ms);
+    configured_.resize(bodies_.size(), nullptr);
     executor_->parallel_for(nb, [&](Index b) {
       Body& body = *bodies_[b];
-      body.solver().prepare(h, body.fixed);
-      body.solver().update_rotations(body.x);
+      configure_solver(b);
+      if (auto st = body.solver().prepare(h, body.fixed); !st) failures_[b] = st.error().reason;
+    });
+  }
+  {  // 3. rotations (split: the start of its step at x(n), v(n))
+    PhaseTimer timer(prof.rotations_ms);
+    executor_->parallel_for(nb, [&](Index b) {
+      if (!failures_[b].empty()) return;
+      bodies_[b]->solver().update_rotations(bodies_[b]->x, bodies_[b]->v);
     });
   }
   {  // 2 (cont.). control forces (15)(16) with this step's rotations, the same the elastic forces
      //    use: with last step's, a rotating body's control forces lag its elastic forces by ω h,
      //    which pumps energy into strongly controlled bodies. Net force zero; net torque removed
-     //    on free bodies (momentum correction).
+     //    on free bodies (momentum correction). The split solver fits the control strain in its
+     //    local step instead (the target R (I + ε_c)).
     PhaseTimer timer(prof.control_ms);
     executor_->parallel_for(nb, [&](Index b) {
       Body& body = *bodies_[b];
-      if (body.control_strain.empty()) return;
+      if (body.solver().handles_control()) {
+        body.solver().set_control_strain(&body.control_strain);
+        return;
+      }
+      if (body.control_strain.empty() || !failures_[b].empty()) return;
       VecX& fc = scratch_[b].f_control;
       add_control_forces(body.rest(), body.solver(), body.control_strain, fc);
       if (!body.has_pinned_nodes()) remove_net_torque(body.rest().mass, body.x, fc);
@@ -158,7 +180,10 @@ StepStatus World::step() {
   }
   {  // 4. internal forces and rotated stiffness
     PhaseTimer timer(prof.forces_ms);
-    executor_->parallel_for(nb, [&](Index b) { bodies_[b]->solver().internal_forces(bodies_[b]->x, scratch_[b].f_in); });
+    executor_->parallel_for(nb, [&](Index b) {
+      if (failures_[b].empty()) bodies_[b]->solver().internal_forces(bodies_[b]->x, scratch_[b].f_in);
+      else scratch_[b].f_in.setZero(bodies_[b]->x.size());
+    });
   }
   {  // 5. implicit solve: (M + hD + h²K) v(n+1) = M v(n) + h (f_in + f_ext + f_c)      (5)(6)
     PhaseTimer timer(prof.solve_ms);
@@ -173,7 +198,7 @@ StepStatus World::step() {
       // Contacts predicted from the warm start enter this solve, so that usually one solve is all a
       // step needs; phase 6 corrects the set.
       find_contacts(b, h);
-      solves_[b] = body.solver().solve(s.rhs, s.v_new, contact_constraints(b));
+      if (failures_[b].empty()) resolve_under_contacts(b);
       // A controlled body is prestressed, and the linearised step's h²K, which annihilates spins
       // of the rotated rest shape but not of the deformed one, spins a free controlled body up
       // (a stretched ball in flight gained angular momentum without bound). Momentum correction:
@@ -208,18 +233,29 @@ StepStatus World::step() {
     });
     for (Index b = 0; b < nb; ++b) {
       Body& body = *bodies_[b];
-      if (!body.finite()) {
+      const SolveReport& r = solves_[b];
+      const std::string bad = !failures_[b].empty() ? failures_[b] : state_problem(body);
+      if (!bad.empty()) {
         body.x = scratch_[b].x_prev;
         body.v = scratch_[b].v_prev;
-        if (!status.failed())
-          status = {StepCode::non_finite, b, "body '" + body.name() + "' became non-finite; its state was restored"};
-      } else if (!solves_[b].converged && status.ok()) {
+        if (!status.failed()) {
+          const StepCode code = !failures_[b].empty() ? StepCode::solver_failed
+                                : body.finite()        ? StepCode::out_of_bounds
+                                                       : StepCode::non_finite;
+          status = {code, b, "body '" + body.name() + "' " + bad + "; its state was restored"};
+        }
+      } else if (!r.converged && status.ok()) {
         status = {StepCode::not_converged, b,
-                  "body '" + body.name() + "': solver stopped at relative residual " +
-                      std::to_string(solves_[b].relative_residual)};
+                  "body '" + body.name() + "': the solver stopped at relative residual " + std::to_string(r.relative_residual) +
+                      " (no direct fallback for it)"};
       }
-      prof.iterations += solves_[b].iterations;
-      prof.worst_residual = std::max(prof.worst_residual, solves_[b].relative_residual);
+      prof.iterations += r.iterations;
+      prof.worst_residual = std::max(prof.worst_residual, r.relative_residual);
+      prof.direct_solves += r.direct ? 1 : 0;
+      prof.unconverged_solves += r.converged ? 0 : 1;
+      prof.factorizations += r.factorizations;
+      prof.factor_ms += r.factor_ms;  // direct fallbacks: timed as factor, not as solve
+      prof.solve_ms -= std::min(prof.solve_ms, r.factor_ms);
     }
   }
   {  // 6 (cont.). sphere trees refit to the new positions, for queries and the next step
@@ -238,6 +274,26 @@ StepStatus World::step() {
   time_ += h;
   ++steps_;
   return status;
+}
+
+void World::configure_solver(Index b) {
+  DeformableSolver& solver = bodies_[b]->solver();
+  if (configured_[b] == &solver) return;
+  solver.set_executor(executor_.get());
+  if (settings_.factor_progress) solver.set_factor_progress(settings_.factor_progress, "body '" + bodies_[b]->name() + "'");
+  configured_[b] = &solver;
+}
+
+std::string World::state_problem(const Body& body) const {
+  if (!body.finite()) return "became non-finite";
+  const auto bounds = body.bounds();
+  if (bounds.min().cwiseAbs().maxCoeff() > settings_.max_coordinate || bounds.max().cwiseAbs().maxCoeff() > settings_.max_coordinate)
+    return "left the world bounds (|coordinate| > " + std::to_string(settings_.max_coordinate) + " m)";
+  Real vmax = 0;
+  for (Index i = 0; i < body.num_nodes(); ++i) vmax = std::max(vmax, Vec3(node(body.v, i)).squaredNorm());
+  if (std::sqrt(vmax) > settings_.max_speed)
+    return "moved faster than the world's speed bound (" + std::to_string(settings_.max_speed) + " m/s)";
+  return {};
 }
 
 namespace {
@@ -330,11 +386,18 @@ VelocityConstraints World::contact_constraints(Index b) const {
 
 void World::resolve_under_contacts(Index b) {
   Scratch& s = scratch_[b];
-  const SolveReport r = bodies_[b]->solver().solve(s.rhs, s.v_new, contact_constraints(b));
+  const VelocityConstraints c = contact_constraints(b);
+  const SolveReport r = bodies_[b]->solver().solve(s.rhs, s.v_new, c, &s.solve_impulses);
+  // The normal impulse λ of each constrained node (G v = rhs + λ n there; > 0 pushes), by node.
+  s.node_impulse.assign(bodies_[b]->num_nodes(), 0.0);
+  for (std::size_t k = 0; k < c.normals.size() && k < s.solve_impulses.size(); ++k) s.node_impulse[c.normals[k].node] = s.solve_impulses[k];
   SolveReport& total = solves_[b];
   total.iterations += r.iterations;
   total.converged = total.converged && r.converged;
+  total.direct = total.direct || r.direct;
   total.relative_residual = std::max(total.relative_residual, r.relative_residual);
+  total.factorizations += r.factorizations;
+  total.factor_ms += r.factor_ms;
 }
 
 void World::solve_obstacle_contacts(Index b, Real h) {
@@ -343,7 +406,6 @@ void World::solve_obstacle_contacts(Index b, Real h) {
   auto& hits = s.hits;
   auto& slot = s.slot;
   std::vector<Real> impulse;
-  VecX Gv;
   s.landed.assign(body.num_nodes(), 0);
   // Active set: a contact whose normal impulse pulls (adhesion) is released and not taken back
   // within the step, which rules out cycling; every node the new solution drives into an obstacle
@@ -360,13 +422,12 @@ void World::solve_obstacle_contacts(Index b, Real h) {
       }
     }
     if (hits.empty()) break;
-    body.solver().apply_system(s.v_new, Gv);
     impulse.assign(hits.size(), 0);
     std::size_t kept = 0;
     for (std::size_t k = 0; k < hits.size(); ++k) {
       const Index i = hits[k].contact.node;
       // G v = rhs + λ n on a constrained node: λ is the normal impulse the obstacle applies (> 0 pushes).
-      const Real lambda = hits[k].contact.normal.dot(Vec3(node(Gv, i) - node(s.rhs, i)));
+      const Real lambda = s.node_impulse[i];
       if (lambda < 0 && pass < kPasses - 1) {
         slot[i] = -1;
         s.released[i] = 1;
@@ -404,12 +465,10 @@ void World::apply_obstacle_friction(Index b) {
   s.v_keep = s.v_new;
   s.impulse.assign(hits.size(), 0);
   if (hits.empty()) return;
-  // The normal impulse of each contact: G v = rhs + λ n on a constrained node.
-  VecX Gv;
-  body.solver().apply_system(s.v_new, Gv);
+  // The normal impulse of each contact from the last solve (none for nodes landed after it).
   for (std::size_t k = 0; k < hits.size(); ++k) {
     const Index i = hits[k].contact.node;
-    if (!s.landed[i]) s.impulse[k] = std::max<Real>(0, hits[k].contact.normal.dot(Vec3(node(Gv, i) - node(s.rhs, i))));
+    if (!s.landed[i] && i < static_cast<Index>(s.node_impulse.size())) s.impulse[k] = std::max<Real>(0, s.node_impulse[i]);
   }
   const std::vector<Real>& impulse = s.impulse;
   // Coulomb friction on the velocity relative to the obstacle, bounded by μ λ / m; the kept

@@ -84,7 +84,9 @@ TEST_P(EverySolver, InternalForcesHaveNoNetForceAndElementRotationsNoNetTorque) 
 }
 
 TEST_P(EverySolver, StiffnessIsTheForceDerivativeAtRest) {
-  // At a (rotated) rest pose the co-rotational stiffness is exactly −∂f/∂x.
+  // At a (rotated) rest pose the co-rotational stiffness is exactly −∂f/∂x. The split solver's
+  // system matrix is its constant majoriser, not the stiffness (SplitSolver tests below).
+  if (GetParam() == SolverKind::split) GTEST_SKIP() << "the split solver's matrix is A = M + h² w L by design";
   auto rest = test::sphere_model(0.5, 156);
   std::mt19937 rng(14);
   const Mat3 Q = test::random_rotation(rng);

@@ -23,6 +23,8 @@ struct RunOptions {
   std::function<Status(const World&, long frame)> on_frame;
   /// Writes the exports the scene asks for (output.export) at every output frame.
   bool exports = true;
+  /// Told about factorisations that take longer than a second (a large body's first step).
+  FactorProgressFn factor_progress;
 };
 
 struct BodyRunStats {
@@ -41,8 +43,12 @@ struct RunSummary {
   Real time_step = 0;
   double wall_time_s = 0;
   StepProfile mean_profile;            ///< per step
-  double mean_iterations = 0;          ///< PCG iterations per step, summed over bodies
-  long not_converged_steps = 0;
+  double mean_iterations = 0;          ///< PCG iterations (split: passes) per step, summed over bodies
+  long not_converged_steps = 0;        ///< steps with a solve that missed its tolerance and was kept
+  long direct_solves = 0;              ///< solves PCG missed, redone by the direct fallback
+  long factorizations = 0;             ///< sparse factorisations over the run
+  /// Warnings for the summary (and stats.json): unconverged solves, direct fallbacks.
+  std::vector<std::string> warnings;
   std::vector<BodyRunStats> bodies;
   std::string out_dir;
   long frames = 0;                     ///< output frames (video, exports) produced

@@ -1,11 +1,20 @@
-// The three deformable solvers of DESIGN §2 behind one interface, split into the step phases of
-// §7 so the world can time each: rotations (3), internal forces and stiffness (4), solve (5).
+// The four deformable solvers of DESIGN §2 behind one interface, split into the step phases of
+// §7 so the world can time each: rotations (3), internal forces (4), solve (5).
 //
-//   element (ERS): per-element rotations Re, K = Σ Re Ke Reᵀ reassembled every step into a fixed
-//                  sparsity pattern, PCG (Jacobi) warm-started from v(n). Accurate.
+//   element (ERS): per-element rotations Re, K = Σ Re Ke Reᵀ applied element by element, PCG
+//                  preconditioned by the split solver's constant factor (rotation-invariant, so it
+//                  does not care how the body turns), or by block Jacobi (no factorisation at all).
 //   global  (GRS): one rotation Rg per body (shape matching), G0 = M + hD0 + h²K0 factored once,
-//                  v = Rg G0⁻¹ Rgᵀ b; internal forces' net torque removed. Fast.
-//   hybrid       : ERS forces and system, PCG preconditioned by the GRS factorisation.
+//                  v = Rg G0⁻¹ Rgᵀ b; contacts as constraints on the same factor; internal forces'
+//                  spurious net torque removed. Fast.
+//   hybrid       : ERS forces and system, PCG preconditioned by the G0 factorisation rotated node by
+//                  node (the GRS preconditioner with one rotation per node instead of per body).
+//   split        : per-element rotations at prefactored cost: local–global iterations on a constant
+//                  scalar matrix (solve/split_system.hpp).
+//
+// Converged or reported: element and hybrid solve until the mass-weighted residual of the
+// increment meets its tolerance (solve/pcg.hpp); a solve that does not within the iteration cap is
+// redone by a sparse direct factorisation of the same system, and the report says so.
 #pragma once
 
 #include <memory>
@@ -16,37 +25,59 @@
 #include "toonfem/fem/rest_model.hpp"
 #include "toonfem/math/rotation.hpp"
 #include "toonfem/solve/constraints.hpp"
+#include "toonfem/solve/factor_progress.hpp"
 #include "toonfem/solve/pcg.hpp"
 
 namespace toonfem {
 
-enum class SolverKind { element, global, hybrid };
+class Executor;
+
+enum class SolverKind { element, global, hybrid, split };
 
 std::string_view to_string(SolverKind kind);
-/// Accepts "element"/"ers", "global"/"grs", "hybrid".
+/// Accepts "element"/"ers", "global"/"grs", "hybrid", "split".
 Result<SolverKind> parse_solver_kind(std::string_view name);
+
+/// The preconditioner of the PCG solvers (element, hybrid).
+enum class Preconditioner {
+  automatic,     ///< element: laplacian (block_jacobi past direct_fallback_max_unknowns); hybrid: rest_system
+  block_jacobi,  ///< the 3×3 node blocks of G: no factorisation (any size, slow on stiff bodies)
+  laplacian,     ///< the split solver's A ⊗ I₃, factored once and shared: invariant to rotations
+  rest_system,   ///< G0 factored once, rotated per node: exact for rigidly moving bodies
+};
+std::string_view to_string(Preconditioner p);
+Result<Preconditioner> parse_preconditioner(std::string_view name);
 
 struct SolverSettings {
   SolverKind kind = SolverKind::global;
-  PcgSettings pcg;                ///< ERS and hybrid: relative tolerance and iteration cap
+  PcgSettings pcg;                ///< element and hybrid: tolerance and iteration cap
+  Preconditioner preconditioner = Preconditioner::automatic;
+  /// element, hybrid: a solve that misses the tolerance within the cap is redone with a sparse
+  /// direct factorisation of the same (constrained) system, for bodies up to this many unknowns (3N).
+  bool direct_fallback = true;
+  Index direct_fallback_max_unknowns = 600'000;
+  /// split: local–global passes per step. The static equilibrium is exact for any count (see
+  /// split_system.hpp); more passes bring the dynamics closer to converged implicit Euler. They are
+  /// made before the contact phase, so bodies resting on other bodies (stacks, piles) want 1.
+  int split_iterations = 1;
   RotationExtraction rotation;    ///< Müller et al. 2016 iteration controls (element rotations)
   /// GRS body rotation Rg: updated only when it is off by more than this, radians. The deadband
   /// cuts a feedback loop in which a stiff body's round-off-level deformation moves its (lagged,
   /// explicitly treated) body rotation, which deforms it further: seen as a slow exponential
   /// blow-up of a resting GRS body at E = 1e9 Pa. 1e-6 rad is far below anything visible.
   Real body_rotation_tolerance = 1e-6;
-  /// GRS only: relative PCG tolerance of its solves under contact constraints. The constrained
-  /// velocities are met exactly whatever it is; it sets how precisely the rest of the body
-  /// responds, which GRS approximates anyway. Looser is faster (1e-2: ~4 iterations, not ~12).
-  Real global_contact_tolerance = 1e-2;
 };
+
+Status validate(const SolverSettings& settings);
 
 /// What one solve did, for the StepProfile and for callers that check convergence.
 struct SolveReport {
-  int iterations = 0;             ///< PCG iterations (0 for GRS's direct solve)
-  Real relative_residual = 0;     ///< ‖G v − b‖ / ‖b‖ (PCG's estimate; GRS: exact solve)
-  bool converged = true;
-  int factorizations = 0;         ///< G0 factorisations done in prepare (GRS, hybrid)
+  int iterations = 0;             ///< PCG iterations (split: local–global passes; GRS: 0)
+  Real relative_residual = 0;     ///< PCG: final over initial mass-weighted residual of the increment
+  bool converged = true;          ///< the tolerance was met (by PCG or by the direct fallback)
+  bool direct = false;            ///< the direct fallback solved it (PCG missed its tolerance)
+  int factorizations = 0;         ///< factorisations done for it (prepare and fallback)
+  double factor_ms = 0;           ///< time spent factorising
 };
 
 class DeformableSolver {
@@ -55,23 +86,43 @@ class DeformableSolver {
   virtual SolverKind kind() const = 0;
   const RestModel& rest() const { return *rest_; }
 
-  /// Sets the time step and fixed nodes (one flag per node). Refactors G0 only when h, the fixed
-  /// set or the material changed. Must be called before the first step.
-  virtual void prepare(Real h, const std::vector<char>& fixed_nodes) = 0;
-  /// Phase 3: element rotations (ERS, hybrid) or the body rotation (GRS, hybrid) at positions x.
-  virtual void update_rotations(const VecX& x) = 0;
-  /// Phase 4: internal elastic forces f (3N) at x, and for ERS/hybrid the rotated stiffness into
-  /// the system matrix G = (1 + hα)M + (hβ + h²)K.
+  /// Loops over elements, nodes and vector entries run on ex (null: serial). Results do not depend
+  /// on its thread count.
+  virtual void set_executor(Executor* ex) { ex_ = ex; }
+  /// Told about factorisations that take longer than a second (what: who is factoring).
+  void set_factor_progress(FactorProgressFn fn, std::string what) {
+    progress_ = std::move(fn);
+    progress_what_ = std::move(what);
+  }
+
+  /// Sets the time step and fixed nodes (one flag per node). Factors (or fetches the factor the
+  /// rest model's other bodies share) only when h, the fixed set or the material changed; the
+  /// next solve's report counts it. Fails if the system cannot be factored.
+  virtual Status prepare(Real h, const std::vector<char>& fixed_nodes) = 0;
+  /// Phase 3: element rotations (ERS, hybrid) or the body rotation (GRS) at positions x; split:
+  /// starts the step at (x, v).
+  virtual void update_rotations(const VecX& x, const VecX& v) = 0;
+  void update_rotations(const VecX& x) { update_rotations(x, VecX::Zero(x.size())); }
+  /// Phase 4: internal elastic forces f (3N) at x (split: of its first local step, which also
+  /// fits the control strain: the world then adds no control forces, see handles_control()).
   virtual void internal_forces(const VecX& x, VecX& f) = 0;
   /// Phase 5: solves G v = rhs under the velocity constraints (pinned nodes, which must match those
   /// given to prepare(), and contact normals); v holds a warm start on entry, v(n+1) on exit.
-  virtual SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& constraints) = 0;
+  /// impulses (optional): the normal impulse λ (N·s, > 0 pushes) of each contact constraint.
+  virtual SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& constraints,
+                            std::vector<Real>* impulses = nullptr) = 0;
   /// Solve with only the pinned nodes of prepare().
   SolveReport solve(const VecX& rhs, VecX& v) { return solve(rhs, v, VelocityConstraints{pinned_, {}}); }
 
-  /// Rotation used for element e in the last update_rotations (Rg for every element under GRS).
+  /// The control strain (deformation_control.hpp) the next internal_forces() fits, for solvers that
+  /// handle control inside their solve (null or empty: none).
+  virtual void set_control_strain(const std::vector<Vec6>* xi) { (void)xi; }
+  /// Whether control enters through set_control_strain() instead of control forces (split).
+  virtual bool handles_control() const { return false; }
+
+  /// Rotation used for element e in the last update (Rg for every element under GRS).
   virtual Mat3 element_rotation(Index e) const = 0;
-  /// Elastic energy at x with the current rotations, J.
+  /// Elastic energy at x with the rotations of x, J.
   virtual Real elastic_energy(const VecX& x) const = 0;
   /// Applies the current system matrix G (for tests and diagnostics): out = G in.
   virtual void apply_system(const VecX& in, VecX& out) const = 0;
@@ -83,9 +134,11 @@ class DeformableSolver {
   explicit DeformableSolver(std::shared_ptr<const RestModel> rest) : rest_(std::move(rest)) {}
   std::shared_ptr<const RestModel> rest_;
   std::vector<char> pinned_;  ///< the fixed nodes given to prepare()
+  Executor* ex_ = nullptr;
+  FactorProgressFn progress_;
+  std::string progress_what_;
 };
 
-std::unique_ptr<DeformableSolver> make_solver(std::shared_ptr<const RestModel> rest,
-                                              const SolverSettings& settings);
+std::unique_ptr<DeformableSolver> make_solver(std::shared_ptr<const RestModel> rest, const SolverSettings& settings);
 
 }  // namespace toonfem

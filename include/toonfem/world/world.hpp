@@ -23,6 +23,13 @@ struct WorldSettings {
   Real time_step = 1.0 / 60.0;       ///< h, s (> 0)
   BodyContactSettings body_contact;  ///< deformable–deformable contact
   SphereTreeSettings sphere_tree;    ///< how each body's sphere tree is built
+  /// A body with a node farther than this from the origin has left the world: the step fails
+  /// (status out_of_bounds) instead of simulating it into overflow, m.
+  Real max_coordinate = 1e6;
+  /// A node faster than this fails the step the same way, m/s.
+  Real max_speed = 1e5;
+  /// Told about factorisations that take longer than a second (body rest systems, direct solves).
+  FactorProgressFn factor_progress;
 };
 
 Status validate(const WorldSettings& settings);
@@ -32,6 +39,7 @@ Status validate(const WorldSettings& settings);
 struct StepProfile {
   double external_ms = 0;   ///< 1. gravity and user forces
   double control_ms = 0;    ///< 2. squash-and-stretch control forces
+  double factor_ms = 0;     ///< 3a. sparse factorisations (first step, changes of h or pins; direct fallbacks)
   double rotations_ms = 0;  ///< 3. element or body rotations
   double forces_ms = 0;     ///< 4. internal forces and rotated stiffness
   double solve_ms = 0;      ///< 5. implicit solve
@@ -42,22 +50,29 @@ struct StepProfile {
   double response_ms = 0;   ///<    obstacle re-solves, body–body impulses, friction, events
   double integrate_ms = 0;  ///< 7. position update and checks
   double total_ms = 0;
-  long iterations = 0;      ///< PCG iterations summed over bodies
+  long iterations = 0;      ///< PCG iterations (split: passes) summed over bodies
   Real worst_residual = 0;  ///< largest relative residual of any body's solve
+  long direct_solves = 0;   ///< solves PCG did not converge on, redone by the direct fallback
+  long unconverged_solves = 0;  ///< solves that missed their tolerance and were kept as they were
+  long factorizations = 0;  ///< factorisations done
 
   StepProfile& operator+=(const StepProfile& o);
   StepProfile scaled(double factor) const;
 };
 
-enum class StepCode { ok, not_converged, non_finite };
+/// ok; not_converged: a solve missed its tolerance and had no fallback (the step is kept);
+/// non_finite, out_of_bounds (past max_coordinate or max_speed), solver_failed (a system could not
+/// be factored): the body was restored to its state before the step and the run should stop.
+enum class StepCode { ok, not_converged, non_finite, out_of_bounds, solver_failed };
 
 struct StepStatus {
   StepCode code = StepCode::ok;
   Index body = -1;          ///< the body concerned, if any
   std::string message;
   bool ok() const { return code == StepCode::ok; }
-  /// A non-finite state is a failure; a solve that missed its tolerance is reported but the step kept.
-  bool failed() const { return code == StepCode::non_finite; }
+  /// A non-finite, out-of-bounds or unsolvable state is a failure; a solve that missed its
+  /// tolerance is reported but the step kept.
+  bool failed() const { return code != StepCode::ok && code != StepCode::not_converged; }
 };
 
 class World {
@@ -68,6 +83,11 @@ class World {
   /// Changing h makes GRS and hybrid refactor G0 at the next step.
   void set_time_step(Real h) { settings_.time_step = h; }
   void set_gravity(const Vec3& g) { settings_.gravity = g; }
+  /// Told about factorisations that take longer than a second (from the next step on).
+  void set_factor_progress(FactorProgressFn fn) {
+    settings_.factor_progress = std::move(fn);
+    configured_.assign(configured_.size(), nullptr);
+  }
 
   Body& add_body(std::string name, std::shared_ptr<const RestModel> rest, const SolverSettings& solver = {});
   /// Adds the plane as an obstacle (collide/obstacle.hpp).
@@ -129,6 +149,10 @@ class World {
   /// Contact events from the hits and body contacts, with stages against last step's pairs.
   void collect_events();
   VelocityConstraints contact_constraints(Index b) const;
+  /// Gives body b's solver the world's executor and progress callback (again when it was replaced).
+  void configure_solver(Index b);
+  /// Why body b's state cannot be kept (non-finite, out of bounds), or empty.
+  std::string state_problem(const Body& body) const;
   /// Solves body b again under its current obstacle contacts; the report adds to the step's.
   void resolve_under_contacts(Index b);
   /// Phase 6 for body b: corrects the obstacle contact set of the solve (adds crossings, releases
@@ -153,10 +177,14 @@ class World {
     std::vector<Index> slot;      // per node: index into hits, or −1
     std::vector<char> released;   // per node: released within this step
     std::vector<char> landed;     // per node: landed on an obstacle after the solve
+    std::vector<Real> solve_impulses;  // of the last solve, per normal constraint
+    std::vector<Real> node_impulse;    // of the last solve, per node (0 where unconstrained)
     VecX rhs_free;                // the rhs without body–body contact impulses
   };
   std::vector<Scratch> scratch_;
   std::vector<SolveReport> solves_;
+  std::vector<std::string> failures_;               // per body: why its solver could not be prepared
+  std::vector<const DeformableSolver*> configured_;  // per body: the solver configure_solver() set up
   std::vector<ContactEvent> contacts_;
   std::vector<BodyContact> body_contacts_;
   std::map<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>> warm_impulse_;  // (body a, node, body b) → last step's normal and friction impulse

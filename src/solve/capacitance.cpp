@@ -1,0 +1,142 @@
+#include "solve/capacitance.hpp"
+
+#include <Eigen/Cholesky>
+
+namespace toonfem::detail {
+namespace {
+constexpr long kKeepUnused = 30;  // calls a node's blocks are kept after it left the contact set
+}
+
+void CapacitanceSolver::reset() {
+  capacity_ = 0;
+  node_of_slot_.clear();
+  last_used_.clear();
+  slot_of_.clear();
+  Z_.clear();
+  factor_last_ = nullptr;
+}
+
+void CapacitanceSolver::grow(int capacity) {
+  std::vector<Real> Z(static_cast<std::size_t>(capacity) * capacity * width_, 0.0);
+  for (int s = 0; s < capacity_; ++s)
+    for (int t = 0; t < capacity_; ++t)
+      std::copy_n(block(s, t), width_, &Z[(static_cast<std::size_t>(s) * capacity + t) * width_]);
+  Z_.swap(Z);
+  node_of_slot_.resize(capacity, -1);
+  last_used_.resize(capacity, 0);
+  capacity_ = capacity;
+}
+
+int CapacitanceSolver::slot(const NodeCholesky& F, Index k, NodeCholesky::Workspace& w) {
+  if (auto it = slot_of_.find(k); it != slot_of_.end()) {
+    last_used_[it->second] = calls_;
+    return it->second;
+  }
+  // A free slot: an unused one, else one not used for a while, else grow.
+  int s = -1;
+  for (int t = 0; t < capacity_ && s < 0; ++t)
+    if (node_of_slot_[t] < 0) s = t;
+  for (int t = 0; t < capacity_ && s < 0; ++t)
+    if (calls_ - last_used_[t] > kKeepUnused) {
+      slot_of_.erase(node_of_slot_[t]);
+      node_of_slot_[t] = -1;
+      s = t;
+    }
+  if (s < 0) {
+    s = capacity_;
+    grow(std::max(16, 2 * capacity_));
+  }
+  node_of_slot_[s] = k;
+  last_used_[s] = calls_;
+  slot_of_[k] = s;
+  // F⁻¹'s column block at node k, read at every cached node (and k itself); by symmetry it also
+  // gives the rows at k of the cached nodes' columns.
+  const Index n = F.num_nodes();
+  ++computed_;
+  if (width_ == 1) {
+    std::vector<Real> z;
+    F.solve_unit(k, z, w);
+    for (int t = 0; t < capacity_; ++t)
+      if (node_of_slot_[t] >= 0) *block(t, s) = *block(s, t) = z[node_of_slot_[t]];
+    return s;
+  }
+  Eigen::Matrix<Real, Eigen::Dynamic, 3> X(3 * n, 3);
+  VecX e = VecX::Zero(3 * n), x;
+  for (int c = 0; c < 3; ++c) {
+    e[3 * k + c] = 1.0;
+    F.solve(e, x, w);
+    X.col(c) = x;
+    e[3 * k + c] = 0.0;
+  }
+  for (int t = 0; t < capacity_; ++t) {
+    const Index j = node_of_slot_[t];
+    if (j < 0) continue;
+    const Mat3 B = X.middleRows<3>(3 * j);  // (F⁻¹)_{j k}
+    Eigen::Map<Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(block(t, s)) = B;
+    Eigen::Map<Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(block(s, t)) = B.transpose();
+  }
+  return s;
+}
+
+void CapacitanceSolver::solve(const NodeCholesky& F, const Mat3& Q, const VecX& b, const VelocityConstraints& c, VecX& v,
+                              std::vector<Real>* impulses, NodeCholesky::Workspace& w) {
+  const int width = F.structure() == NodeCholesky::Structure::block ? 9 : 1;
+  if (&F != factor_last_ || width != width_) {
+    reset();
+    width_ = width;
+    factor_last_ = &F;
+  }
+  ++calls_;
+  const Index n = F.num_nodes();
+  const bool any_fixed = c.any_fixed();
+  // v₀ = F⁻¹ Qᵀ b in the factor's frame; kept while b and Q stay the same (the active-set passes
+  // of one step re-solve with the same right-hand side and another contact set).
+  if (!(b.size() == b_last_.size() && b == b_last_ && Q == Q_last_ && v0_.size() == b.size())) {
+    b_body_.resize(b.size());
+    for (Index i = 0; i < n; ++i)
+      b_body_.segment<3>(3 * i) = (any_fixed && c.fixed_nodes[i]) ? Vec3::Zero() : Vec3(Q.transpose() * b.segment<3>(3 * i));
+    F.solve(b_body_, v0_, w);
+    b_last_ = b;
+    Q_last_ = Q;
+  }
+  const std::size_t m = c.normals.size();
+  if (impulses) impulses->assign(m, 0.0);
+  if (m == 0) {
+    v.resize(b.size());
+    for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = Q * v0_.segment<3>(3 * i);
+    return;
+  }
+  std::vector<int> slots(m);
+  std::vector<Vec3> normals(m);  // in the factor's frame
+  Eigen::VectorXd residual(m);
+  for (std::size_t a = 0; a < m; ++a) {
+    const NormalConstraint& k = c.normals[a];
+    slots[a] = slot(F, k.node, w);
+    normals[a] = Q.transpose() * k.normal;
+    residual[a] = k.velocity - normals[a].dot(v0_.segment<3>(3 * k.node));
+  }
+  Eigen::MatrixXd D(m, m);
+  for (std::size_t a = 0; a < m; ++a)
+    for (std::size_t b2 = 0; b2 <= a; ++b2) {
+      const Real* Z = block(slots[a], slots[b2]);
+      const Real d = width_ == 1 ? normals[a].dot(normals[b2]) * Z[0]
+                                 : normals[a].dot(Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(Z) * normals[b2]);
+      D(a, b2) = D(b2, a) = d;
+    }
+  const Eigen::VectorXd lambda = D.ldlt().solve(residual);
+  VecX rhs = b_body_;
+  for (std::size_t a = 0; a < m; ++a) rhs.segment<3>(3 * c.normals[a].node) += lambda[a] * normals[a];
+  VecX vb;
+  F.solve(rhs, vb, w);
+  v.resize(b.size());
+  for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = Q * vb.segment<3>(3 * i);
+  // Exactly on the constraint (round-off of the dense solve aside).
+  for (std::size_t a = 0; a < m; ++a) {
+    const NormalConstraint& k = c.normals[a];
+    v.segment<3>(3 * k.node) += (k.velocity - k.normal.dot(v.segment<3>(3 * k.node))) * k.normal;
+  }
+  if (impulses)
+    for (std::size_t a = 0; a < m; ++a) (*impulses)[a] = lambda[a];
+}
+
+}  // namespace toonfem::detail

@@ -1,0 +1,52 @@
+// Contact constraints on a prefactored system, exactly, without giving up the factorisation
+// (the capacitance-matrix, or Schur-complement, method). Solve
+//
+//     G v = b + Cᵀλ,   C v = c        (C: one row nᵢᵀ at node i per normal-velocity constraint)
+//
+// as v₀ = G⁻¹ b, then the small dense system D λ = c − C v₀ with the Delassus matrix D = C G⁻¹ Cᵀ,
+// then v = G⁻¹ (b + Cᵀλ): two solves with the factor and one m×m Cholesky for m constraints.
+// G⁻¹ = Q F⁻¹ Qᵀ with F the factored matrix and Q a rotation (Rg for GRS; the identity for the
+// split solver, whose F = S ⊗ I₃ commutes with any rotation). D needs the blocks of F⁻¹ between
+// constrained nodes; each node's column block F⁻¹ Eᵢ (three solves for a block factor, one for a
+// scalar one) is computed when the node first enters the contact set and kept while it stays, so
+// a resting contact costs two solves per step and only arriving nodes cost more.
+#pragma once
+
+#include <unordered_map>
+#include <vector>
+
+#include "solve/node_cholesky.hpp"
+#include "toonfem/solve/constraints.hpp"
+
+namespace toonfem::detail {
+
+class CapacitanceSolver {
+ public:
+  /// v = Q F⁻¹ Qᵀ (b + Cᵀλ) with n·v = target at each constraint; λ (N·s, > 0 pushes) per
+  /// constraint in `impulses`. Pinned nodes (fixed) are zeroed in the right-hand side.
+  void solve(const NodeCholesky& F, const Mat3& Q, const VecX& b, const VelocityConstraints& c, VecX& v,
+             std::vector<Real>* impulses, NodeCholesky::Workspace& w);
+  /// Forgets the cached blocks (the factor changed).
+  void reset();
+  int columns_computed() const { return computed_; }  ///< F⁻¹ columns computed so far (for tests)
+
+ private:
+  /// The slot of node k in the cached Delassus blocks, computing F⁻¹'s column block at k if new.
+  int slot(const NodeCholesky& F, Index k, NodeCholesky::Workspace& w);
+  void grow(int capacity);
+  Real* block(int s, int t) { return &Z_[(static_cast<std::size_t>(s) * capacity_ + t) * width_]; }
+
+  int width_ = 0;                      ///< 9 (block factor) or 1 (scalar)
+  int capacity_ = 0;
+  std::vector<Index> node_of_slot_;    ///< −1: free
+  std::vector<long> last_used_;
+  std::unordered_map<Index, int> slot_of_;
+  std::vector<Real> Z_;                ///< F⁻¹ blocks between cached nodes, capacity² × width
+  long calls_ = 0;
+  int computed_ = 0;
+  VecX b_body_, v0_, b_last_;
+  Mat3 Q_last_ = Mat3::Zero();
+  const NodeCholesky* factor_last_ = nullptr;
+};
+
+}  // namespace toonfem::detail

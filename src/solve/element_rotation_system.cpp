@@ -1,0 +1,203 @@
+#include "solve/element_rotation_system.hpp"
+
+#include "toonfem/parallel/executor.hpp"
+
+namespace toonfem::detail {
+namespace {
+
+constexpr Index kBlockGrain = 32;   // element blocks (of kLanes elements) per chunk
+constexpr Index kNodeGrain = 1024;  // nodes per chunk
+
+QuatL quat_lanes(const Quat& q) {
+  QuatL l;
+  l.w = q.w();
+  l.x = q.x();
+  l.y = q.y();
+  l.z = q.z();
+  return l;
+}
+
+}  // namespace
+
+ElementRotationSystem::ElementRotationSystem(const RestModel& rest)
+    : rest_(rest), lanes_(*rest.lanes), q_(lanes_.num_blocks, quat_lanes(Quat::Identity())), R_(lanes_.num_blocks) {
+  for (Index b = 0; b < lanes_.num_blocks; ++b) R_[b] = rotation_matrix(q_[b]);
+}
+
+void ElementRotationSystem::update_rotations(const VecX& x, const RotationExtraction& s) {
+  for_chunks(ex_, lanes_.num_blocks, kBlockGrain, [&](Index begin, Index end, Index) {
+    Vec3L P[4];
+    for (Index b = begin; b < end; ++b) {
+      gather_corners(lanes_, b, x.data(), P);
+      extract_rotation(deformation_gradient(lanes_, b, P), q_[b], s.max_iterations, s.tolerance);  // F = Re Ue
+      R_[b] = rotation_matrix(q_[b]);
+    }
+  });
+}
+
+void ElementRotationSystem::internal_forces(const VecX& x, VecX& f) {
+  corners_.resize(static_cast<std::size_t>(12 * kLanes) * lanes_.num_blocks);
+  const Real mu = rest_.mu, lambda = rest_.lambda;
+  for_chunks(ex_, lanes_.num_blocks, kBlockGrain, [&](Index begin, Index end, Index) {
+    Vec3L P[4];
+    for (Index b = begin; b < end; ++b) {
+      gather_corners(lanes_, b, x.data(), P);
+      const Mat3L sigma = isotropic_stress(transpose_times(R_[b], deformation_gradient(lanes_, b, P)), mu, lambda, 1.0);
+      write_corner_forces(lanes_, b, times(R_[b], sigma), -1.0, corners_.data());  // (3) f = −V Re σ gₐ
+    }
+  });
+  f.resize(x.size());
+  for_chunks(ex_, rest_.num_nodes(), kNodeGrain,
+             [&](Index begin, Index end, Index) { gather_corner_values(lanes_, corners_.data(), begin, end, f.data(), false); });
+}
+
+void ElementRotationSystem::apply_stiffness(const VecX& in, VecX& out) const {
+  corners_.resize(static_cast<std::size_t>(12 * kLanes) * lanes_.num_blocks);
+  const Real mu = rest_.mu, lambda = rest_.lambda;
+  for_chunks(ex_, lanes_.num_blocks, kBlockGrain, [&](Index begin, Index end, Index) {
+    Vec3L P[4];
+    for (Index b = begin; b < end; ++b) {
+      gather_corners(lanes_, b, in.data(), P);
+      // Re Ke Reᵀ p: the stress of the un-rotated displacement gradient Reᵀ ∇p, rotated back.
+      const Mat3L sigma = isotropic_stress(transpose_times(R_[b], deformation_gradient(lanes_, b, P)), mu, lambda, 0.0);
+      write_corner_forces(lanes_, b, times(R_[b], sigma), 1.0, corners_.data());
+    }
+  });
+  out.resize(in.size());
+  for_chunks(ex_, rest_.num_nodes(), kNodeGrain,
+             [&](Index begin, Index end, Index) { gather_corner_values(lanes_, corners_.data(), begin, end, out.data(), false); });
+}
+
+void ElementRotationSystem::apply_system(Real mass_scale, Real stiffness_scale, const VecX& in, VecX& out) const {
+  apply_stiffness(in, out);
+  for_chunks(ex_, rest_.num_nodes(), kNodeGrain, [&](Index begin, Index end, Index) {
+    for (Index i = begin; i < end; ++i)
+      out.segment<3>(3 * i) = stiffness_scale * out.segment<3>(3 * i) + (mass_scale * rest_.mass[i]) * in.segment<3>(3 * i);
+  });
+}
+
+void ElementRotationSystem::inverse_diagonal_blocks(Real mass_scale, Real stiffness_scale, std::vector<Mat3>& out) const {
+  // K_aa = V [(λ + μ) rₐ rₐᵀ + μ |gₐ|² I] with rₐ = Re gₐ, as 6 values (xx yy zz xy yz zx) per corner.
+  corners_.resize(static_cast<std::size_t>(24 * kLanes) * lanes_.num_blocks);
+  const Real mu = rest_.mu, lambda = rest_.lambda;
+  for_chunks(ex_, lanes_.num_blocks, kBlockGrain, [&](Index begin, Index end, Index) {
+    for (Index b = begin; b < end; ++b)
+      for (int a = 0; a < 4; ++a) {
+        const Vec3L g = shape_gradient(lanes_, b, a);
+        const Vec3L r = times(R_[b], g);
+        const Lane V = lanes_.volume[b], iso = mu * (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+        const Real s = lambda + mu;
+        const Lane o[6] = {V * (s * r[0] * r[0] + iso), V * (s * r[1] * r[1] + iso), V * (s * r[2] * r[2] + iso),
+                           V * (s * r[0] * r[1]),       V * (s * r[1] * r[2]),       V * (s * r[2] * r[0])};
+        store_corner(b, a, o, 6, corners_.data());
+      }
+  });
+  const Index n = rest_.num_nodes();
+  std::vector<Real> d(6 * static_cast<std::size_t>(n));
+  out.resize(n);
+  for_chunks(ex_, n, kNodeGrain, [&](Index begin, Index end, Index) {
+    gather_corner_values<6>(lanes_, corners_.data(), begin, end, d.data(), false);
+    for (Index i = begin; i < end; ++i) {
+      const Real* k = &d[6 * static_cast<std::size_t>(i)];
+      Mat3 B;
+      B << k[0], k[3], k[5], k[3], k[1], k[4], k[5], k[4], k[2];
+      B *= stiffness_scale;
+      B.diagonal().array() += mass_scale * rest_.mass[i];
+      out[i] = B.inverse();  // SPD: the mass term alone makes it invertible
+    }
+  });
+}
+
+void ElementRotationSystem::node_rotations(std::vector<Quat>& q) const {
+  corners_.resize(static_cast<std::size_t>(36 * kLanes) * lanes_.num_blocks);
+  for_chunks(ex_, lanes_.num_blocks, kBlockGrain, [&](Index begin, Index end, Index) {
+    for (Index b = begin; b < end; ++b) {
+      Lane VR[9];
+      for (int k = 0; k < 9; ++k) VR[k] = lanes_.volume[b] * R_[b].m[k];
+      for (int a = 0; a < 4; ++a) store_corner(b, a, VR, 9, corners_.data());
+    }
+  });
+  const Index n = rest_.num_nodes();
+  q.resize(n, Quat::Identity());
+  std::vector<Real> sums(9 * static_cast<std::size_t>(n));
+  for_chunks(ex_, n, kNodeGrain, [&](Index begin, Index end, Index) {
+    gather_corner_values<9>(lanes_, corners_.data(), begin, end, sums.data(), false);
+    for (Index i = begin; i < end; ++i) {
+      const Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>> S(&sums[9 * static_cast<std::size_t>(i)]);
+      toonfem::extract_rotation(S, q[i], RotationExtraction{4, 1e-6});
+    }
+  });
+}
+
+SparseMatrix ElementRotationSystem::assemble(Real mass_scale, Real stiffness_scale) const {
+  // Kab = V [λ rₐ r_bᵀ + μ r_b rₐᵀ + μ (gₐ·g_b) I], rₐ = Re gₐ: the rotated (7) element blocks.
+  std::vector<Eigen::Triplet<Real, int>> t;
+  t.reserve(static_cast<std::size_t>(rest_.num_tets()) * 90 + 3 * rest_.num_nodes());
+  const Real mu = rest_.mu, lambda = rest_.lambda;
+  for (Index e = 0; e < rest_.num_tets(); ++e) {
+    const Tet& tet = rest_.mesh.tets[e];
+    const Mat3 R = rotation(e);
+    Eigen::Matrix<Real, 3, 4> g;
+    g.leftCols<3>() = rest_.Dm_inv[e].transpose();
+    g.col(3) = -g.leftCols<3>().rowwise().sum();
+    const Eigen::Matrix<Real, 3, 4> r = R * g;
+    const Real V = rest_.volume[e] * stiffness_scale;
+    for (int a = 0; a < 4; ++a)
+      for (int b = 0; b < 4; ++b) {
+        if (tet[a] < tet[b]) continue;  // lower triangle of the node blocks
+        const Mat3 K = V * (lambda * r.col(a) * r.col(b).transpose() + mu * r.col(b) * r.col(a).transpose() +
+                            mu * g.col(a).dot(g.col(b)) * Mat3::Identity());
+        for (int i = 0; i < 3; ++i)
+          for (int j = 0; j < 3; ++j)
+            if (tet[a] > tet[b] || i >= j) t.emplace_back(3 * tet[a] + i, 3 * tet[b] + j, K(i, j));
+      }
+  }
+  for (Index i = 0; i < rest_.num_nodes(); ++i)
+    for (int c = 0; c < 3; ++c) t.emplace_back(3 * i + c, 3 * i + c, mass_scale * rest_.mass[i]);
+  SparseMatrix G(3 * rest_.num_nodes(), 3 * rest_.num_nodes());
+  G.setFromTriplets(t.begin(), t.end());
+  return G;
+}
+
+Mat3 ElementRotationSystem::rotation(Index e) const {
+  const Index b = e / kLanes, l = e % kLanes;
+  Mat3 R;
+  for (int k = 0; k < 9; ++k) R(k / 3, k % 3) = R_[b].m[k][l];
+  return R;
+}
+
+void ElementRotationSystem::reset_rotations(const Mat3& R) {
+  std::fill(q_.begin(), q_.end(), quat_lanes(Quat(R)));
+  for (Index b = 0; b < lanes_.num_blocks; ++b) R_[b] = rotation_matrix(q_[b]);
+}
+
+Real corotated_energy(const RestModel& rest, const std::vector<QuatL>& warm, const VecX& x, const RotationExtraction& s,
+                      Executor* ex) {
+  // ½ uᵀ Ke u = V (μ ‖ε‖² + λ/2 tr(ε)²) = ½ V σ : ε, with the rotations of x itself, so the
+  // energy is a function of x alone.
+  const ElementLanes& lanes = *rest.lanes;
+  const Index nb = lanes.num_blocks;
+  std::vector<Real> partial(chunk_count(nb, kBlockGrain));
+  for_chunks(ex, nb, kBlockGrain, [&](Index begin, Index end, Index c) {
+    Vec3L P[4];
+    Lane E = Lane::Zero();
+    for (Index b = begin; b < end; ++b) {
+      gather_corners(lanes, b, x.data(), P);
+      const Mat3L F = deformation_gradient(lanes, b, P);
+      QuatL q = warm[b];
+      extract_rotation(F, q, s.max_iterations, s.tolerance);
+      const Mat3L H = transpose_times(rotation_matrix(q), F);
+      const Mat3L sigma = isotropic_stress(H, rest.mu, rest.lambda, 1.0);
+      Lane se = Lane::Zero();
+      for (int r = 0; r < 3; ++r)
+        for (int k = 0; k < 3; ++k) se += sigma(r, k) * (0.5 * (H(r, k) + H(k, r)) - (r == k ? 1.0 : 0.0));
+      E += 0.5 * lanes.volume[b] * se;
+    }
+    partial[c] = E.sum();
+  });
+  Real E = 0;
+  for (Real p : partial) E += p;
+  return E;
+}
+
+}  // namespace toonfem::detail

@@ -1,0 +1,322 @@
+#include "solve/node_cholesky.hpp"
+
+#include <Eigen/OrderingMethods>
+#include <Eigen/SparseCholesky>
+#include <algorithm>
+#include <chrono>
+#include <future>
+#include <numeric>
+#include <thread>
+
+#ifdef TOONFEM_HAVE_CHOLMOD
+#include <cholmod.h>
+#endif
+
+namespace toonfem::detail {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+/// Runs fn() (a numeric factorisation); when it is estimated to take more than about a second and
+/// the caller wants progress, runs it on a helper thread and reports once a second from this one.
+template <class F>
+void with_progress(const FactorOptions& o, Index unknowns, double flops, bool long_one, F&& fn) {
+  if (!o.progress || !long_one) {
+    fn();
+    return;
+  }
+  const auto start = Clock::now();
+  auto job = std::async(std::launch::async, std::forward<F>(fn));
+  bool reported = false;
+  while (job.wait_for(std::chrono::milliseconds(1000)) != std::future_status::ready) {
+    o.progress({o.what, unknowns, flops, seconds_since(start), false});
+    reported = true;
+  }
+  job.get();
+  if (reported) o.progress({o.what, unknowns, flops, seconds_since(start), true});
+}
+
+/// The node graph of a 3n×3n matrix: (I, J) is an entry when any of their 3×3 block is stored.
+SparseMatrix node_pattern(const SparseMatrix& A) {
+  std::vector<Eigen::Triplet<Real, int>> t;
+  t.reserve(A.nonZeros() / 9 + A.rows());
+  for (int col = 0; col < A.outerSize(); ++col)
+    for (SparseMatrix::InnerIterator it(A, col); it; ++it)
+      if (it.row() % 3 == 0 || col % 3 == 0) t.emplace_back(static_cast<int>(it.row() / 3), col / 3, 1.0);
+  SparseMatrix P(A.rows() / 3, A.cols() / 3);
+  P.setFromTriplets(t.begin(), t.end(), [](Real a, Real) { return a; });
+  return P;
+}
+
+struct CscFactor {  // lower-triangular L of the permuted matrix, column-compressed, diagonal first
+  std::vector<int> col_ptr, row_idx;
+  std::vector<Real> values;
+  std::vector<Index> dof_perm;  // dof_perm[k] = original unknown at position k
+  double flops = 0;
+  std::string backend;
+};
+
+#ifdef TOONFEM_HAVE_CHOLMOD
+
+struct Cholmod {
+  cholmod_common c;
+  Cholmod() {
+    cholmod_start(&c);
+    c.print = 0;
+    c.error_handler = nullptr;
+    c.supernodal = CHOLMOD_AUTO;
+    c.final_asis = 0;  // convert to a simplicial, packed, monotonic LLᵀ when done
+    c.final_super = 0;
+    c.final_ll = 1;
+    c.final_pack = 1;
+    c.final_monotonic = 1;
+  }
+  ~Cholmod() { cholmod_finish(&c); }
+  /// One fill-reducing method: METIS nested dissection for large graphs (much less fill on 3D
+  /// meshes), AMD for small ones (fast to compute, and as good there).
+  void choose_ordering(Index n) {
+    c.nmethods = 1;
+    c.method[0].ordering = n > 3000 ? CHOLMOD_METIS : CHOLMOD_AMD;
+    c.postorder = 1;
+  }
+};
+
+/// A view of the lower triangle of an Eigen matrix as a CHOLMOD matrix (no copy).
+cholmod_sparse view(const SparseMatrix& A, bool pattern = false) {
+  cholmod_sparse s{};
+  s.nrow = A.rows();
+  s.ncol = A.cols();
+  s.nzmax = A.nonZeros();
+  s.p = const_cast<int*>(A.outerIndexPtr());
+  s.i = const_cast<int*>(A.innerIndexPtr());
+  s.x = pattern ? nullptr : const_cast<Real*>(A.valuePtr());
+  s.stype = -1;
+  s.itype = CHOLMOD_INT;
+  s.xtype = pattern ? CHOLMOD_PATTERN : CHOLMOD_REAL;
+  s.dtype = CHOLMOD_DOUBLE;
+  s.sorted = 1;
+  s.packed = 1;
+  return s;
+}
+
+Result<CscFactor> factor_with_cholmod(const SparseMatrix& A, NodeCholesky::Structure structure, const FactorOptions& o) {
+  Cholmod cm;
+  std::vector<int> given;
+  if (structure == NodeCholesky::Structure::block) {
+    // Order the node graph, then keep each node's three unknowns together in that order.
+    const SparseMatrix P = node_pattern(A);
+    cholmod_sparse pv = view(P, true);
+    cm.choose_ordering(static_cast<Index>(P.rows()));
+    cholmod_factor* Ln = cholmod_analyze(&pv, &cm.c);
+    if (!Ln) return Error{"ordering the node graph failed (CHOLMOD status " + std::to_string(cm.c.status) + ")"};
+    const int* np = static_cast<const int*>(Ln->Perm);
+    given.resize(A.rows());
+    for (Index k = 0; k < P.rows(); ++k)
+      for (int c = 0; c < 3; ++c) given[3 * k + c] = 3 * np[k] + c;
+    cholmod_free_factor(&Ln, &cm.c);
+    cm.c.nmethods = 1;
+    cm.c.method[0].ordering = CHOLMOD_GIVEN;
+    cm.c.postorder = 0;
+  } else {
+    cm.choose_ordering(static_cast<Index>(A.rows()));
+  }
+  cholmod_sparse av = view(A);
+  cholmod_factor* L = given.empty() ? cholmod_analyze(&av, &cm.c) : cholmod_analyze_p(&av, given.data(), nullptr, 0, &cm.c);
+  if (!L) return Error{"symbolic factorisation failed (CHOLMOD status " + std::to_string(cm.c.status) + ")"};
+  CscFactor out;
+  out.flops = cm.c.fl;
+  out.backend = L->is_super ? "CHOLMOD supernodal" : "CHOLMOD simplicial";
+  bool numeric_ok = false;
+  constexpr double kFlopsPerSecond = 2e9;  // a conservative rate for one core: only decides whether to watch
+  with_progress(o, static_cast<Index>(A.rows()), out.flops, out.flops > kFlopsPerSecond, [&] { numeric_ok = cholmod_factorize(&av, L, &cm.c) != 0; });
+  if (!numeric_ok || cm.c.status == CHOLMOD_NOT_POSDEF || L->minor < L->n) {
+    cholmod_free_factor(&L, &cm.c);
+    return Error{"the matrix is not positive definite (CHOLMOD status " + std::to_string(cm.c.status) + ")"};
+  }
+  if (L->is_super || !L->is_ll) cholmod_change_factor(CHOLMOD_REAL, 1, 0, 1, 1, L, &cm.c);
+  const Index n = static_cast<Index>(L->n);
+  const int* p = static_cast<const int*>(L->p);
+  const int* i = static_cast<const int*>(L->i);
+  const Real* x = static_cast<const Real*>(L->x);
+  out.col_ptr.assign(p, p + n + 1);
+  out.row_idx.assign(i, i + p[n]);
+  out.values.assign(x, x + p[n]);
+  const int* perm = static_cast<const int*>(L->Perm);
+  out.dof_perm.assign(perm, perm + n);
+  cholmod_free_factor(&L, &cm.c);
+  return out;
+}
+
+#endif  // TOONFEM_HAVE_CHOLMOD
+
+/// Eigen's simplicial LLᵀ with AMD on the node graph (the fallback without SuiteSparse).
+Result<CscFactor> factor_with_eigen(const SparseMatrix& A, NodeCholesky::Structure structure, const FactorOptions& o) {
+  const bool block = structure == NodeCholesky::Structure::block;
+  const SparseMatrix P = block ? node_pattern(A) : SparseMatrix();
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> node_order;
+  Eigen::AMDOrdering<int> amd;
+  const SparseMatrix sym = block ? SparseMatrix(P.selfadjointView<Eigen::Lower>()) : SparseMatrix(A.selfadjointView<Eigen::Lower>());
+  amd(sym, node_order);
+  // Eigen's AMD gives P with (P A Pᵀ) ordered; its indices map old → new.
+  const Index nn = static_cast<Index>(node_order.size());
+  std::vector<Index> node_perm(nn);
+  for (Index old = 0; old < nn; ++old) node_perm[node_order.indices()[old]] = old;
+  CscFactor out;
+  out.backend = "Eigen simplicial";
+  const Index dofs = static_cast<Index>(A.rows());
+  out.dof_perm.resize(dofs);
+  if (block)
+    for (Index k = 0; k < nn; ++k)
+      for (int c = 0; c < 3; ++c) out.dof_perm[3 * k + c] = 3 * node_perm[k] + c;
+  else
+    out.dof_perm = node_perm;
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> dof_order(dofs);
+  for (Index k = 0; k < dofs; ++k) dof_order.indices()[out.dof_perm[k]] = k;
+  SparseMatrix permuted;
+  permuted = A.selfadjointView<Eigen::Lower>().twistedBy(dof_order);
+  Eigen::SimplicialLLT<SparseMatrix, Eigen::Lower, Eigen::NaturalOrdering<int>> llt;
+  llt.analyzePattern(permuted);
+  bool ok = false;
+  with_progress(o, dofs, 0, dofs > 20000, [&] {
+    llt.factorize(permuted);
+    ok = llt.info() == Eigen::Success;
+  });
+  if (!ok) return Error{"the matrix is not positive definite"};
+  const SparseMatrix L = llt.matrixL();
+  out.col_ptr.assign(L.outerIndexPtr(), L.outerIndexPtr() + dofs + 1);
+  out.row_idx.assign(L.innerIndexPtr(), L.innerIndexPtr() + L.nonZeros());
+  out.values.assign(L.valuePtr(), L.valuePtr() + L.nonZeros());
+  for (Index j = 0; j < dofs; ++j) out.flops += std::pow(Real(out.col_ptr[j + 1] - out.col_ptr[j]), 2);  // Σ colcount²
+  return out;
+}
+
+}  // namespace
+
+Result<std::shared_ptr<const NodeCholesky>> NodeCholesky::factor(const SparseMatrix& A, Structure structure,
+                                                                 const FactorOptions& options) {
+  if (A.rows() != A.cols() || (structure == Structure::block && A.rows() % 3 != 0))
+    return Error{"internal: a factored matrix must be square (3n × 3n for node blocks)"};
+  const auto start = Clock::now();
+#ifdef TOONFEM_HAVE_CHOLMOD
+  Result<CscFactor> f = factor_with_cholmod(A, structure, options);
+#else
+  Result<CscFactor> f = factor_with_eigen(A, structure, options);
+#endif
+  if (!f) return f.take_error();
+  auto out = std::shared_ptr<NodeCholesky>(new NodeCholesky());
+  out->structure_ = structure;
+  out->flops_ = f->flops;
+  out->backend_ = f->backend;
+  const Index dofs = static_cast<Index>(A.rows());
+  out->n_ = structure == Structure::block ? dofs / 3 : dofs;
+  out->perm_.resize(out->n_);
+  for (Index k = 0; k < out->n_; ++k) out->perm_[k] = structure == Structure::block ? f->dof_perm[3 * k] / 3 : f->dof_perm[k];
+  out->adopt_factor(dofs, f->col_ptr.data(), f->row_idx.data(), f->values.data());
+  out->seconds_ = seconds_since(start);
+  return std::shared_ptr<const NodeCholesky>(std::move(out));
+}
+
+void NodeCholesky::adopt_factor(Index dofs, const int* col_ptr, const int* row_idx, const Real* values) {
+  const bool block = structure_ == Structure::block;
+  const auto node_of = [&](int dof) { return block ? dof / 3 : dof; };
+  // Count the distinct node entries of each node row (strictly lower ones, then the diagonal).
+  std::vector<std::vector<int>> cols(n_);
+  for (Index j = 0; j < dofs; ++j)
+    for (int k = col_ptr[j]; k < col_ptr[j + 1]; ++k) cols[node_of(row_idx[k])].push_back(node_of(j));
+  row_ptr_.assign(n_ + 1, 0);
+  for (Index r = 0; r < n_; ++r) {
+    auto& c = cols[r];
+    std::sort(c.begin(), c.end());
+    c.erase(std::unique(c.begin(), c.end()), c.end());
+    row_ptr_[r + 1] = row_ptr_[r] + static_cast<int>(c.size());
+  }
+  col_.resize(row_ptr_[n_]);
+  for (Index r = 0; r < n_; ++r) std::copy(cols[r].begin(), cols[r].end(), col_.begin() + row_ptr_[r]);
+  cols.clear();
+  const int width = block ? 9 : 1;
+  val_.assign(static_cast<std::size_t>(width) * col_.size(), 0.0);
+  for (Index j = 0; j < dofs; ++j)
+    for (int k = col_ptr[j]; k < col_ptr[j + 1]; ++k) {
+      const int i = row_idx[k], r = node_of(i), c = node_of(j);
+      const int* begin = col_.data() + row_ptr_[r];
+      const int* end = col_.data() + row_ptr_[r + 1];
+      const int pos = static_cast<int>(std::lower_bound(begin, end, c) - col_.data());
+      val_[static_cast<std::size_t>(width) * pos + (block ? 3 * (i % 3) + (j % 3) : 0)] = values[k];
+    }
+  diag_inv_.resize(static_cast<std::size_t>(width) * n_);
+  for (Index r = 0; r < n_; ++r) {
+    const Real* d = &val_[static_cast<std::size_t>(width) * (row_ptr_[r + 1] - 1)];
+    if (!block) {
+      diag_inv_[r] = 1.0 / d[0];
+      continue;
+    }
+    const Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>> D(d);
+    Eigen::Map<Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>> Di(&diag_inv_[9 * r]);
+    Di = D.triangularView<Eigen::Lower>().solve(Mat3::Identity());
+  }
+}
+
+namespace {
+using V4 = Eigen::Array<Real, 4, 1>;  // a node's x, y, z (and padding): one 256-bit register
+inline Eigen::Map<V4, Eigen::Aligned32> at(std::vector<Real>& y, Index i) { return Eigen::Map<V4, Eigen::Aligned32>(&y[4 * i]); }
+}  // namespace
+
+void NodeCholesky::solve(const VecX& b, VecX& x, Workspace& w) const {
+  w.y.resize(4 * static_cast<std::size_t>(n_) + 4);
+  // Align the padded vector to 32 bytes inside the buffer.
+  Real* base = w.y.data();
+  const std::size_t shift = (32 - reinterpret_cast<std::uintptr_t>(base) % 32) % 32 / sizeof(Real);
+  Real* y = base + shift;
+  const auto Y = [&](Index i) { return Eigen::Map<V4, Eigen::Aligned32>(y + 4 * i); };
+  for (Index k = 0; k < n_; ++k) {
+    const Index i = perm_[k];
+    Y(k) << b[3 * i], b[3 * i + 1], b[3 * i + 2], 0.0;
+  }
+  const int* rp = row_ptr_.data();
+  const int* cl = col_.data();
+  const Real* v = val_.data();
+  if (structure_ == Structure::scalar) {
+    // L y = b, row by row (each row's sum in a fixed order), then Lᵀ x = y by columns of Lᵀ,
+    // i.e. rows of L in reverse, scattering each solved value into the rows it couples to.
+    for (Index r = 0; r < n_; ++r) {
+      V4 acc = Y(r);
+      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) acc -= v[k] * Y(cl[k]);
+      Y(r) = acc * diag_inv_[r];
+    }
+    for (Index r = n_ - 1; r >= 0; --r) {
+      const V4 xr = Y(r) * diag_inv_[r];
+      Y(r) = xr;
+      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) Y(cl[k]) -= v[k] * xr;
+    }
+  } else {
+    using M3 = Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>;
+    using Map3 = Eigen::Map<const M3>;
+    for (Index r = 0; r < n_; ++r) {
+      Vec3 acc = Y(r).head<3>().matrix();
+      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) acc.noalias() -= Map3(v + 9 * k) * Y(cl[k]).head<3>().matrix();
+      Y(r).head<3>() = (Map3(&diag_inv_[9 * r]) * acc).array();
+    }
+    for (Index r = n_ - 1; r >= 0; --r) {
+      const Vec3 xr = Map3(&diag_inv_[9 * r]).transpose() * Y(r).head<3>().matrix();
+      Y(r).head<3>() = xr.array();
+      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) Y(cl[k]).head<3>() -= (Map3(v + 9 * k).transpose() * xr).array();
+    }
+  }
+  x.resize(3 * static_cast<Eigen::Index>(n_));
+  for (Index k = 0; k < n_; ++k) {
+    const Index i = perm_[k];
+    x.segment<3>(3 * i) = Y(k).head<3>().matrix();
+  }
+}
+
+void NodeCholesky::solve_unit(Index i, std::vector<Real>& out, Workspace& w) const {
+  // One column of S⁻¹: the scalar solve of eᵢ, through the padded solve with the value in x only.
+  VecX b = VecX::Zero(3 * static_cast<Eigen::Index>(n_)), x;
+  b[3 * i] = 1.0;
+  solve(b, x, w);
+  out.resize(n_);
+  for (Index k = 0; k < n_; ++k) out[k] = x[3 * k];
+}
+
+}  // namespace toonfem::detail

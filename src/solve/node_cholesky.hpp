@@ -1,0 +1,74 @@
+// Sparse Cholesky factorisation A = P Lᵀ... of the symmetric positive definite systems of a tet
+// mesh, and solves on node-major 3N vectors (node i at [3i, 3i + 3)).
+//
+// Two structures:
+//   scalar  A = S ⊗ I₃ with S an n×n matrix over nodes (the split solver's matrix and the element
+//           solver's preconditioner): S is factored once and every solve treats x, y and z
+//           together, so a node's three values share one index load and one multiply-add.
+//   block   a general 3N×3N matrix with 3×3 node blocks (the GRS rest system G0): the node graph is
+//           ordered (fill-reducing), each node's three unknowns kept together, and the factor is
+//           stored as 3×3 blocks.
+//
+// Backends: CHOLMOD (supernodal, METIS or AMD ordering; SuiteSparse) when the build has it,
+// else Eigen's simplicial LLᵀ with AMD. Either way the factor is copied into our own row-wise
+// layout, whose solves are fixed-order loops: bit-identical results whatever the thread count, and
+// a shared factor can be used by several bodies at once (the caller owns the workspace).
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "toonfem/math/result.hpp"
+#include "toonfem/math/types.hpp"
+#include "toonfem/solve/factor_progress.hpp"
+
+namespace toonfem::detail {
+
+struct FactorOptions {
+  std::string what;            ///< for progress messages
+  FactorProgressFn progress;   ///< may be empty
+};
+
+class NodeCholesky {
+ public:
+  enum class Structure { scalar, block };
+
+  /// Factors A (both triangles or the lower one stored; the lower is read). scalar: A is n×n;
+  /// block: A is 3n×3n. Fails with a message if A is not positive definite.
+  static Result<std::shared_ptr<const NodeCholesky>> factor(const SparseMatrix& A, Structure structure,
+                                                            const FactorOptions& options = {});
+
+  /// Scratch space of one solving thread (a shared factor has no mutable state).
+  struct Workspace {
+    std::vector<Real> y;
+  };
+
+  /// x = A⁻¹ b for node-major 3N vectors (x and b may be the same vector).
+  void solve(const VecX& b, VecX& x, Workspace& w) const;
+  /// Scalar structure only: the n-vector S⁻¹ eᵢ (column i of S⁻¹), for capacitance matrices.
+  void solve_unit(Index i, std::vector<Real>& out, Workspace& w) const;
+
+  Structure structure() const { return structure_; }
+  Index num_nodes() const { return n_; }
+  long factor_entries() const { return static_cast<long>(col_.size()); }  ///< node entries (blocks) of L
+  double flops() const { return flops_; }          ///< of the numeric factorisation (estimate)
+  double seconds() const { return seconds_; }      ///< analysis + numeric factorisation, wall
+  const std::string& backend() const { return backend_; }
+
+ private:
+  NodeCholesky() = default;
+  /// Fills the row-wise node layout from a lower-triangular CSC factor over permuted unknowns.
+  void adopt_factor(Index dofs, const int* col_ptr, const int* row_idx, const Real* values);
+
+  Structure structure_ = Structure::scalar;
+  Index n_ = 0;
+  std::vector<Index> perm_;        ///< perm_[k] = original node at position k
+  std::vector<int> row_ptr_, col_; ///< L by node rows; each row's last entry is its diagonal
+  std::vector<Real> val_;          ///< scalar: one value per entry; block: 9 (row-major 3×3)
+  std::vector<Real> diag_inv_;     ///< scalar: 1/Lᵢᵢ; block: the inverse of the lower-triangular diagonal block
+  double flops_ = 0, seconds_ = 0;
+  std::string backend_;
+};
+
+}  // namespace toonfem::detail

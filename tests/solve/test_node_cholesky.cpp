@@ -1,0 +1,104 @@
+// The sparse factorisations behind the prefactored solvers: solves agree with a reference
+// factorisation on the matrices of real meshes, for both structures; indefinite input is refused.
+#include <gtest/gtest.h>
+
+#include <Eigen/SparseCholesky>
+#include <random>
+
+#include "solve/node_cholesky.hpp"
+#include "test_util.hpp"
+#include "toonfem/fem/tet_kernels.hpp"
+
+namespace toonfem {
+namespace {
+
+using detail::NodeCholesky;
+
+/// M + c·Σ V gₐ·g_b over a mesh's nodes (the split solver's scalar matrix).
+SparseMatrix scalar_system(const RestModel& rest, Real c) {
+  std::vector<Eigen::Triplet<Real, int>> t;
+  for (Index e = 0; e < rest.num_tets(); ++e) {
+    const auto G = tet_shape_gradients(rest.Dm_inv[e]);
+    for (int a = 0; a < 4; ++a)
+      for (int b = 0; b < 4; ++b) t.emplace_back(rest.mesh.tets[e][a], rest.mesh.tets[e][b], c * rest.volume[e] * G.col(a).dot(G.col(b)));
+  }
+  for (Index i = 0; i < rest.num_nodes(); ++i) t.emplace_back(i, i, rest.mass[i]);
+  SparseMatrix A(rest.num_nodes(), rest.num_nodes());
+  A.setFromTriplets(t.begin(), t.end());
+  return A;
+}
+
+/// M + c·Σ Ke over a mesh (the GRS rest system).
+SparseMatrix block_system(const RestModel& rest, Real c) {
+  std::vector<Eigen::Triplet<Real, int>> t;
+  for (Index e = 0; e < rest.num_tets(); ++e) {
+    const Mat12 K = rest.stiffness(e);
+    const Tet& tet = rest.mesh.tets[e];
+    for (int i = 0; i < 12; ++i)
+      for (int j = 0; j < 12; ++j) t.emplace_back(3 * tet[i / 3] + i % 3, 3 * tet[j / 3] + j % 3, c * K(i, j));
+  }
+  for (Index i = 0; i < 3 * rest.num_nodes(); ++i) t.emplace_back(i, i, rest.mass[i / 3]);
+  SparseMatrix A(3 * rest.num_nodes(), 3 * rest.num_nodes());
+  A.setFromTriplets(t.begin(), t.end());
+  return A;
+}
+
+TEST(NodeCholesky, ScalarSolveMatchesReferenceOnAllThreeCoordinates) {
+  for (Index tets : {80, 1620, 8000}) {
+    auto rest = test::sphere_model(0.5, tets);
+    const SparseMatrix S = scalar_system(*rest, 1e3);
+    auto f = NodeCholesky::factor(S, NodeCholesky::Structure::scalar);
+    ASSERT_TRUE(f) << f.error().message();
+    std::mt19937 rng(3);
+    const VecX b = test::random_perturbation(3 * S.rows(), 1.0, rng);
+    VecX x;
+    NodeCholesky::Workspace w;
+    (*f)->solve(b, x, w);
+    Eigen::SimplicialLDLT<SparseMatrix> ref(S);
+    for (int c = 0; c < 3; ++c) {
+      VecX bc(S.rows());
+      for (Index i = 0; i < S.rows(); ++i) bc[i] = b[3 * i + c];
+      const VecX xc = ref.solve(bc);
+      for (Index i = 0; i < S.rows(); ++i) ASSERT_NEAR(x[3 * i + c], xc[i], 1e-10 * xc.cwiseAbs().maxCoeff()) << tets;
+    }
+    std::vector<Real> col;
+    (*f)->solve_unit(5, col, w);
+    VecX e5 = VecX::Zero(S.rows());
+    e5[5] = 1;
+    const VecX ref_col = ref.solve(e5);
+    for (Index i = 0; i < S.rows(); ++i) ASSERT_NEAR(col[i], ref_col[i], 1e-10 * ref_col.cwiseAbs().maxCoeff());
+    std::printf("scalar %5d nodes: %ld factor entries, %.3g flops, %.2f ms (%s)\n", (int)S.rows(), (*f)->factor_entries(),
+                (*f)->flops(), 1e3 * (*f)->seconds(), (*f)->backend().c_str());
+  }
+}
+
+TEST(NodeCholesky, BlockSolveMatchesReference) {
+  for (Index tets : {80, 1620, 8000}) {
+    auto rest = test::sphere_model(0.5, tets);
+    const SparseMatrix G = block_system(*rest, 1e-3);
+    auto f = NodeCholesky::factor(G, NodeCholesky::Structure::block);
+    ASSERT_TRUE(f) << f.error().message();
+    std::mt19937 rng(4);
+    const VecX b = test::random_perturbation(G.rows(), 1.0, rng);
+    VecX x = b;
+    NodeCholesky::Workspace w;
+    (*f)->solve(x, x, w);  // in place
+    const VecX ref = Eigen::SimplicialLDLT<SparseMatrix>(G).solve(b);
+    EXPECT_LT((x - ref).norm(), 1e-10 * ref.norm()) << tets;
+    EXPECT_LT((G * x - b).norm(), 1e-9 * b.norm());
+    std::printf("block  %5d nodes: %ld factor blocks, %.3g flops, %.2f ms (%s)\n", (int)(G.rows() / 3),
+                (*f)->factor_entries(), (*f)->flops(), 1e3 * (*f)->seconds(), (*f)->backend().c_str());
+  }
+}
+
+TEST(NodeCholesky, IndefiniteMatrixIsAnErrorNotAFactor) {
+  auto rest = test::sphere_model(0.5, 80);
+  SparseMatrix S = scalar_system(*rest, 1e3);
+  S.coeffRef(7, 7) = -1e6;
+  auto f = NodeCholesky::factor(S, NodeCholesky::Structure::scalar);
+  ASSERT_FALSE(f);
+  EXPECT_NE(f.error().reason.find("positive definite"), std::string::npos) << f.error().reason;
+}
+
+}  // namespace
+}  // namespace toonfem
