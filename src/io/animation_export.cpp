@@ -6,12 +6,16 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "export_formats.hpp"
 #include "toonfem/io/mesh_io.hpp"
 
 namespace toonfem::io {
 namespace {
 
 namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+const char* const kFormats[] = {"obj", "pc2", "gltf", "vtk"};
 
 std::string numbered(const std::string& name, long frame, const char* ext) {
   char buf[32];
@@ -19,16 +23,207 @@ std::string numbered(const std::string& name, long frame, const char* ext) {
   return name + buf;
 }
 
-template <class T>
-void put(std::string& out, const T& value) {
-  out.append(reinterpret_cast<const char*>(&value), sizeof(T));
+/// The surface vertices the triangles use (ascending) and the triangles renumbered over them.
+void exported_surface(const std::vector<Tri>& triangles, Index surface_vertices, BodyTrack& track) {
+  std::vector<Index> to_new(surface_vertices, -1);
+  for (const Tri& t : triangles)
+    for (Index v : t) to_new[v] = 0;
+  for (Index v = 0; v < surface_vertices; ++v)
+    if (to_new[v] == 0) {
+      to_new[v] = static_cast<Index>(track.vertices.size());
+      track.vertices.push_back(v);
+    }
+  track.triangles.reserve(triangles.size());
+  for (const Tri& t : triangles) track.triangles.push_back({to_new[t[0]], to_new[t[1]], to_new[t[2]]});
 }
 
-std::string obj_text(const std::vector<float>& p, const std::vector<Tri>& tris) {
+json vec(const Vec3& v) { return {v.x(), v.y(), v.z()}; }
+
+}  // namespace
+
+bool is_export_format(const std::string& name) {
+  return std::find(std::begin(kFormats), std::end(kFormats), name) != std::end(kFormats);
+}
+
+ExportSettings export_settings(const Scene& scene) {
+  ExportSettings s;
+  s.scene_name = scene.name;
+  s.formats = scene.output.exports;
+  s.fps = scene.output.fps;
+  s.camera = scene.camera;
+  s.aspect = static_cast<double>(scene.output.width) / scene.output.height;
+  s.duration = scene.duration;
+  s.time_step = scene.world.time_step;
+  return s;
+}
+
+AnimationExporter::~AnimationExporter() = default;
+
+bool AnimationExporter::has(const char* f) const {
+  return std::find(settings_.formats.begin(), settings_.formats.end(), f) != settings_.formats.end();
+}
+
+const std::vector<Index>& AnimationExporter::exported_vertices(Index b) const { return bodies_[b].vertices; }
+
+Result<std::unique_ptr<AnimationExporter>> AnimationExporter::create(const World& world, const std::string& out_dir,
+                                                                    const std::string& scene_name,
+                                                                    std::vector<std::string> formats, int fps) {
+  ExportSettings s;
+  s.scene_name = scene_name;
+  s.formats = std::move(formats);
+  s.fps = fps;
+  s.time_step = world.settings().time_step;
+  return create(world, out_dir, s);
+}
+
+Result<std::unique_ptr<AnimationExporter>> AnimationExporter::create(const World& world, const std::string& out_dir,
+                                                                    const ExportSettings& settings) {
+  for (const std::string& f : settings.formats)
+    if (!is_export_format(f)) return Error{"unknown export format '" + f + "' (expected obj, pc2, gltf or vtk)", "", 0, "output.export"};
+  if (settings.fps < 1) return Error{"fps must be at least 1", "", 0, "output.fps"};
+  std::unique_ptr<AnimationExporter> e(new AnimationExporter());
+  e->dir_ = (fs::path(out_dir) / "exports").string();
+  e->settings_ = settings;
+  for (Index b = 0; b < world.num_bodies(); ++b) {
+    const Body& body = world.body(b);
+    BodyTrack t;
+    t.name = body.name();
+    t.color = body_color(b);
+    t.tet_boundary = !body.render_surface;
+    exported_surface(body.surface_triangles(), static_cast<Index>(body.surface_positions().cols()), t);
+    e->bodies_.push_back(std::move(t));
+  }
+  for (const Obstacle& o : world.obstacles()) {
+    ObstacleTrack t;
+    t.name = o.name;
+    t.moving = o.motion.moving();
+    t.color = obstacle_color(t.moving);
+    t.mesh = shape_mesh(o.shape);
+    const auto* mesh = std::get_if<std::shared_ptr<const TriangleMeshShape>>(&o.shape);
+    t.double_sided = std::holds_alternative<PlaneShape>(o.shape) || (mesh && !(*mesh)->closed());
+    e->obstacles_.push_back(std::move(t));
+  }
+  return e;
+}
+
+Status AnimationExporter::add_frame(const World& world) {
+  for (Index b = 0; b < world.num_bodies(); ++b) {
+    const Body& body = world.body(b);
+    BodyTrack& track = bodies_[b];
+    const Matrix3X p = body.surface_positions();
+    std::vector<float> sample(3 * track.vertices.size());
+    for (std::size_t i = 0; i < track.vertices.size(); ++i)
+      for (int k = 0; k < 3; ++k) sample[3 * i + k] = static_cast<float>(p(k, track.vertices[i]));
+    if (has("obj")) {
+      const fs::path dir = fs::path(dir_) / "obj";
+      if (frames_ == 0)
+        if (auto s = write_file_atomic((dir / (track.name + ".mtl")).string(), mtl_text(track.name, track.color)); !s) return s;
+      if (auto s = write_file_atomic((dir / numbered(track.name, frames_, ".obj")).string(), obj_text(sample, track.triangles, track.name)); !s)
+        return s;
+    }
+    if (has("vtk"))
+      if (auto s = write_file_atomic((fs::path(dir_) / "vtk" / numbered(track.name, frames_, ".vtu")).string(), vtu_file(body, world.time()));
+          !s)
+        return s;
+    if (has("pc2") || has("gltf")) track.samples.push_back(std::move(sample));
+  }
+  for (std::size_t o = 0; o < obstacles_.size(); ++o)
+    if (frames_ == 0 || obstacles_[o].moving) obstacles_[o].poses.push_back(world.obstacles()[o].pose_at(world.time()));
+  times_.push_back(world.time());
+  ++frames_;
+  return Ok{};
+}
+
+Status AnimationExporter::finish() {
+  if (frames_ == 0) return Ok{};
+  const fs::path dir(dir_);
+  if (has("pc2")) {
+    for (const BodyTrack& t : bodies_) {
+      // POINTCACHE2: 12-byte signature, version 1, points, start frame, sample rate, samples; floats.
+      std::string out("POINTCACHE2\0", 12);
+      put(out, std::int32_t{1});
+      put(out, static_cast<std::int32_t>(t.vertices.size()));
+      put(out, 0.0f);
+      put(out, 1.0f);
+      put(out, static_cast<std::int32_t>(t.samples.size()));
+      for (const auto& s : t.samples) out.append(reinterpret_cast<const char*>(s.data()), s.size() * sizeof(float));
+      if (auto s = write_file_atomic((dir / (t.name + ".pc2")).string(), out); !s) return s;
+      if (auto s = write_file_atomic((dir / (t.name + "_rest.obj")).string(), obj_text(t.samples.front(), t.triangles, t.name)); !s)
+        return s;
+      if (auto s = write_file_atomic((dir / (t.name + ".mtl")).string(), mtl_text(t.name, t.color)); !s) return s;
+    }
+    for (const ObstacleTrack& o : obstacles_) {
+      std::vector<Tri> tris;
+      for (std::size_t i = 0; i < o.mesh.indices.size(); i += 3)
+        tris.push_back({Index(o.mesh.indices[i]), Index(o.mesh.indices[i + 1]), Index(o.mesh.indices[i + 2])});
+      if (auto s = write_file_atomic((dir / "obstacles" / (o.name + ".obj")).string(), obj_text(o.mesh.positions, tris, o.name)); !s) return s;
+      if (auto s = write_file_atomic((dir / "obstacles" / (o.name + ".mtl")).string(), mtl_text(o.name, o.color)); !s) return s;
+    }
+  }
+  // Frame k of the run is Blender frame k: the glTF importer keys time t at frame t · fps.
+  const json extras = {{"fps", settings_.fps},
+                       {"frame_start", 0},
+                       {"frame_end", frames_ - 1},
+                       {"frames", frames_},
+                       {"duration", settings_.duration},
+                       {"time_step", settings_.time_step}};
+  if (has("gltf")) {
+    const ExportedScene scene{settings_.scene_name, settings_.fps, settings_.camera, settings_.aspect, extras};
+    if (auto s = write_file_atomic((dir / (settings_.scene_name + ".glb")).string(), glb_file(scene, bodies_, obstacles_)); !s)
+      return s;
+  }
+  if (has("vtk")) {
+    std::vector<PvdEntry> entries;
+    for (long f = 0; f < frames_; ++f)
+      for (std::size_t b = 0; b < bodies_.size(); ++b)
+        entries.push_back({times_[f], static_cast<int>(b), bodies_[b].name, "vtk/" + numbered(bodies_[b].name, f, ".vtu")});
+    if (auto s = write_file_atomic((dir / (settings_.scene_name + ".pvd")).string(), pvd_file(entries)); !s) return s;
+  }
+  // The manifest the Blender add-on reads (and anyone else who wants the look of the scene).
+  json m = extras;
+  m["format"] = "toonfem-export";
+  m["version"] = 1;
+  m["scene"] = settings_.scene_name;
+  m["exports"] = settings_.formats;
+  m["times"] = times_;
+  m["camera"] = {{"position", vec(settings_.camera.position)}, {"target", vec(settings_.camera.target)},
+                 {"fov_deg", settings_.camera.fov_deg}, {"aspect", settings_.aspect}};
+  if (has("gltf")) m["glb"] = settings_.scene_name + ".glb";
+  if (has("vtk")) m["pvd"] = settings_.scene_name + ".pvd";
+  m["bodies"] = json::array();
+  for (const BodyTrack& t : bodies_) {
+    json b = {{"name", t.name},
+              {"color", linear_from_srgb(t.color)},
+              {"color_srgb", t.color},
+              {"vertices", t.vertices.size()},
+              {"triangles", t.triangles.size()},
+              {"vertex_source", t.tet_boundary ? "tet_boundary" : "render_surface"},
+              {"vertex_indices", t.vertices}};
+    if (has("pc2")) b["pc2"] = t.name + ".pc2", b["rest_obj"] = t.name + "_rest.obj";
+    if (has("obj")) b["obj_sequence"] = "obj/" + t.name + "_%05d.obj";
+    m["bodies"].push_back(b);
+  }
+  m["obstacles"] = json::array();
+  for (const ObstacleTrack& o : obstacles_) {
+    json poses = json::array();
+    for (const Pose& p : o.poses) {
+      const Quat q(p.rotation);
+      poses.push_back({p.position.x(), p.position.y(), p.position.z(), q.w(), q.x(), q.y(), q.z()});
+    }
+    json ob = {{"name", o.name}, {"color", linear_from_srgb(o.color)}, {"color_srgb", o.color}, {"moving", o.moving},
+               {"poses", poses}};
+    if (has("pc2")) ob["obj"] = "obstacles/" + o.name + ".obj";
+    m["obstacles"].push_back(ob);
+  }
+  return write_file_atomic((dir / "toonfem.json").string(), m.dump(1) + "\n");
+}
+
+std::string obj_text(const std::vector<float>& p, const std::vector<Tri>& tris, const std::string& material) {
   std::string s = "# toonfem\n";
+  if (!material.empty()) s += "mtllib " + material + ".mtl\no " + material + "\nusemtl " + material + "\n";
   char line[96];
   for (std::size_t i = 0; i < p.size(); i += 3) {
-    std::snprintf(line, sizeof line, "v %.7g %.7g %.7g\n", p[i], p[i + 1], p[i + 2]);
+    std::snprintf(line, sizeof line, "v %.9g %.9g %.9g\n", p[i], p[i + 1], p[i + 2]);
     s += line;
   }
   for (const Tri& t : tris) {
@@ -38,173 +233,11 @@ std::string obj_text(const std::vector<float>& p, const std::vector<Tri>& tris) 
   return s;
 }
 
-/// glTF 2.0 binary: one mesh per body, frames as morph targets, a STEP weights animation.
-std::string glb(const std::string& scene, const std::vector<std::vector<float>>* const* samples_of,
-                const std::vector<std::string>& names, const std::vector<const std::vector<Tri>*>& tris, int fps) {
-  using json = nlohmann::json;
-  std::string bin;
-  json accessors = json::array(), views = json::array();
-  const auto align = [&] {
-    while (bin.size() % 4) bin.push_back('\0');
-  };
-  const auto add_view = [&](const std::string& data, int target) {
-    align();
-    json v = {{"buffer", 0}, {"byteOffset", bin.size()}, {"byteLength", data.size()}};
-    if (target) v["target"] = target;
-    bin += data;
-    views.push_back(v);
-    return static_cast<int>(views.size() - 1);
-  };
-  const auto add_vec3 = [&](const std::vector<float>& v) {
-    std::string data(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
-    float lo[3] = {1e30f, 1e30f, 1e30f}, hi[3] = {-1e30f, -1e30f, -1e30f};
-    for (std::size_t i = 0; i < v.size(); ++i) lo[i % 3] = std::min(lo[i % 3], v[i]), hi[i % 3] = std::max(hi[i % 3], v[i]);
-    const int view = add_view(data, 34962);
-    accessors.push_back({{"bufferView", view}, {"componentType", 5126}, {"count", v.size() / 3}, {"type", "VEC3"},
-                         {"min", {lo[0], lo[1], lo[2]}}, {"max", {hi[0], hi[1], hi[2]}}});
-    return static_cast<int>(accessors.size() - 1);
-  };
-  const auto add_scalars = [&](const std::vector<float>& v, bool minmax) {
-    const int view = add_view(std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float)), 0);
-    json a = {{"bufferView", view}, {"componentType", 5126}, {"count", v.size()}, {"type", "SCALAR"}};
-    if (minmax && !v.empty()) a["min"] = {*std::min_element(v.begin(), v.end())}, a["max"] = {*std::max_element(v.begin(), v.end())};
-    accessors.push_back(a);
-    return static_cast<int>(accessors.size() - 1);
-  };
-  json nodes = json::array(), meshes = json::array(), channels = json::array(), samplers = json::array();
-  int time_accessor = -1;
-  for (std::size_t b = 0; b < names.size(); ++b) {
-    const auto& frames = *samples_of[b];
-    const std::vector<float>& base = frames.front();
-    std::string idx;
-    for (const Tri& t : *tris[b])
-      for (Index v : t) put(idx, static_cast<std::uint32_t>(v));
-    const int view = add_view(idx, 34963);
-    accessors.push_back({{"bufferView", view}, {"componentType", 5125}, {"count", 3 * tris[b]->size()}, {"type", "SCALAR"}});
-    const int indices = static_cast<int>(accessors.size() - 1);
-    json prim = {{"attributes", {{"POSITION", add_vec3(base)}}}, {"indices", indices}, {"mode", 4}};
-    json targets = json::array();
-    for (std::size_t f = 1; f < frames.size(); ++f) {
-      std::vector<float> delta(base.size());
-      for (std::size_t i = 0; i < base.size(); ++i) delta[i] = frames[f][i] - base[i];
-      targets.push_back({{"POSITION", add_vec3(delta)}});
-    }
-    json mesh = {{"name", names[b]}};
-    if (!targets.empty()) {
-      prim["targets"] = targets;
-      mesh["weights"] = std::vector<float>(targets.size(), 0.0f);
-    }
-    mesh["primitives"] = json::array({prim});
-    meshes.push_back(mesh);
-    nodes.push_back({{"name", names[b]}, {"mesh", b}});
-    if (frames.size() < 2) continue;
-    if (time_accessor < 0) {
-      std::vector<float> t(frames.size());
-      for (std::size_t f = 0; f < t.size(); ++f) t[f] = static_cast<float>(f) / fps;
-      time_accessor = add_scalars(t, true);
-    }
-    const std::size_t nt = frames.size() - 1;
-    std::vector<float> w(frames.size() * nt, 0.0f);
-    for (std::size_t f = 1; f < frames.size(); ++f) w[f * nt + (f - 1)] = 1;
-    samplers.push_back({{"input", time_accessor}, {"output", add_scalars(w, false)}, {"interpolation", "STEP"}});
-    channels.push_back({{"sampler", samplers.size() - 1}, {"target", {{"node", b}, {"path", "weights"}}}});
-  }
-  align();
-  std::vector<int> roots(names.size());
-  for (std::size_t b = 0; b < roots.size(); ++b) roots[b] = static_cast<int>(b);
-  json j = {{"asset", {{"version", "2.0"}, {"generator", "toonfem"}}},
-            {"scene", 0},
-            {"scenes", json::array({{{"name", scene}, {"nodes", roots}}})},
-            {"nodes", nodes},
-            {"meshes", meshes},
-            {"buffers", json::array({{{"byteLength", bin.size()}}})},
-            {"bufferViews", views},
-            {"accessors", accessors}};
-  if (!channels.empty()) j["animations"] = json::array({{{"name", "simulation"}, {"channels", channels}, {"samplers", samplers}}});
-  std::string text = j.dump();
-  while (text.size() % 4) text.push_back(' ');
-  std::string out;
-  put(out, std::uint32_t{0x46546C67});  // "glTF"
-  put(out, std::uint32_t{2});
-  put(out, static_cast<std::uint32_t>(12 + 8 + text.size() + 8 + bin.size()));
-  put(out, static_cast<std::uint32_t>(text.size()));
-  put(out, std::uint32_t{0x4E4F534A});  // JSON
-  out += text;
-  put(out, static_cast<std::uint32_t>(bin.size()));
-  put(out, std::uint32_t{0x004E4942});  // BIN
-  out += bin;
-  return out;
-}
-
-}  // namespace
-
-bool AnimationExporter::has(const char* f) const { return std::find(formats_.begin(), formats_.end(), f) != formats_.end(); }
-
-Result<std::unique_ptr<AnimationExporter>> AnimationExporter::create(const World& world, const std::string& out_dir,
-                                                                    const std::string& scene_name,
-                                                                    std::vector<std::string> formats, int fps) {
-  for (const std::string& f : formats)
-    if (f != "obj" && f != "pc2" && f != "gltf" && f != "vtk") return Error{"unknown export format '" + f + "'", "", 0, "output.export"};
-  if (fps < 1) return Error{"fps must be at least 1", "", 0, "output.fps"};
-  std::unique_ptr<AnimationExporter> e(new AnimationExporter());
-  e->dir_ = (fs::path(out_dir) / "exports").string();
-  e->scene_ = scene_name;
-  e->formats_ = std::move(formats);
-  e->fps_ = fps;
-  for (Index b = 0; b < world.num_bodies(); ++b) e->tracks_.push_back({world.body(b).name(), world.body(b).surface_triangles(), {}});
-  return e;
-}
-
-Status AnimationExporter::add_frame(const World& world) {
-  for (Index b = 0; b < world.num_bodies(); ++b) {
-    const Body& body = world.body(b);
-    const Matrix3X p = body.surface_positions();
-    std::vector<float> sample(p.size());
-    for (Index i = 0; i < p.size(); ++i) sample[i] = static_cast<float>(p.data()[i]);
-    BodyTrack& track = tracks_[b];
-    if (has("obj"))
-      if (auto s = write_file_atomic((fs::path(dir_) / "obj" / numbered(track.name, frames_, ".obj")).string(),
-                                     obj_text(sample, track.triangles));
-          !s)
-        return s;
-    if (has("vtk"))
-      if (auto s = write_vtk(body.rest().mesh, (fs::path(dir_) / "vtk" / numbered(track.name, frames_, ".vtk")).string(), &body.x); !s)
-        return s;
-    if (has("pc2") || has("gltf")) track.samples.push_back(std::move(sample));
-  }
-  ++frames_;
-  return Ok{};
-}
-
-Status AnimationExporter::finish() {
-  if (frames_ == 0) return Ok{};
-  if (has("pc2"))
-    for (const BodyTrack& t : tracks_) {
-      // POINTCACHE2: 12-byte signature, version 1, points, start frame, sample rate, samples; floats.
-      std::string out("POINTCACHE2\0", 12);
-      put(out, std::int32_t{1});
-      put(out, static_cast<std::int32_t>(t.samples.front().size() / 3));
-      put(out, 0.0f);
-      put(out, 1.0f);
-      put(out, static_cast<std::int32_t>(t.samples.size()));
-      for (const auto& s : t.samples) out.append(reinterpret_cast<const char*>(s.data()), s.size() * sizeof(float));
-      if (auto s = write_file_atomic((fs::path(dir_) / (t.name + ".pc2")).string(), out); !s) return s;
-      if (auto s = write_file_atomic((fs::path(dir_) / (t.name + "_rest.obj")).string(), obj_text(t.samples.front(), t.triangles)); !s)
-        return s;
-    }
-  if (has("gltf")) {
-    std::vector<const std::vector<std::vector<float>>*> samples;
-    std::vector<std::string> names;
-    std::vector<const std::vector<Tri>*> tris;
-    for (const BodyTrack& t : tracks_) {
-      samples.push_back(&t.samples);
-      names.push_back(t.name);
-      tris.push_back(&t.triangles);
-    }
-    if (auto s = write_file_atomic((fs::path(dir_) / (scene_ + ".glb")).string(), glb(scene_, samples.data(), names, tris, fps_)); !s)
-      return s;
-  }
-  return Ok{};
+std::string mtl_text(const std::string& material, const Rgb& srgb) {
+  const Rgb c = linear_from_srgb(srgb);
+  char kd[96];
+  std::snprintf(kd, sizeof kd, "Kd %.6f %.6f %.6f\n", c[0], c[1], c[2]);
+  return "# toonfem\nnewmtl " + material + "\n" + kd + "Ka 0 0 0\nKs 0 0 0\nd 1\nillum 1\n";
 }
 
 }  // namespace toonfem::io

@@ -70,7 +70,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   summary.bodies.resize(nb);
   std::vector<std::ostringstream> traces(nb);
   for (Index b = 0; b < nb; ++b) {
-    traces[b].precision(9);
+    traces[b].precision(17);  // round trip: the trace is the run's exact record
     traces[b] << "t,com_x,com_y,com_z,vel_x,vel_y,vel_z,ext_x,ext_y,ext_z,kinetic,elastic,stretch,squash,phase\n";
     BodyRunStats& st = summary.bodies[b];
     st.name = world.body(b).name();
@@ -82,7 +82,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
 
   std::unique_ptr<io::AnimationExporter> exporter;
   if (opt.exports && !scene.output.exports.empty()) {
-    auto e = io::AnimationExporter::create(world, summary.out_dir, scene.name, scene.output.exports, scene.output.fps);
+    auto e = io::AnimationExporter::create(world, summary.out_dir, io::export_settings(scene));
     if (!e) return e.take_error().in_file(scene.source);
     exporter = std::move(*e);
   }

@@ -1,9 +1,11 @@
 // The renderer headless (EGL on Mesa), the render surface embedding, and every export read back.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <sstream>
 #include <tiny_gltf.h>
 
 #include "test_util.hpp"
@@ -13,6 +15,7 @@
 #include "toonfem/render/gl_context.hpp"
 #include "toonfem/render/renderer.hpp"
 #include "toonfem/render/scene_geometry.hpp"
+#include "toonfem/scene/appearance.hpp"
 #include "toonfem/scene/run.hpp"
 
 namespace toonfem {
@@ -118,23 +121,36 @@ TEST(Exports, EveryExportIsReadBackAndMatchesTheSimulation) {
   const std::string text = R"({
     "name": "exp", "duration": 0.5, "time_step": 0.0166667,
     "bodies": [{"name": "ball", "primitive": {"shape": "sphere", "radius": 0.3, "tets": 320}, "position": [0, 0.6, 0]}],
-    "obstacles": [{"name": "ground", "type": "plane"}],
-    "output": {"fps": 20, "export": ["obj", "pc2", "gltf", "vtk"]}})";
+    "obstacles": [{"name": "ground", "type": "plane"},
+                  {"name": "slider", "type": "box", "center": [1, 0.2, 0], "size": [0.2, 0.2, 0.2], "motion": {"velocity": [0.5, 0, 0]}}],
+    "camera": {"position": [0, 1, 4], "target": [0, 0.5, 0], "fov_deg": 35},
+    "output": {"fps": 20, "width": 640, "height": 480, "export": ["obj", "pc2", "gltf", "vtk"]}})";
   auto scene = parse_scene(text, "exp.json", ".");
   ASSERT_TRUE(scene) << scene.error().message();
   RunOptions opt;
   opt.out_dir = out.string();
+  std::vector<Matrix3X> surfaces;  // the body's surface at every output frame
+  std::vector<Tri> boundary;
+  opt.on_frame = [&](const World& world, long) -> Status {
+    surfaces.push_back(world.body(0).surface_positions());
+    boundary = world.body(0).surface_triangles();
+    return Ok{};
+  };
   auto summary = run_scene(*scene, opt);
   ASSERT_TRUE(summary) << summary.error().message();
   const long frames = summary->frames;
   EXPECT_EQ(frames, 11);  // t = 0, 0.05, …, 0.5
-  // The final positions of the run.
-  auto final_nodes = io::read_tetgen(((out / "final" / "ball.node").string()));
-  // (a .node without .ele is not a mesh: compare against the last VTK frame instead)
-  auto last_vtk = io::read_vtk((out / "exports" / "vtk" / "ball_00010.vtk").string());
-  ASSERT_TRUE(last_vtk) << last_vtk.error().message();
-  const Index n = last_vtk->num_nodes();
-  // PC2: header and frame count; its last sample is the last VTK frame.
+  ASSERT_EQ(static_cast<long>(surfaces.size()), frames);
+  // The exported vertices: the boundary's nodes, ascending (no interior node).
+  std::vector<Index> used;
+  for (const Tri& t : boundary) used.insert(used.end(), t.begin(), t.end());
+  std::sort(used.begin(), used.end());
+  used.erase(std::unique(used.begin(), used.end()), used.end());
+  const auto n = static_cast<Index>(used.size());
+  EXPECT_LT(n, surfaces[0].cols());
+  const auto expect = [&](long f, Index i, int k) { return surfaces[f](k, used[i]); };
+
+  // PC2: header and frame count; every sample is the frame's surface.
   std::ifstream pc2(out / "exports" / "ball.pc2", std::ios::binary);
   ASSERT_TRUE(pc2);
   char sig[12];
@@ -144,24 +160,57 @@ TEST(Exports, EveryExportIsReadBackAndMatchesTheSimulation) {
   pc2.read(reinterpret_cast<char*>(&start), 4).read(reinterpret_cast<char*>(&rate), 4).read(reinterpret_cast<char*>(&samples), 4);
   EXPECT_EQ(std::string(sig, 11), "POINTCACHE2");
   EXPECT_EQ(version, 1);
-  EXPECT_EQ(points, n);
+  ASSERT_EQ(points, n);
   EXPECT_EQ(samples, frames);
-  std::vector<float> last(3 * points);
-  pc2.seekg(32 + std::streamoff(frames - 1) * 12 * points);
-  pc2.read(reinterpret_cast<char*>(last.data()), 12 * points);
-  ASSERT_TRUE(pc2);
-  for (Index i = 0; i < n; ++i)
-    for (int k = 0; k < 3; ++k) ASSERT_NEAR(last[3 * i + k], last_vtk->nodes(k, i), 1e-5);
-  EXPECT_TRUE(fs::exists(out / "exports" / "ball_rest.obj"));
-  // glTF through tinygltf: a mesh whose base + last morph target is the last frame.
+  for (long f = 0; f < frames; ++f) {
+    std::vector<float> sample(3 * points);
+    pc2.read(reinterpret_cast<char*>(sample.data()), 12 * points);
+    ASSERT_TRUE(pc2);
+    for (Index i = 0; i < n; ++i)
+      for (int k = 0; k < 3; ++k) ASSERT_NEAR(sample[3 * i + k], expect(f, i, k), 1e-6);
+  }
+  // The rest OBJ and every OBJ of the sequence: the same vertices, every one used by a face.
+  const auto obj_counts = [](const fs::path& p) {
+    std::ifstream f(p);
+    std::string line;
+    long v = 0, faces = 0;
+    std::vector<char> seen;
+    while (std::getline(f, line)) {
+      if (line.rfind("v ", 0) == 0) ++v, seen.push_back(0);
+      if (line.rfind("f ", 0) == 0) {
+        ++faces;
+        std::istringstream s(line.substr(2));
+        for (long i; s >> i;) seen.at(i - 1) = 1;
+      }
+    }
+    return std::tuple(v, faces, std::count(seen.begin(), seen.end(), 0));
+  };
+  EXPECT_EQ(obj_counts(out / "exports" / "ball_rest.obj"), std::tuple(long(n), long(boundary.size()), 0L));
+  EXPECT_EQ(obj_counts(out / "exports" / "obj" / "ball_00010.obj"), std::tuple(long(n), long(boundary.size()), 0L));
+  EXPECT_EQ(static_cast<long>(std::distance(fs::directory_iterator(out / "exports" / "obj"), fs::directory_iterator{})),
+            frames + 1);  // + ball.mtl
+  EXPECT_TRUE(fs::exists(out / "exports" / "obstacles" / "slider.obj"));
+
+  // glTF through tinygltf: a body mesh with normals whose base + last morph target is the last
+  // frame, a mesh per obstacle, materials, the camera, the frame rate and range.
   tinygltf::TinyGLTF loader;
   tinygltf::Model model;
   std::string err, warn;
   ASSERT_TRUE(loader.LoadBinaryFromFile(&model, &err, &warn, (out / "exports" / "exp.glb").string())) << err;
-  ASSERT_EQ(model.meshes.size(), 1u);
+  ASSERT_EQ(model.meshes.size(), 3u);  // ball, ground, slider
+  ASSERT_EQ(model.materials.size(), 3u);
+  ASSERT_EQ(model.cameras.size(), 1u);
+  EXPECT_NEAR(model.cameras[0].perspective.yfov, 35 * M_PI / 180, 1e-9);
+  EXPECT_NEAR(model.cameras[0].perspective.aspectRatio, 640.0 / 480, 1e-9);
   const tinygltf::Primitive& prim = model.meshes[0].primitives[0];
   ASSERT_EQ(prim.targets.size(), static_cast<std::size_t>(frames - 1));
+  ASSERT_TRUE(prim.attributes.count("NORMAL"));
   ASSERT_EQ(model.animations.size(), 1u);
+  EXPECT_EQ(model.animations[0].channels.size(), 3u);  // ball weights, slider translation and rotation
+  const tinygltf::Value& extras = model.scenes[0].extras.Get("toonfem");
+  EXPECT_EQ(extras.Get("fps").GetNumberAsInt(), 20);
+  EXPECT_EQ(extras.Get("frame_start").GetNumberAsInt(), 0);
+  EXPECT_EQ(extras.Get("frame_end").GetNumberAsInt(), frames - 1);
   const auto floats = [&](int accessor) {
     const tinygltf::Accessor& a = model.accessors[accessor];
     const tinygltf::BufferView& v = model.bufferViews[a.bufferView];
@@ -169,19 +218,32 @@ TEST(Exports, EveryExportIsReadBackAndMatchesTheSimulation) {
   };
   const float* base = floats(prim.attributes.at("POSITION"));
   const float* delta = floats(prim.targets.back().at("POSITION"));
+  const float* normal = floats(prim.attributes.at("NORMAL"));
   EXPECT_EQ(model.accessors[prim.attributes.at("POSITION")].count, static_cast<std::size_t>(n));
-  for (Index i = 0; i < n; ++i)
-    for (int k = 0; k < 3; ++k) ASSERT_NEAR(base[3 * i + k] + delta[3 * i + k], last_vtk->nodes(k, i), 1e-5);
-  // OBJ sequence through our surface reader: one per frame, the last one where the ball ended.
-  auto obj = io::read_surface((out / "exports" / "obj" / "ball_00010.obj").string());
-  ASSERT_TRUE(obj) << obj.error().message();
-  const Eigen::AlignedBox<Real, 3> obj_box(obj->vertices.rowwise().minCoeff(), obj->vertices.rowwise().maxCoeff());
-  Eigen::AlignedBox<Real, 3> vtk_box;
-  for (const Tri& t : last_vtk->boundary)
-    for (Index v : t) vtk_box.extend(Vec3(last_vtk->nodes.col(v)));
-  EXPECT_LT((obj_box.min() - vtk_box.min()).norm() + (obj_box.max() - vtk_box.max()).norm(), 1e-5);
-  EXPECT_EQ(static_cast<long>(std::distance(fs::directory_iterator(out / "exports" / "obj"), fs::directory_iterator{})), frames);
-  (void)final_nodes;
+  for (Index i = 0; i < n; ++i) {
+    for (int k = 0; k < 3; ++k) ASSERT_NEAR(base[3 * i + k] + delta[3 * i + k], expect(frames - 1, i, k), 1e-5);
+    EXPECT_NEAR(Vec3(normal[3 * i], normal[3 * i + 1], normal[3 * i + 2]).norm(), 1, 1e-6);
+  }
+  const std::vector<float> color = {0.95f, 0.42f, 0.36f};  // body 0's palette colour, in linear light
+  const Rgb lin = linear_from_srgb(body_color(0));
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(model.materials[0].pbrMetallicRoughness.baseColorFactor[k], lin[k], 1e-6);
+    EXPECT_LT(lin[k], color[k]);
+  }
+
+  // VTK: a .vtu per frame and a .pvd that lists each with its time.
+  EXPECT_TRUE(fs::exists(out / "exports" / "vtk" / "ball_00010.vtu"));
+  std::ifstream pvd(out / "exports" / "exp.pvd");
+  const std::string collection((std::istreambuf_iterator<char>(pvd)), std::istreambuf_iterator<char>());
+  EXPECT_NE(collection.find("type=\"Collection\""), std::string::npos);
+  EXPECT_NE(collection.find("file=\"vtk/ball_00010.vtu\""), std::string::npos);
+  EXPECT_EQ(std::count(collection.begin(), collection.end(), '\n'), 3 + frames + 2);
+
+  // The manifest the Blender add-on reads.
+  std::ifstream manifest(out / "exports" / "toonfem.json");
+  const std::string m((std::istreambuf_iterator<char>(manifest)), std::istreambuf_iterator<char>());
+  EXPECT_NE(m.find("\"frame_end\": 10"), std::string::npos);
+  EXPECT_NE(m.find("\"vertex_source\": \"tet_boundary\""), std::string::npos);
 }
 
 }  // namespace
