@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -9,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "toonfem/collide/sphere_tree.hpp"
+#include "toonfem/io/animation_export.hpp"
 #include "toonfem/io/mesh_io.hpp"
 #include "toonfem/mesh/embedding.hpp"
 #include "toonfem/mesh/primitives.hpp"
@@ -36,6 +38,22 @@ namespace {
 int bad_input(const Error& e) {
   std::cerr << "toonfem: error: " << e.message() << "\n";
   return kExitBadInput;
+}
+
+/// "obj,pc2" → {"obj", "pc2"}; "none" → {}; repeated names once.
+Result<std::vector<std::string>> parse_export_list(const std::string& list) {
+  std::vector<std::string> out;
+  if (list == "none") return out;
+  std::size_t start = 0;
+  while (start <= list.size()) {
+    const std::size_t end = std::min(list.find(',', start), list.size());
+    const std::string name = list.substr(start, end - start);
+    if (!io::is_export_format(name))
+      return Error{"unknown export '" + name + "' (expected obj, pc2, gltf, vtk or none)", "", 0, "--export"};
+    if (std::find(out.begin(), out.end(), name) == out.end()) out.push_back(name);
+    start = end + 1;
+  }
+  return out;
 }
 
 
@@ -179,6 +197,11 @@ int run_command(const RunArgs& a) {
   if (a.frames) scene->output.frames = true;
   if (a.timelapse) scene->output.timelapse = *a.timelapse;
   if (a.no_render) scene->output.video = scene->output.frames = false, scene->output.timelapse = 0;
+  if (a.exports) {
+    auto formats = parse_export_list(*a.exports);
+    if (!formats) return bad_input(formats.error());
+    scene->output.exports = std::move(*formats);
+  }
   std::unique_ptr<render::RunOutput> output;
   const std::string out_dir = a.out.empty() ? (std::filesystem::path("out") / scene->name).string() : a.out;
   if (scene->output.video || scene->output.frames || scene->output.timelapse >= 2) {

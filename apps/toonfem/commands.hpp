@@ -20,6 +20,7 @@ struct RunArgs {
   bool quiet = false;
   bool video = false, frames = false, no_render = false;
   std::optional<int> timelapse;
+  std::optional<std::string> exports;  ///< --export: comma-separated formats (or "none"), replacing output.export
 };
 struct BenchArgs { std::string scene, solver; long steps = 300; int threads = 1; };
 

@@ -39,6 +39,8 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--timelapse", run.timelapse, "render timelapse.png with N moments overlaid (as output.timelapse)")
       ->check(CLI::Range(2, 200));
   run_cmd->add_flag("--no-render", run.no_render, "render nothing, whatever the scene asks");
+  run_cmd->add_option("--export", run.exports,
+                      "exports to write, comma-separated: obj, pc2, gltf, vtk (or none); replaces output.export");
 
   ViewArgs view;
   auto* view_cmd = app.add_subcommand("view", "Watch and tune a scene interactively (a window; under Xvfb without a display)");
