@@ -78,6 +78,9 @@ add_library(toonfem_io
   src/scene/scene.cpp
   src/scene/run.cpp
   src/io/animation_export.cpp
+  src/io/gltf_export.cpp
+  src/io/vtu_export.cpp
+  src/scene/appearance.cpp
 )
 add_library(toonfem::io ALIAS toonfem_io)
 set_target_properties(toonfem_io PROPERTIES EXPORT_NAME io OUTPUT_NAME toonfem_io)
@@ -137,16 +140,45 @@ if(TOONFEM_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
 
+# ---- Python bindings (pybind11): `import toonfem`. -------------------------------------------
+option(TOONFEM_BUILD_PYTHON "Build the Python module (pybind11)" ON)
+if(TOONFEM_BUILD_PYTHON)
+  # Debian's interpreter by default: numpy, pytest and pybind11 come from its packages.
+  if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python3 COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 2.6 CONFIG)
+  if(Python3_FOUND AND pybind11_FOUND)
+    add_subdirectory(python)
+  else()
+    message(WARNING "Python 3 development files or pybind11 not found: no Python module")
+  endif()
+endif()
+
 # ---- find_package(toonfem) -----------------------------------------------------------------
+# One export set per library, so that toonfem::core asks for Eigen alone; io and render are
+# loaded when their dependencies are found (cmake/toonfemConfig.cmake.in).
 include(CMakePackageConfigHelpers)
-install(TARGETS toonfem_core toonfem_io EXPORT toonfemTargets
+set(TOONFEM_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/toonfem)
+install(TARGETS toonfem_core EXPORT toonfemCoreTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(DIRECTORY include/toonfem DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
-        PATTERN "mesher" EXCLUDE)
-install(EXPORT toonfemTargets NAMESPACE toonfem:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/toonfem)
+install(TARGETS toonfem_io EXPORT toonfemIoTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(EXPORT toonfemCoreTargets NAMESPACE toonfem:: DESTINATION ${TOONFEM_CMAKE_DIR})
+install(EXPORT toonfemIoTargets NAMESPACE toonfem:: DESTINATION ${TOONFEM_CMAKE_DIR})
+if(TOONFEM_BUILD_RENDER)
+  # The renderer with its headers (without the library, its headers are left out too).
+  install(TARGETS toonfem_render EXPORT toonfemRenderTargets
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  install(EXPORT toonfemRenderTargets NAMESPACE toonfem:: DESTINATION ${TOONFEM_CMAKE_DIR})
+  install(DIRECTORY include/toonfem DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} PATTERN "mesher" EXCLUDE)
+else()
+  install(DIRECTORY include/toonfem DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} PATTERN "mesher" EXCLUDE PATTERN "render" EXCLUDE)
+endif()
 configure_package_config_file(cmake/toonfemConfig.cmake.in
-  ${CMAKE_CURRENT_BINARY_DIR}/toonfemConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/toonfem)
+  ${CMAKE_CURRENT_BINARY_DIR}/toonfemConfig.cmake INSTALL_DESTINATION ${TOONFEM_CMAKE_DIR})
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/toonfemConfigVersion.cmake
   COMPATIBILITY SameMajorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/toonfemConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/toonfemConfigVersion.cmake
-        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/toonfem)
+        DESTINATION ${TOONFEM_CMAKE_DIR})

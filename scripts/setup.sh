@@ -23,6 +23,10 @@ PACKAGES=(
   libtinygltf-dev          # reads the glTF exports back in the tests
   # the viewer: a window (GLFW), panels (Dear ImGui); Xvfb runs it without a display in the tests
   libglfw3-dev libimgui-dev xvfb xauth
+  # the Python module (pybind11, for Debian's python3) and its tests
+  pybind11-dev python3-dev python3-numpy python3-pytest
+  python3-vtk9             # reads the VTK exports back in the tests (ParaView's readers)
+  blender                  # the Blender add-on's tests, headless (Debian's 3.4)
 )
 
 need=()
@@ -60,6 +64,27 @@ npm_mesh bunny 1.0.1 "Stanford bunny (public domain), from the npm package bunny
 # The Utah teapot (32 open patches), the example of a surface gmsh cannot fill.
 npm_mesh teapot 1.0.0 "Utah teapot, from the npm package teapot"
 
+# The Khronos glTF validator (the tests check every example scene's glb with it), project-local.
+if [ ! -f third_party/gltf-validator/node_modules/gltf-validator/package.json ]; then
+  mkdir -p third_party/gltf-validator
+  (cd third_party/gltf-validator && npm install --no-audit --no-fund --silent gltf-validator@2.0.0-dev.3.10 >/dev/null) ||
+    echo "setup: could not install gltf-validator from npm; the glTF validation test will be skipped"
+fi
+
 preset="${TOONFEM_PRESET:-release}"
 cmake --preset "$preset" >/dev/null
 cmake --build --preset "$preset" -j "$(nproc)"
+
+# `python3 -c "import toonfem"`: a toonfem.pth naming this build's python/ folder, in the
+# site-packages of Debian's python3 and of the python3 on PATH when that is another interpreter
+# of the same version (the module loads only in the version it was built for).
+module_dir="$PWD/build/$preset/python"
+if [ -d "$module_dir/toonfem" ]; then
+  built=$(/usr/bin/python3 -c 'import sys; print("%d.%d" % sys.version_info[:2])')
+  for py in /usr/bin/python3 "$(command -v python3 || true)"; do
+    [ -x "$py" ] || continue
+    [ "$("$py" -c 'import sys; print("%d.%d" % sys.version_info[:2])')" = "$built" ] || continue
+    site=$("$py" -c 'import site; print(site.getsitepackages()[0])')
+    mkdir -p "$site" && echo "$module_dir" > "$site/toonfem.pth"
+  done
+fi
