@@ -56,3 +56,28 @@ if(TOONFEM_BUILD_RENDER)
   target_compile_options(toonfem_render_tests PRIVATE ${TOONFEM_WARNINGS})
   gtest_discover_tests(toonfem_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endif()
+
+# find_package(toonfem) from an install: a consumer of toonfem::core alone needs Eigen alone.
+add_test(NAME install.core_consumer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.sh
+         ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(install.core_consumer PROPERTIES TIMEOUT 600)
+
+# Python (pytest through CTest): the bindings, and the exports as their consumers read them
+# (VTK 9's readers, the Khronos glTF validator, Blender headless with the add-on).
+if(TARGET toonfem_python)
+  set(TOONFEM_PYTEST_ENV "PYTHONPATH=${PROJECT_BINARY_DIR}/python" "TOONFEM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  set(pytests python/test_bindings.py)
+  if(TOONFEM_BUILD_APPS)
+    list(APPEND TOONFEM_PYTEST_ENV "TOONFEM_EXE=$<TARGET_FILE:toonfem>")
+    list(APPEND pytests python/test_drop_vs_cli.py python/test_vtk_export.py python/test_gltf_validator.py
+         blender/test_blender_addon.py)
+  endif()
+  foreach(file IN LISTS pytests)
+    get_filename_component(dir ${file} DIRECTORY)
+    get_filename_component(name ${file} NAME_WE)
+    string(REPLACE "test_" "" name ${name})
+    add_test(NAME ${dir}.${name} COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider
+             ${CMAKE_CURRENT_SOURCE_DIR}/${file})
+    set_tests_properties(${dir}.${name} PROPERTIES ENVIRONMENT "${TOONFEM_PYTEST_ENV}" TIMEOUT 900)
+  endforeach()
+endif()

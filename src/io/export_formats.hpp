@@ -61,7 +61,7 @@ std::string glb_file(const ExportedScene& scene, const std::vector<BodyTrack>& b
                      const std::vector<ObstacleTrack>& obstacles);
 
 /// VTK XML unstructured grid of a body's tets, appended raw binary: points, tets, point data
-/// velocity and displacement, cell data volume_ratio, stretch, squash, squash_phase.
+/// velocity, cell data volume_ratio, stretch, squash, squash_phase.
 std::string vtu_file(const Body& body, double time);
 /// ParaView's collection of the .vtu files: (time, part, name, file) per data set.
 struct PvdEntry {

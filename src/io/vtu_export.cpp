@@ -49,9 +49,9 @@ std::string vtu_file(const Body& body, double time) {
   a.array("Float64", "TimeValue", 1, std::vector<double>{time}, " NumberOfTuples=\"1\"");
   const std::string field = a.take_xml();
   a.array("Float32", "velocity", 3, to_float(body.v));
-  a.array("Float32", "displacement", 3, to_float(body.x - rest.X));
   const std::string point_data = a.take_xml();
-  // Per tet: its volume ratio; the body's stretch, squash and squash phase (as the trace's columns).
+  // Per tet: its volume ratio; the body's stretch, squash and squash phase (the trace's columns;
+  // phase: the SquashPhase order, 0 free, 1 compress, 2 hold, 3 release).
   std::vector<float> ratio(nt);
   for (Index e = 0; e < nt; ++e) {
     const Tet& t = rest.mesh.tets[e];
@@ -61,16 +61,16 @@ std::string vtu_file(const Body& body, double time) {
   a.array("Float32", "volume_ratio", 1, ratio);
   a.array("Float32", "stretch", 1, std::vector<float>(nt, static_cast<float>(free ? body.stretch_state.stretch : 1.0)));
   a.array("Float32", "squash", 1, std::vector<float>(nt, static_cast<float>(body.squash_state.current)));
-  a.array("Int32", "squash_phase", 1, std::vector<std::int32_t>(nt, static_cast<std::int32_t>(body.squash_state.phase)));
+  a.array("UInt8", "squash_phase", 1, std::vector<std::uint8_t>(nt, static_cast<std::uint8_t>(body.squash_state.phase)));
   const std::string cell_data = a.take_xml();
   a.array("Float32", "", 3, to_float(body.x));
   const std::string points = a.take_xml();
-  std::vector<std::int64_t> connectivity, offsets;
+  std::vector<std::int32_t> connectivity, offsets;
   connectivity.reserve(4 * nt);
   for (const Tet& t : rest.mesh.tets) connectivity.insert(connectivity.end(), t.begin(), t.end());
-  for (Index e = 1; e <= nt; ++e) offsets.push_back(4 * std::int64_t{e});
-  a.array("Int64", "connectivity", 1, connectivity);
-  a.array("Int64", "offsets", 1, offsets);
+  for (Index e = 1; e <= nt; ++e) offsets.push_back(4 * e);
+  a.array("Int32", "connectivity", 1, connectivity);
+  a.array("Int32", "offsets", 1, offsets);
   a.array("UInt8", "types", 1, std::vector<std::uint8_t>(nt, 10));  // VTK_TETRA
   const std::string cells = a.take_xml();
 

@@ -5,7 +5,7 @@ a toonfem run with the add-on and writes what Blender shows at the last frame as
     --method glb|mesh_cache
     --report FILE    JSON: fps, frame range, camera, and per object vertices (world, toonfem's
                      +Y-up coordinates), smooth shading, material colour
-    --render FILE    optional: a PNG of the last frame (Workbench)"""
+    --render FILE    optional: a PNG (Workbench) of --frame (default: the last frame)"""
 import argparse
 import json
 import sys
@@ -20,6 +20,7 @@ ap.add_argument("--scene")
 ap.add_argument("--method", default="glb")
 ap.add_argument("--report", required=True)
 ap.add_argument("--render")
+ap.add_argument("--frame", type=int)
 args = ap.parse_args(argv)
 
 sys.path.insert(0, args.addon)
@@ -60,6 +61,8 @@ for obj in scene.objects:
     }
     ev.to_mesh_clear()
 if args.render:
+    if args.frame is not None:
+        scene.frame_set(args.frame)
     scene.render.engine = "BLENDER_WORKBENCH"
     scene.display.shading.color_type = "OBJECT"
     scene.display.shading.light = "STUDIO"

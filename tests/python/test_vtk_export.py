@@ -70,7 +70,6 @@ def test_vtu_and_pvd_are_read_by_vtk(tmp_path):
         assert grid.GetNumberOfCells() > 100 and all(grid.GetCellType(c) == vtk.VTK_TETRA for c in range(grid.GetNumberOfCells()))
         pd, cd = grid.GetPointData(), grid.GetCellData()
         assert vtk_to_numpy(pd.GetArray("velocity")).shape == (len(nodes), 3)
-        assert vtk_to_numpy(pd.GetArray("displacement")).shape == (len(nodes), 3)
         ratio = vtk_to_numpy(cd.GetArray("volume_ratio"))
         assert ratio.shape == (grid.GetNumberOfCells(),) and 0.5 < ratio.min() <= ratio.max() < 1.5
         for array in ("stretch", "squash", "squash_phase"):
@@ -82,7 +81,7 @@ def test_vtu_and_pvd_are_read_by_vtk(tmp_path):
         kind, raw = arrays["Points"]
         assert kind == "Float32" and len(raw) == 12 * len(nodes)
         np.testing.assert_array_equal(np.frombuffer(raw, "<f4").reshape(-1, 3), vtk_to_numpy(grid.GetPoints().GetData()))
-        assert len(arrays["connectivity"][1]) == 8 * 4 * grid.GetNumberOfCells()
+        assert len(arrays["connectivity"][1]) == 4 * 4 * grid.GetNumberOfCells()
         assert len(arrays["types"][1]) == grid.GetNumberOfCells()
 
     # The ball squashed on the ground at some frame: its phase array says so.

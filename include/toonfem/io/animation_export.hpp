@@ -7,7 +7,7 @@
 //          frames (a STEP weights channel), a material per body (its render colour), the
 //          obstacles as meshes (moving ones keyframed), the camera, and the frame rate and range
 //          in scenes[0].extras.toonfem;
-//   vtk  — vtk/<body>_<frame>.vtu (VTK XML, appended raw binary: velocity, displacement,
+//   vtk  — vtk/<body>_<frame>.vtu (VTK XML, appended raw binary: point data velocity, cell data
 //          volume_ratio, stretch, squash, squash_phase) and <scene>.pvd with every frame's time.
 // Bodies export the vertices their surface's triangles use, in ascending order: a body without a
 // render surface exports its tet boundary's nodes only, so OBJ, PC2 and glTF hold the same
