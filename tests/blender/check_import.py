@@ -66,7 +66,10 @@ if args.render:
     scene.render.engine = "BLENDER_WORKBENCH"
     scene.display.shading.color_type = "OBJECT"
     scene.display.shading.light = "STUDIO"
-    scene.render.resolution_percentage = 100
+    scene.render.resolution_percentage = 50
+    if scene.world is None:
+        scene.world = bpy.data.worlds.new("sky")
+    scene.world.color = (0.45, 0.62, 0.85)
     scene.render.filepath = args.render
     bpy.ops.render.render(write_still=True)
 with open(args.report, "w") as f:
