@@ -26,5 +26,9 @@ for p in subtle classic rubbery jelly; do timelapse "preset_$p" 12 "preset_$p"; 
 # The viewer, panels included (under Xvfb: no display needed).
 xvfb-run -a -s "-screen 0 1280x720x24" "$toonfem" view scenes/fig3.json --width 1280 --height 720 \
   --keys "pppppppppppppppppppp " --max-frames 40 --screenshot "$img/viewer.png" >/dev/null
+# fig3 imported into Blender by the add-on (its glb), frame 30, Workbench.
+"$toonfem" run scenes/fig3.json --out "$out/fig3_blender" --export gltf --no-render -q
+blender -b --factory-startup --python tests/blender/check_import.py -- --addon blender --run "$out/fig3_blender" \
+  --method glb --report "$out/blender.json" --render "$PWD/$img/blender_fig3.png" --frame 30 >/dev/null
 rm -rf "$out"
 echo "pictures in $img/"

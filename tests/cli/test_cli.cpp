@@ -83,6 +83,24 @@ TEST(Cli, SolverOverrideAndBench) {
   EXPECT_EQ(run("run " + scene + " --solver magic").code, 2);
 }
 
+TEST(Cli, ExportFlagReplacesTheScenesExports) {
+  const std::string scene = std::string(TOONFEM_SOURCE_DIR) + "/scenes/fig5.json";  // asks for gltf
+  const fs::path out = work() / "export_flag";
+  fs::remove_all(out);
+  Output o = run("run " + scene + " --duration 0.1 -q --no-render --export pc2,vtk,pc2 --out " + out.string());
+  ASSERT_EQ(o.code, 0) << o.text;
+  EXPECT_TRUE(fs::exists(out / "exports" / "bunny.pc2"));
+  EXPECT_TRUE(fs::exists(out / "exports" / "fig5.pvd"));
+  EXPECT_FALSE(fs::exists(out / "exports" / "fig5.glb"));
+  fs::remove_all(out);
+  o = run("run " + scene + " --duration 0.1 -q --no-render --export none --out " + out.string());
+  ASSERT_EQ(o.code, 0) << o.text;
+  EXPECT_FALSE(fs::exists(out / "exports"));
+  o = run("run " + scene + " --duration 0.1 -q --no-render --export gltf,fbx");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.text.find("--export: unknown export 'fbx'"), std::string::npos) << o.text;
+}
+
 TEST(Cli, BadScenesExitTwoNamingTheProblem) {
   const std::string unknown = write("unknown.json", R"({"bodies": [{"name": "a", "primitive": {"shape": "sphere", "radius": 1, "tets": 84}, "colour": 1}]})");
   Output o = run("run " + unknown);
