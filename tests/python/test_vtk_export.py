@@ -1,7 +1,8 @@
 """The VTK export as ParaView reads it, through VTK 9's own XML readers (Debian's python3-vtk9;
 ParaView itself is not packaged): every .vtu parses, holds the tets and the named point and cell
 arrays, its points are the simulated nodes; the .pvd lists every frame of every body with its
-time. The appended raw payload is also checked by hand against the XML's offsets."""
+time (parsed as XML: VTK 9.1's Python wrapping has no collection reader). The appended raw payload
+is also checked by hand against the XML's offsets."""
 import json
 import re
 import xml.etree.ElementTree as ET
@@ -92,13 +93,3 @@ def test_vtu_and_pvd_are_read_by_vtk(tmp_path):
         reader.Update()
         phases.add(int(vtk_to_numpy(reader.GetOutput().GetCellData().GetArray("squash_phase"))[0]))
     assert phases - {0}, "the ball never left the free phase"
-
-    # VTK's collection reader (what ParaView's .pvd reader is built on), where this VTK has it.
-    if hasattr(vtk, "vtkXMLCollectionReader"):
-        collection = vtk.vtkXMLCollectionReader()
-        collection.SetFileName(str(exports / "vtkcheck.pvd"))
-        collection.UpdateInformation()
-        info = collection.GetOutputInformation(0)
-        key = vtk.vtkStreamingDemandDrivenPipeline.TIME_STEPS()
-        times = [info.Get(key, i) for i in range(info.Length(key))]
-        np.testing.assert_allclose(times, manifest["times"], atol=1e-9)
