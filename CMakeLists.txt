@@ -75,6 +75,8 @@ add_library(toonfem_io
   src/io/surface.cpp
   src/io/mesh_file.cpp
   src/io/atomic_file.cpp
+  src/io/interrupt.cpp
+  src/io/output_folder.cpp
   src/scene/scene.cpp
   src/scene/run.cpp
   src/io/animation_export.cpp

@@ -144,12 +144,9 @@ Status read_elements_v41(LineReader& r, MshData& d) {
   return Ok{};
 }
 
-}  // namespace
-
-Result<TetMesh> read_msh(const std::string& path) {
-  auto reader = LineReader::open(path);
-  if (!reader) return reader.take_error();
-  LineReader& r = *reader;
+// Node and element arrays grow as the sections are read: no count in the file sizes anything.
+Result<TetMesh> read_msh(LineReader& r) {
+  const std::string& path = r.path();
   Tokens tok;
   if (!r.next(tok) || tok[0] != "$MeshFormat") return r.error("not a Gmsh .msh file: expected $MeshFormat");
   if (auto s = expect_line(r, tok, "'version file-type data-size'"); !s) return s.take_error();
@@ -195,6 +192,19 @@ Result<TetMesh> read_msh(const std::string& path) {
   auto mesh = make_tet_mesh(std::move(nodes), std::move(tets));
   if (!mesh) return mesh.take_error().in_file(path);
   return mesh;
+}
+
+}  // namespace
+
+Result<TetMesh> read_msh(const std::string& path) {
+  auto reader = LineReader::open(path);
+  if (!reader) return reader.take_error();
+  return read_msh(*reader);
+}
+
+Result<TetMesh> parse_msh(std::string text, const std::string& name) {
+  LineReader r = LineReader::from_string(std::move(text), name);
+  return read_msh(r);
 }
 
 Status write_msh(const TetMesh& mesh, const std::string& path, MshVersion version) {

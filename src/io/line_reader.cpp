@@ -1,11 +1,15 @@
 #include "io/line_reader.hpp"
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
+
+#include "toonfem/io/mesh_io.hpp"
 
 namespace toonfem::io {
 
 Result<LineReader> LineReader::open(const std::string& path, char comment) {
+  if (auto s = check_input_file(path); !s) return s.take_error();
   std::ifstream in(path, std::ios::binary);
   if (!in) return Error{"cannot open file", path};
   std::ostringstream s;
@@ -19,6 +23,12 @@ LineReader LineReader::from_string(std::string text, std::string name, char comm
   r.path_ = std::move(name);
   r.comment_ = comment;
   return r;
+}
+
+std::size_t LineReader::plausible_count(long count, std::size_t min_bytes_each) const {
+  const std::size_t left = pos_ < text_.size() ? text_.size() - pos_ : 0;
+  if (count <= 0) return 0;
+  return std::min(static_cast<std::size_t>(count), left / min_bytes_each);
 }
 
 bool LineReader::next_raw(std::string_view& line) {

@@ -23,6 +23,12 @@ class LineReader {
   int line() const { return line_; }
   const std::string& path() const { return path_; }
 
+  /// What a reader may reserve for `count` records announced by a header, before the data backs
+  /// them: at most as many records of min_bytes_each bytes as the rest of the file can hold
+  /// (a header claiming 10¹² nodes in a 1 kB file reserves a few hundred; the reader then
+  /// grows as it reads and reports where the file ends).
+  std::size_t plausible_count(long count, std::size_t min_bytes_each) const;
+
   /// An Error at the current line.
   Error error(const std::string& reason) const { return Error{reason, path_, line_}; }
 

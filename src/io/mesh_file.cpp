@@ -1,4 +1,7 @@
+#include <sys/stat.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <filesystem>
 
 #include "toonfem/io/mesh_io.hpp"
@@ -11,6 +14,14 @@ std::string extension(const std::string& path) {
   return e;
 }
 }  // namespace
+
+Status check_input_file(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return Error{"cannot open file: " + os_error(errno), path};
+  if (S_ISDIR(st.st_mode)) return Error{"is a directory, not a file", path};
+  if (!S_ISREG(st.st_mode)) return Error{"is not a regular file (a device or a pipe is not read)", path};
+  return Ok{};
+}
 
 bool is_tet_mesh_path(const std::string& path) {
   const std::string e = extension(path);

@@ -5,6 +5,7 @@
 #include <assimp/scene.h>
 
 #include <array>
+#include <cmath>
 #include <filesystem>
 #include <map>
 #include <sstream>
@@ -13,23 +14,28 @@
 
 namespace toonfem::io {
 
-Result<SurfaceMesh> read_surface(const std::string& path) {
-  if (!std::filesystem::exists(path)) return Error{"cannot open file", path};
-  const unsigned flags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices |
-                         aiProcess_FindDegenerates | aiProcess_SortByPType;
-  const aiScene* scene = aiImportFile(path.c_str(), flags);
-  if (!scene) return Error{std::string("cannot read surface: ") + aiGetErrorString(), path};
+namespace {
+
+constexpr unsigned kImportFlags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices |
+                                  aiProcess_FindDegenerates | aiProcess_SortByPType;
+
+/// The triangles of every mesh of an imported scene, merged and welded; name is used in messages.
+Result<SurfaceMesh> merged_surface(const aiScene& scene, const std::string& name) {
   SurfaceMesh s;
   std::vector<Vec3> vertices;
   // Weld by exact position: formats with per-face normals (STL) keep corners apart otherwise.
   std::map<std::array<Real, 3>, Index> welded;
   std::vector<Index> remap;
-  for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
-    const aiMesh* mesh = scene->mMeshes[m];
+  for (unsigned m = 0; m < scene.mNumMeshes; ++m) {
+    const aiMesh* mesh = scene.mMeshes[m];
     if (!(mesh->mPrimitiveTypes & aiPrimitiveType_TRIANGLE)) continue;
     const Index offset = static_cast<Index>(remap.size());
     for (unsigned v = 0; v < mesh->mNumVertices; ++v) {
       const std::array<Real, 3> p{mesh->mVertices[v].x, mesh->mVertices[v].y, mesh->mVertices[v].z};
+      // Before welding: a NaN compares equal to every key of the map and would be welded onto
+      // some finite vertex, silently (`v nan 0 0` in an OBJ).
+      if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
+        return Error{"a vertex has a non-finite coordinate (nan or inf)", name};
       auto [it, inserted] = welded.try_emplace(p, static_cast<Index>(vertices.size()));
       if (inserted) vertices.emplace_back(p[0], p[1], p[2]);
       remap.push_back(it->second);
@@ -41,12 +47,30 @@ Result<SurfaceMesh> read_surface(const std::string& path) {
       if (t[0] != t[1] && t[1] != t[2] && t[0] != t[2]) s.triangles.push_back(t);
     }
   }
-  aiReleaseImport(scene);
-  if (s.triangles.empty()) return Error{"the file has no triangles", path};
+  if (s.triangles.empty()) return Error{"the file has no triangles", name};
   s.vertices.resize(3, vertices.size());
   for (std::size_t i = 0; i < vertices.size(); ++i) s.vertices.col(i) = vertices[i];
-  if (!s.vertices.allFinite()) return Error{"a vertex has a non-finite coordinate", path};
   return s;
+}
+
+/// Takes the scene assimp returned (or its error) and releases it.
+Result<SurfaceMesh> finish_import(const aiScene* scene, const std::string& name) {
+  if (!scene) return Error{std::string("cannot read surface: ") + aiGetErrorString(), name};
+  auto s = merged_surface(*scene, name);
+  aiReleaseImport(scene);
+  return s;
+}
+
+}  // namespace
+
+Result<SurfaceMesh> read_surface(const std::string& path) {
+  if (auto s = check_input_file(path); !s) return s.take_error();
+  return finish_import(aiImportFile(path.c_str(), kImportFlags), path);
+}
+
+Result<SurfaceMesh> parse_surface(const std::string& bytes, const std::string& hint, const std::string& name) {
+  if (bytes.empty()) return Error{"the file is empty", name};
+  return finish_import(aiImportFileFromMemory(bytes.data(), static_cast<unsigned>(bytes.size()), kImportFlags, hint.c_str()), name);
 }
 
 Status write_obj(const SurfaceMesh& surface, const std::string& path) {

@@ -19,14 +19,14 @@ std::string base_of(const std::string& path) {
 }
 
 struct NodeBlock {
-  Matrix3X nodes;
+  std::vector<Real> coords;  // x y z per point, grown as the file is read
   int base = 0;
 };
 
-Result<NodeBlock> read_nodes(const std::string& path) {
-  auto reader = LineReader::open(path, '#');
-  if (!reader) return reader.take_error();
-  LineReader& r = *reader;
+// Shortest records, for checking header counts against the file: "i x y z\n", "e a b c d\n".
+constexpr std::size_t kMinPointBytes = 8, kMinTetBytes = 10;
+
+Result<NodeBlock> read_nodes(LineReader& r) {
   std::vector<std::string_view> tok;
   if (!r.next(tok)) return r.error("empty .node file: expected '<points> <dimension> <attributes> <markers>'");
   auto count = r.number<long>(tok[0], "the number of points");
@@ -34,7 +34,7 @@ Result<NodeBlock> read_nodes(const std::string& path) {
   if (*count <= 0) return r.error("the number of points must be positive");
   if (tok.size() >= 2 && tok[1] != "3") return r.error("only 3-dimensional .node files are supported");
   NodeBlock block;
-  block.nodes.resize(3, *count);
+  block.coords.reserve(3 * r.plausible_count(*count, kMinPointBytes));
   for (long i = 0; i < *count; ++i) {
     if (!r.next(tok)) return r.error("file ends after " + std::to_string(i) + " of " + std::to_string(*count) + " points");
     if (tok.size() < 4) return r.error("a point needs an index and three coordinates");
@@ -49,21 +49,15 @@ Result<NodeBlock> read_nodes(const std::string& path) {
       auto v = r.number<double>(tok[1 + c], "a coordinate");
       if (!v) return v.take_error();
       if (!std::isfinite(*v)) return r.error("coordinate is not finite");
-      block.nodes(c, i) = *v;
+      block.coords.push_back(*v);
     }
   }
   return block;
 }
 
-}  // namespace
-
-Result<TetMesh> read_tetgen(const std::string& path) {
-  const std::string base = base_of(path);
-  auto nodes = read_nodes(base + ".node");
+Result<TetMesh> read_tetgen(LineReader& node_reader, LineReader& r) {
+  auto nodes = read_nodes(node_reader);
   if (!nodes) return nodes.take_error();
-  auto reader = LineReader::open(base + ".ele", '#');
-  if (!reader) return reader.take_error();
-  LineReader& r = *reader;
   std::vector<std::string_view> tok;
   if (!r.next(tok)) return r.error("empty .ele file: expected '<tetrahedra> <nodes per tet> <attributes>'");
   auto count = r.number<long>(tok[0], "the number of tetrahedra");
@@ -76,26 +70,45 @@ Result<TetMesh> read_tetgen(const std::string& path) {
     per = *p;
     if (per != 4 && per != 10) return r.error("nodes per tetrahedron must be 4 or 10");
   }
-  std::vector<Tet> tets(*count);
-  const long n = nodes->nodes.cols();
+  std::vector<Tet> tets;
+  tets.reserve(r.plausible_count(*count, kMinTetBytes));
+  const long n = static_cast<long>(nodes->coords.size() / 3);
   for (long e = 0; e < *count; ++e) {
     if (!r.next(tok)) return r.error("file ends after " + std::to_string(e) + " of " + std::to_string(*count) + " tetrahedra");
     if (static_cast<long>(tok.size()) < 1 + per) return r.error("a tetrahedron needs an index and " + std::to_string(per) + " nodes");
+    Tet& t = tets.emplace_back();
     for (int k = 0; k < 4; ++k) {
       auto id = r.number<long>(tok[1 + k], "a node index");
       if (!id) return id.take_error();
       const long local = *id - nodes->base;
       if (local < 0 || local >= n) return r.error("node index " + std::to_string(*id) + " is not in the .node file");
-      tets[e][k] = static_cast<Index>(local);
+      t[k] = static_cast<Index>(local);
     }
   }
-  auto mesh = make_tet_mesh(std::move(nodes->nodes), std::move(tets));
-  if (!mesh) return mesh.take_error().in_file(base + ".ele");
+  const Matrix3X points = Eigen::Map<const Matrix3X>(nodes->coords.data(), 3, n);
+  auto mesh = make_tet_mesh(points, std::move(tets));
+  if (!mesh) return mesh.take_error().in_file(r.path());
   return mesh;
 }
 
-namespace {
-std::string node_text(const VecX& x) {
+}  // namespace
+
+Result<TetMesh> read_tetgen(const std::string& path) {
+  const std::string base = base_of(path);
+  auto nodes = LineReader::open(base + ".node", '#');
+  if (!nodes) return nodes.take_error();
+  auto ele = LineReader::open(base + ".ele", '#');
+  if (!ele) return ele.take_error();
+  return read_tetgen(*nodes, *ele);
+}
+
+Result<TetMesh> parse_tetgen(std::string node_text, std::string ele_text, const std::string& base) {
+  LineReader nodes = LineReader::from_string(std::move(node_text), base + ".node", '#');
+  LineReader ele = LineReader::from_string(std::move(ele_text), base + ".ele", '#');
+  return read_tetgen(nodes, ele);
+}
+
+std::string tetgen_nodes_text(const VecX& x) {
   std::ostringstream s;
   s.precision(17);
   const long n = x.size() / 3;
@@ -103,24 +116,22 @@ std::string node_text(const VecX& x) {
   for (long i = 0; i < n; ++i) s << i << ' ' << x[3 * i] << ' ' << x[3 * i + 1] << ' ' << x[3 * i + 2] << '\n';
   return s.str();
 }
-}  // namespace
 
-Status write_tetgen_nodes(const std::string& path, const VecX& x) { return write_file_atomic(path, node_text(x)); }
+Status write_tetgen_nodes(const std::string& path, const VecX& x) { return write_file_atomic(path, tetgen_nodes_text(x)); }
 
 Status write_tetgen(const TetMesh& mesh, const std::string& path) {
   const std::string base = base_of(path);
-  if (auto s = write_file_atomic(base + ".node", node_text(flatten(mesh.nodes))); !s) return s;
   std::ostringstream ele, face;
   ele << mesh.num_tets() << " 4 0\n";
   for (Index e = 0; e < mesh.num_tets(); ++e) {
     const Tet& t = mesh.tets[e];
     ele << e << ' ' << t[0] << ' ' << t[1] << ' ' << t[2] << ' ' << t[3] << '\n';
   }
-  if (auto s = write_file_atomic(base + ".ele", ele.str()); !s) return s;
   face << mesh.boundary.size() << " 0\n";
   for (std::size_t f = 0; f < mesh.boundary.size(); ++f)
     face << f << ' ' << mesh.boundary[f][0] << ' ' << mesh.boundary[f][1] << ' ' << mesh.boundary[f][2] << '\n';
-  return write_file_atomic(base + ".face", face.str());
+  // A set: the three files are all replaced or none is (a reader would pair a new .node with an old .ele).
+  return write_files_atomic({{base + ".node", tetgen_nodes_text(flatten(mesh.nodes))}, {base + ".ele", ele.str()}, {base + ".face", face.str()}});
 }
 
 }  // namespace toonfem::io

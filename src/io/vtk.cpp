@@ -37,12 +37,12 @@ class TokenStream {
   std::size_t i_ = 0;
 };
 
-}  // namespace
+// Shortest records, for reserving no more than the file can back: "0 " per number.
+constexpr std::size_t kMinNumberBytes = 2;
 
-Result<TetMesh> read_vtk(const std::string& path) {
-  auto reader = LineReader::open(path);
-  if (!reader) return reader.take_error();
-  LineReader& r = *reader;
+// Arrays grow as the sections are read: no count in the file sizes anything before its data.
+Result<TetMesh> read_vtk(LineReader& r) {
+  const std::string& path = r.path();
   std::string_view line;
   if (!r.next_raw(line) || line.rfind("# vtk DataFile", 0) != 0) return r.error("not a legacy VTK file: expected '# vtk DataFile Version'");
   if (!r.next_raw(line)) return r.error("file ends after the header");  // title
@@ -53,7 +53,7 @@ Result<TetMesh> read_vtk(const std::string& path) {
   if (!r.next(tok) || tok.size() < 2 || tok[0] != "DATASET") return r.error("expected 'DATASET UNSTRUCTURED_GRID'");
   if (tok[1] != "UNSTRUCTURED_GRID") return r.error("only UNSTRUCTURED_GRID datasets hold tetrahedra (found " + std::string(tok[1]) + ")");
   TokenStream ts(r);
-  Matrix3X nodes;
+  std::vector<Real> coords;  // x y z per point
   std::vector<std::vector<long>> cells;
   std::vector<int> types;
   std::string_view key;
@@ -63,29 +63,31 @@ Result<TetMesh> read_vtk(const std::string& path) {
       if (!n) return n.take_error();
       if (*n <= 0) return r.error("the number of points must be positive");
       ts.end_line();  // data type
-      nodes.resize(3, *n);
+      coords.clear();
+      coords.reserve(r.plausible_count(*n, 3 * kMinNumberBytes));
       for (long i = 0; i < *n; ++i)
         for (int c = 0; c < 3; ++c) {
           auto v = ts.number<double>("a coordinate");
           if (!v) return v.take_error();
           if (!std::isfinite(*v)) return r.error("coordinate is not finite");
-          nodes(c, i) = *v;
+          coords.push_back(*v);
         }
     } else if (key == "CELLS") {
       auto n = ts.number<long>("the number of cells");
       if (!n) return n.take_error();
       auto size = ts.number<long>("the cell list size");
       if (!size) return size.take_error();
-      cells.resize(*n);
+      cells.clear();
+      cells.reserve(r.plausible_count(*n, 2 * kMinNumberBytes));
       for (long c = 0; c < *n; ++c) {
         auto k = ts.number<long>("a cell's point count");
         if (!k) return k.take_error();
         if (*k < 1 || *k > 1000) return r.error("implausible cell point count " + std::to_string(*k));
-        cells[c].resize(*k);
+        std::vector<long>& cell = cells.emplace_back();
         for (long j = 0; j < *k; ++j) {
           auto id = ts.number<long>("a point index");
           if (!id) return id.take_error();
-          cells[c][j] = *id;
+          cell.push_back(*id);
         }
       }
     } else if (key == "CELL_TYPES") {
@@ -104,6 +106,7 @@ Result<TetMesh> read_vtk(const std::string& path) {
       return r.error("unexpected '" + std::string(key) + "'");
     }
   }
+  const Matrix3X nodes = Eigen::Map<const Matrix3X>(coords.data(), 3, static_cast<Eigen::Index>(coords.size() / 3));
   if (nodes.cols() == 0) return Error{"no POINTS section", path};
   if (cells.empty()) return Error{"no CELLS section", path};
   if (types.size() != cells.size()) return Error{"no CELL_TYPES section", path};
@@ -120,9 +123,22 @@ Result<TetMesh> read_vtk(const std::string& path) {
     tets.push_back(t);
   }
   if (tets.empty()) return Error{"the file has no tetrahedra (cell type 10)", path};
-  auto mesh = make_tet_mesh(std::move(nodes), std::move(tets));
+  auto mesh = make_tet_mesh(nodes, std::move(tets));
   if (!mesh) return mesh.take_error().in_file(path);
   return mesh;
+}
+
+}  // namespace
+
+Result<TetMesh> read_vtk(const std::string& path) {
+  auto reader = LineReader::open(path);
+  if (!reader) return reader.take_error();
+  return read_vtk(*reader);
+}
+
+Result<TetMesh> parse_vtk(std::string text, const std::string& name) {
+  LineReader r = LineReader::from_string(std::move(text), name);
+  return read_vtk(r);
 }
 
 Status write_vtk(const TetMesh& mesh, const std::string& path, const VecX* x) {

@@ -6,6 +6,7 @@
 
 #include <string>
 
+#include "toonfem/io/atomic_file.hpp"
 #include "toonfem/math/result.hpp"
 #include "toonfem/mesh/surface_mesh.hpp"
 #include "toonfem/mesh/tet_mesh.hpp"
@@ -21,6 +22,8 @@ Result<TetMesh> read_tetgen(const std::string& path);
 Status write_tetgen(const TetMesh& mesh, const std::string& path);
 /// Writes only a .node file of positions x (3N), 0-based.
 Status write_tetgen_nodes(const std::string& path, const VecX& x);
+/// The text of that .node file (for writing it as part of a set of files).
+std::string tetgen_nodes_text(const VecX& x);
 
 Result<TetMesh> read_msh(const std::string& path);
 Status write_msh(const TetMesh& mesh, const std::string& path, MshVersion version = MshVersion::v41);
@@ -37,10 +40,18 @@ Status write_tet_mesh(const TetMesh& mesh, const std::string& path);
 /// Any surface format assimp reads; all meshes of the file are merged, transforms applied,
 /// coincident vertices joined.
 Result<SurfaceMesh> read_surface(const std::string& path);
+/// The readers on text already in memory (name is used in messages); tests and fuzzers call these.
+Result<TetMesh> parse_tetgen(std::string node_text, std::string ele_text, const std::string& base);
+Result<TetMesh> parse_msh(std::string text, const std::string& name);
+Result<TetMesh> parse_vtk(std::string text, const std::string& name);
+/// hint: the format's extension without the dot ("obj", "ply", "stl", "off", "gltf", …).
+Result<SurfaceMesh> parse_surface(const std::string& bytes, const std::string& hint, const std::string& name);
+
+/// An input file that can be read: it exists and is a regular file (a folder is reported as
+/// "is a directory"; devices and pipes, which may never end, are refused).
+Status check_input_file(const std::string& path);
+
 /// Wavefront OBJ of a surface (used for exports and tests).
 Status write_obj(const SurfaceMesh& surface, const std::string& path);
-
-/// Writes text to path through a temporary file and a rename; creates parent directories.
-Status write_file_atomic(const std::string& path, const std::string& contents);
 
 }  // namespace toonfem::io
