@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "toonfem/io/interrupt.hpp"
 #include "toonfem/io/mesh_io.hpp"
 
 namespace toonfem {
@@ -26,6 +27,7 @@ std::string stats_json(const RunSummary& s) {
   j["status"] = s.status;
   if (!s.message.empty()) j["message"] = s.message;
   j["steps"] = s.steps;
+  j["frames"] = s.frames;
   j["time_step"] = s.time_step;
   j["wall_time_s"] = s.wall_time_s;
   j["profile_ms"] = {{"external", p.external_ms}, {"control", p.control_ms},   {"rotations", p.rotations_ms},
@@ -53,17 +55,24 @@ std::string stats_json(const RunSummary& s) {
 Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const Tetrahedralizer& tetrahedralize) {
   Scene scene = scene_in;
   if (opt.duration) {
-    if (!(*opt.duration > 0)) return Error{"duration must be positive", "", 0, "--duration"};
+    if (auto s = validate_duration(*opt.duration, scene.world.time_step, "--duration"); !s) return s.take_error();
     scene.duration = *opt.duration;
   }
   if (opt.solver)
     for (BodySpec& b : scene.bodies) b.solver.kind = *opt.solver;
+  RunSummary summary;
+  summary.out_dir = opt.out_dir.empty() ? (std::filesystem::path("out") / scene.name).string() : opt.out_dir;
+  // Locked before the world is built: a second run on the folder is refused before it meshes.
+  std::unique_ptr<io::OutputFolder> own_folder;
+  if (!opt.folder) {
+    auto f = io::OutputFolder::open(summary.out_dir, scene.name);
+    if (!f) return f.take_error();
+    own_folder = std::move(*f);
+  }
   auto built = build_world(scene, tetrahedralize, make_thread_pool_executor(opt.threads));
   if (!built) return built.take_error().in_file(scene.source);
   World& world = **built;
 
-  RunSummary summary;
-  summary.out_dir = opt.out_dir.empty() ? (std::filesystem::path("out") / scene.name).string() : opt.out_dir;
   summary.time_step = scene.world.time_step;
   const long total_steps = std::max<long>(1, std::lround(scene.duration / scene.world.time_step));
   const Index nb = world.num_bodies();
@@ -102,6 +111,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   const auto start = std::chrono::steady_clock::now();
   StepProfile sum;
   for (long step = 0; step < total_steps; ++step) {
+    if (io::interrupted()) return io::interrupted_error();
     const StepStatus status = world.step();
     if (frames_wanted && frame_due())
       if (auto s = output_frame(); !s) return s.take_error();
@@ -132,6 +142,8 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   summary.mean_iterations = double(sum.iterations) / std::max<long>(1, summary.steps);
 
   namespace fs = std::filesystem;
+  const fs::path dir(summary.out_dir);
+  std::vector<io::FileContents> files;  // traces and final nodes: written as one set
   for (Index b = 0; b < nb; ++b) {
     const Body& body = world.body(b);
     BodyRunStats& st = summary.bodies[b];
@@ -140,14 +152,17 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     st.max_penetration = world.penetration(b);
     st.aabb_min = body.bounds().min();
     st.aabb_max = body.bounds().max();
-    const fs::path dir(summary.out_dir);
-    if (auto s = io::write_file_atomic((dir / "trace" / (st.name + ".csv")).string(), traces[b].str()); !s) return s.take_error();
-    if (auto s = io::write_tetgen_nodes((dir / "final" / (st.name + ".node")).string(), body.x); !s) return s.take_error();
+    files.push_back({(dir / "trace" / (st.name + ".csv")).string(), traces[b].str()});
+    files.push_back({(dir / "final" / (st.name + ".node")).string(), io::tetgen_nodes_text(body.x)});
   }
+  if (auto s = io::write_files_atomic(files); !s) return s.take_error();
   if (exporter)
     if (auto s = exporter->finish(); !s) return s.take_error();
-  if (auto s = io::write_file_atomic((fs::path(summary.out_dir) / "stats.json").string(), stats_json(summary)); !s)
-    return s.take_error();
+  if (opt.on_finish)
+    if (auto s = opt.on_finish(world); !s) return s.take_error();
+  // Last, and only for a run that was not stopped: its presence says every output is complete.
+  if (io::interrupted()) return io::interrupted_error();
+  if (auto s = io::write_file_atomic((dir / "stats.json").string(), stats_json(summary)); !s) return s.take_error();
   return summary;
 }
 

@@ -2,8 +2,10 @@
 // so unknown keys are reported by name, and every value error names its key path.
 #include "toonfem/scene/scene.hpp"
 
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -17,6 +19,20 @@ namespace toonfem {
 namespace {
 
 using json = nlohmann::json;
+
+/// A number as a message shows it: 1e+05, 0.25.
+std::string figure(Real v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+/// Coordinates read from a mesh file obey the scene's bound too (a file is as easy to mistype).
+Status within_coordinate_bound(const Matrix3X& points, const std::string& file) {
+  if (points.size() > 0 && !(points.cwiseAbs().maxCoeff() <= kMaxCoordinate))
+    return Error{"a coordinate is beyond ±" + figure(kMaxCoordinate) + " m (got " + figure(points.cwiseAbs().maxCoeff()) + ")", file};
+  return Ok{};
+}
 
 class ObjectReader {
  public:
@@ -36,19 +52,27 @@ class ObjectReader {
     return Error{reason, "", 0, key.empty() ? path_ : path(key)};
   }
 
-  Status number(const std::string& key, Real& out) {
+  /// A number within [lo, hi] (every scene number is at most kMaxSceneNumber in size).
+  Status number(const std::string& key, Real& out, Real lo = -kMaxSceneNumber, Real hi = kMaxSceneNumber) {
     if (!has(key)) return Ok{};
     const json& v = raw(key);
     if (!v.is_number()) return err(key, "must be a number");
-    out = v.get<Real>();
-    if (!std::isfinite(out)) return err(key, "must be finite");
+    const Real x = v.get<Real>();
+    if (!std::isfinite(x)) return err(key, "must be finite");
+    if (!(x >= lo && x <= hi)) return err(key, "must be between " + figure(lo) + " and " + figure(hi) + " (got " + figure(x) + ")");
+    out = x;
     return Ok{};
   }
-  Status integer(const std::string& key, Index& out) {
+  /// A whole number within [lo, hi] (by default, what an Index holds).
+  Status integer(const std::string& key, Index& out, long lo = std::numeric_limits<Index>::min(),
+                 long hi = std::numeric_limits<Index>::max()) {
     if (!has(key)) return Ok{};
     const json& v = raw(key);
     if (!v.is_number_integer()) return err(key, "must be a whole number");
-    out = v.get<Index>();
+    const bool fits = v.is_number_unsigned() ? v.get<std::uint64_t>() <= static_cast<std::uint64_t>(hi)
+                                             : v.get<std::int64_t>() >= lo && v.get<std::int64_t>() <= hi;
+    if (!fits) return err(key, "must be a whole number between " + std::to_string(lo) + " and " + std::to_string(hi));
+    out = static_cast<Index>(v.get<std::int64_t>());
     return Ok{};
   }
   Status boolean(const std::string& key, bool& out) {
@@ -65,15 +89,27 @@ class ObjectReader {
     out = v.get<std::string>();
     return Ok{};
   }
-  Status vec3(const std::string& key, Vec3& out) {
+  /// Three numbers, each at most max_abs in size.
+  Status vec3(const std::string& key, Vec3& out, Real max_abs = kMaxSceneNumber) {
     if (!has(key)) return Ok{};
     const json& v = raw(key);
     if (!v.is_array() || v.size() != 3) return err(key, "must be an array of three numbers");
+    Vec3 x;
     for (int i = 0; i < 3; ++i) {
       if (!v[i].is_number()) return err(key, "must be an array of three numbers");
-      out[i] = v[i].get<Real>();
+      x[i] = v[i].get<Real>();
     }
-    if (!out.allFinite()) return err(key, "must be finite");
+    if (!x.allFinite()) return err(key, "must be finite");
+    if (!(x.cwiseAbs().maxCoeff() <= max_abs))
+      return err(key, "each coordinate must be within ±" + figure(max_abs) + " (got " + figure(x.cwiseAbs().maxCoeff()) + ")");
+    out = x;
+    return Ok{};
+  }
+  /// A vector of length at most max_norm (a speed, an acceleration).
+  Status bounded_vec3(const std::string& key, Vec3& out, Real max_norm, const char* unit) {
+    if (auto s = vec3(key, out, std::numeric_limits<Real>::infinity()); !s) return s;
+    if (!(out.stableNorm() <= max_norm))
+      return err(key, "must be at most " + figure(max_norm) + " " + unit + " long (got " + figure(out.stableNorm()) + ")");
     return Ok{};
   }
   Status strings(const std::string& key, std::vector<std::string>& out) {
@@ -109,19 +145,22 @@ class ObjectReader {
     if (auto _s = (expr); !_s) return _s.take_error(); \
   } while (0)
 
-Status positive(const ObjectReader& r, const std::string& key, Real v) {
-  if (!(v > 0)) return r.err(key, "must be positive (got " + std::to_string(v) + ")");
+/// A length (radius, box side) or a scale factor: within [kMinSize, kMaxSize].
+Status size(ObjectReader& r, const std::string& key, Real& out) { return r.number(key, out, kMinSize, kMaxSize); }
+Status size3(ObjectReader& r, const std::string& key, Vec3& out) {
+  if (auto s = r.vec3(key, out, kMaxSize); !s) return s;
+  if (!(out.minCoeff() >= kMinSize)) return r.err(key, "must be at least " + figure(kMinSize) + " m in every direction");
   return Ok{};
 }
 
 Result<Material> parse_material(ObjectReader r) {
   TRY(r.check_object());
   Material m;
-  TRY(r.number("young_modulus", m.young_modulus));
+  TRY(r.number("young_modulus", m.young_modulus, -kMaxYoungModulus, kMaxYoungModulus));
   TRY(r.number("poisson_ratio", m.poisson_ratio));
-  TRY(r.number("density", m.density));
-  TRY(r.number("mass_damping", m.mass_damping));
-  TRY(r.number("stiffness_damping", m.stiffness_damping));
+  TRY(r.number("density", m.density, -kMaxDensity, kMaxDensity));
+  TRY(r.number("mass_damping", m.mass_damping, -kMaxDamping, kMaxDamping));
+  TRY(r.number("stiffness_damping", m.stiffness_damping, -kMaxDamping, kMaxDamping));
   TRY(r.finish());
   if (auto s = validate(m); !s) return r.err(s.error().field, s.error().reason);
   return m;
@@ -160,11 +199,9 @@ Result<PrimitiveSpec> parse_primitive(ObjectReader r) {
   if (p.tets < 1 || p.tets > kMaxPrimitiveTets)
     return r.err("tets", "must be between 1 and " + std::to_string(kMaxPrimitiveTets));
   if (p.shape == "sphere") {
-    TRY(r.number("radius", p.radius));
-    TRY(positive(r, "radius", p.radius));
+    TRY(size(r, "radius", p.radius));
   } else if (p.shape == "box") {
-    TRY(r.vec3("size", p.size));
-    if (!(p.size.minCoeff() > 0)) return r.err("size", "must be positive in every direction");
+    TRY(size3(r, "size", p.size));
   } else {
     return r.err("shape", "unknown primitive '" + p.shape + "' (expected sphere or box)");
   }
@@ -196,8 +233,7 @@ Result<BodySpec> parse_body(ObjectReader r, const std::string& base_dir) {
   BodySpec b;
   TRY(r.require("name"));
   TRY(r.string("name", b.name));
-  if (b.name.empty() || b.name.find_first_of("/\\") != std::string::npos || b.name == "." || b.name == "..")
-    return r.err("name", "must be a non-empty name usable as a file name");
+  if (auto s = validate_name(b.name); !s) return r.err("name", s.error().reason);
   if (r.has("mesh") == r.has("primitive")) return r.err("", "needs exactly one of 'mesh' and 'primitive'");
   if (r.has("mesh")) {
     TRY(r.string("mesh", b.mesh));
@@ -214,12 +250,11 @@ Result<BodySpec> parse_body(ObjectReader r, const std::string& base_dir) {
     TRY(r.string("surface", b.surface));
     b.surface = (std::filesystem::path(base_dir) / b.surface).lexically_normal().string();
   }
-  TRY(r.vec3("position", b.position));
+  TRY(r.vec3("position", b.position, kMaxCoordinate));
   TRY(r.vec3("rotation_deg", b.rotation_deg));
-  TRY(r.number("scale", b.scale));
-  TRY(positive(r, "scale", b.scale));
-  TRY(r.vec3("velocity", b.velocity));
-  TRY(r.vec3("angular_velocity", b.angular_velocity));
+  TRY(size(r, "scale", b.scale));
+  TRY(r.bounded_vec3("velocity", b.velocity, kMaxSpeed, "m/s"));
+  TRY(r.bounded_vec3("angular_velocity", b.angular_velocity, kMaxAngularSpeed, "rad/s"));
   if (r.has("material")) {
     auto m = parse_material(ObjectReader(r.raw("material"), r.path("material")));
     if (!m) return m.take_error();
@@ -237,8 +272,8 @@ Result<BodySpec> parse_body(ObjectReader r, const std::string& base_dir) {
     FixedBox fb;
     TRY(box.require("min"));
     TRY(box.require("max"));
-    TRY(box.vec3("min", fb.min));
-    TRY(box.vec3("max", fb.max));
+    TRY(box.vec3("min", fb.min, kMaxCoordinate));
+    TRY(box.vec3("max", fb.max, kMaxCoordinate));
     TRY(box.finish());
     TRY(f.finish());
     if ((fb.max - fb.min).minCoeff() < 0) return box.err("max", "must be ≥ min in every direction");
@@ -263,8 +298,8 @@ Status parse_rotation(ObjectReader& r, const std::string& key, Mat3& out) {
 
 Status parse_motion(ObjectReader r, Motion& m) {
   TRY(r.check_object());
-  TRY(r.vec3("velocity", m.velocity));
-  TRY(r.vec3("angular_velocity", m.angular_velocity));
+  TRY(r.bounded_vec3("velocity", m.velocity, kMaxSpeed, "m/s"));
+  TRY(r.bounded_vec3("angular_velocity", m.angular_velocity, kMaxAngularSpeed, "rad/s"));
   if (r.has("keyframes")) {
     if (r.has("velocity") || r.has("angular_velocity"))
       return r.err("keyframes", "cannot be combined with velocity or angular_velocity");
@@ -277,7 +312,7 @@ Status parse_motion(ObjectReader r, Motion& m) {
       TRY(f.require("t"));
       TRY(f.number("t", key.t));
       TRY(f.require("position"));
-      TRY(f.vec3("position", key.position));
+      TRY(f.vec3("position", key.position, kMaxCoordinate));
       TRY(parse_rotation(f, "rotation_deg", key.rotation));
       TRY(f.finish());
       if (!m.keyframes.empty() && !(key.t > m.keyframes.back().t)) return f.err("t", "keyframe times must increase");
@@ -294,6 +329,7 @@ Result<ObstacleSpec> parse_obstacle(ObjectReader r, const std::string& base_dir)
   std::string type;
   TRY(r.require("name"));
   TRY(r.string("name", o.name));
+  if (auto s = validate_name(o.name); !s) return r.err("name", s.error().reason);
   TRY(r.require("type"));
   TRY(r.string("type", type));
   const auto need = [&](std::initializer_list<const char*> keys) -> Status {
@@ -303,45 +339,42 @@ Result<ObstacleSpec> parse_obstacle(ObjectReader r, const std::string& base_dir)
   if (type == "plane") {
     PlaneShape p;
     TRY(r.vec3("normal", p.normal));
-    TRY(r.number("offset", p.offset));
+    TRY(r.number("offset", p.offset, -kMaxCoordinate, kMaxCoordinate));
     if (!(p.normal.norm() > 1e-9)) return r.err("normal", "must be a non-zero vector");
     p.normal.normalize();
     o.shape = p;
   } else if (type == "box") {
     TRY(need({"size"}));
-    Vec3 size;
-    TRY(r.vec3("center", o.pose.position));
-    TRY(r.vec3("size", size));
+    Vec3 extent;
+    TRY(r.vec3("center", o.pose.position, kMaxCoordinate));
+    TRY(size3(r, "size", extent));
     TRY(parse_rotation(r, "rotation_deg", o.pose.rotation));
-    if (!(size.minCoeff() > 0)) return r.err("size", "must be positive in every direction");
-    o.shape = BoxShape{size / 2};
+    o.shape = BoxShape{extent / 2};
   } else if (type == "sphere") {
     TRY(need({"radius"}));
     SphereShape sp;
-    TRY(r.vec3("center", o.pose.position));
-    TRY(r.number("radius", sp.radius));
-    TRY(positive(r, "radius", sp.radius));
+    TRY(r.vec3("center", o.pose.position, kMaxCoordinate));
+    TRY(size(r, "radius", sp.radius));
     o.shape = sp;
   } else if (type == "capsule") {
     TRY(need({"a", "b", "radius"}));
     CapsuleShape c;
-    TRY(r.vec3("a", c.a));
-    TRY(r.vec3("b", c.b));
-    TRY(r.number("radius", c.radius));
-    TRY(positive(r, "radius", c.radius));
+    TRY(r.vec3("a", c.a, kMaxCoordinate));
+    TRY(r.vec3("b", c.b, kMaxCoordinate));
+    TRY(size(r, "radius", c.radius));
     o.shape = c;
   } else if (type == "mesh") {
     TRY(need({"path"}));
     std::string path;
     Real scale = 1;
     TRY(r.string("path", path));
-    TRY(r.vec3("position", o.pose.position));
+    TRY(r.vec3("position", o.pose.position, kMaxCoordinate));
     TRY(parse_rotation(r, "rotation_deg", o.pose.rotation));
-    TRY(r.number("scale", scale));
-    TRY(positive(r, "scale", scale));
+    TRY(size(r, "scale", scale));
     const std::string resolved = (std::filesystem::path(base_dir) / path).string();
     auto surface = io::read_surface(resolved);
     if (!surface) return surface.take_error().at_field(r.path("path"));
+    if (auto s = within_coordinate_bound(scale * surface->vertices, resolved); !s) return s.take_error().at_field(r.path("path"));
     auto shape = TriangleMeshShape::create(scale * surface->vertices, surface->triangles);
     if (!shape) return shape.take_error().in_file(resolved);
     o.shape = *shape;
@@ -395,8 +428,8 @@ Status parse_sphere_tree(ObjectReader r, SphereTreeSettings& t) {
 
 Status parse_camera(ObjectReader r, CameraSpec& c) {
   TRY(r.check_object());
-  TRY(r.vec3("position", c.position));
-  TRY(r.vec3("target", c.target));
+  TRY(r.vec3("position", c.position, kMaxCoordinate));
+  TRY(r.vec3("target", c.target, kMaxCoordinate));
   TRY(r.number("fov_deg", c.fov_deg));
   TRY(r.finish());
   if (!(c.fov_deg > 1 && c.fov_deg < 179)) return r.err("fov_deg", "must be between 1 and 179 degrees");
@@ -432,18 +465,131 @@ int line_of_byte(const std::string& text, std::size_t byte) {
   return line;
 }
 
+/// nlohmann's SAX-to-DOM builder, plus the key path of the value being read, so that a parse
+/// error — a syntax error, or a number too large for a double (1e400), which nlohmann reports
+/// as out_of_range — names the line and the key instead of escaping as an exception.
+class KeyPathParser {
+ public:
+  explicit KeyPathParser(json& root) : dom_(root, false) {}
+
+  bool null() { return value(dom_.null()); }
+  bool boolean(bool v) { return value(dom_.boolean(v)); }
+  bool number_integer(json::number_integer_t v) { return value(dom_.number_integer(v)); }
+  bool number_unsigned(json::number_unsigned_t v) { return value(dom_.number_unsigned(v)); }
+  bool number_float(json::number_float_t v, const json::string_t& s) { return value(dom_.number_float(v, s)); }
+  bool string(json::string_t& v) { return value(dom_.string(v)); }
+  bool binary(json::binary_t& v) { return value(dom_.binary(v)); }
+  bool start_object(std::size_t n) {
+    path_.push_back({false, {}, 0});
+    return dom_.start_object(n);
+  }
+  bool key(json::string_t& k) {
+    path_.back().key = k;
+    return dom_.key(k);
+  }
+  bool end_object() {
+    path_.pop_back();
+    return value(dom_.end_object());
+  }
+  bool start_array(std::size_t n) {
+    path_.push_back({true, {}, 0});
+    return dom_.start_array(n);
+  }
+  bool end_array() {
+    path_.pop_back();
+    return value(dom_.end_array());
+  }
+  bool parse_error(std::size_t position, const std::string& /*last_token*/, const nlohmann::detail::exception& e) {
+    error_position_ = position;
+    error_id_ = e.id;
+    error_text_ = e.what();
+    return false;
+  }
+
+  std::size_t error_position() const { return error_position_; }
+  int error_id() const { return error_id_; }
+  /// nlohmann's words without its "[json.exception.…] parse error at line L, column C: " prefix.
+  std::string error_text() const {
+    std::string t = error_text_;
+    if (const auto b = t.find("] "); b != std::string::npos) t = t.substr(b + 2);
+    if (t.rfind("parse error", 0) == 0)
+      if (const auto c = t.find(": "); c != std::string::npos) t = t.substr(c + 2);
+    return excerpt(t, 160);
+  }
+  /// "bodies[0].position[1]": where the parser was when it stopped.
+  std::string key_path() const {
+    std::string p;
+    for (const Frame& f : path_) {
+      if (f.array) p += "[" + std::to_string(f.index) + "]";
+      else if (!f.key.empty()) p += (p.empty() ? "" : ".") + excerpt(f.key);
+      else break;  // between keys: the object is the place
+    }
+    return p;
+  }
+
+ private:
+  struct Frame {
+    bool array;
+    std::string key;
+    std::size_t index;
+  };
+  /// A value is complete: an array moves to its next index, an object forgets the key.
+  bool value(bool ok) {
+    if (!path_.empty()) path_.back().array ? void(++path_.back().index) : path_.back().key.clear();
+    return ok;
+  }
+  nlohmann::detail::json_sax_dom_parser<json> dom_;
+  std::vector<Frame> path_;
+  std::size_t error_position_ = 0;
+  int error_id_ = 0;
+  std::string error_text_;
+};
+
+Result<json> parse_json(const std::string& text, const std::string& name) {
+  json j;
+  KeyPathParser parser(j);
+  if (json::sax_parse(text, &parser)) return j;
+  const int line = line_of_byte(text, parser.error_position());
+  if (parser.error_id() == 406)  // out_of_range.406: a number beyond what a double holds
+    return Error{"number out of range (a double holds at most ±1.8e308): " + parser.error_text(), name, line,
+                 parser.key_path()};
+  const std::size_t line_start = text.rfind('\n', parser.error_position() > 0 ? parser.error_position() - 1 : 0);
+  const std::size_t column = parser.error_position() - (line_start == std::string::npos ? 0 : line_start + 1);
+  return Error{"invalid JSON at column " + std::to_string(column) + ": " + parser.error_text(), name, line, parser.key_path()};
+}
+
 }  // namespace
 
+std::string excerpt(std::string_view text, std::size_t max) {
+  std::string out;
+  for (std::size_t i = 0; i < std::min(text.size(), max); ++i)
+    out += static_cast<unsigned char>(text[i]) < 0x20 || text[i] == 0x7f ? '?' : text[i];
+  if (text.size() > max) out += "… (" + std::to_string(text.size()) + " characters)";
+  return out;
+}
+
+Status validate_name(const std::string& name) {
+  const auto safe = [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.'; };
+  const bool ok = !name.empty() && name.size() <= kMaxNameLength && name[0] != '.' && std::all_of(name.begin(), name.end(), safe);
+  if (ok) return Ok{};
+  return Error{"must be 1 to " + std::to_string(kMaxNameLength) +
+               " letters, digits, '_', '-' or '.', not starting with '.' (it names files and folders); got '" +
+               excerpt(name) + "'"};
+}
+
+Status validate_duration(Real duration, Real time_step, const std::string& field) {
+  if (!std::isfinite(duration) || !(duration > 0))
+    return Error{"must be a positive, finite number of seconds (got " + figure(duration) + ")", "", 0, field};
+  if (!(duration / time_step <= static_cast<Real>(kMaxSteps)))
+    return Error{"needs more than " + std::to_string(kMaxSteps) + " steps of " + figure(time_step) + " s (got " +
+                 figure(duration) + " s)", "", 0, field};
+  return Ok{};
+}
+
 Result<Scene> parse_scene(const std::string& text, const std::string& name, const std::string& base_dir) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    std::string what = e.what();
-    const auto colon = what.rfind(": ");
-    return Error{"invalid JSON: " + (colon != std::string::npos ? what.substr(colon + 2) : what), name,
-                 line_of_byte(text, e.byte)};
-  }
+  auto parsed = parse_json(text, name);
+  if (!parsed) return parsed.take_error();
+  const json& j = *parsed;
   const auto in_file = [&](Error e) { return std::move(e).in_file(name); };
   ObjectReader r(j, "");
   if (auto s = r.check_object(); !s) return in_file(Error{"a scene must be a JSON object"});
@@ -451,15 +597,14 @@ Result<Scene> parse_scene(const std::string& text, const std::string& name, cons
   scene.source = name;
   scene.name = std::filesystem::path(name).stem().string();
   if (auto s = r.string("name", scene.name); !s) return in_file(s.take_error());
-  if (scene.name.empty() || scene.name.find_first_of("/\\") != std::string::npos)
-    return in_file(r.err("name", "must be a non-empty name usable as a folder name"));
+  if (auto s = validate_name(scene.name); !s)
+    return in_file(r.err("name", s.error().reason + (r.has("name") ? "" : " (from the file name: give the scene a \"name\")")));
   if (auto s = r.number("duration", scene.duration); !s) return in_file(s.take_error());
-  if (!(scene.duration > 0)) return in_file(r.err("duration", "must be a positive number of seconds"));
   if (auto s = r.number("time_step", scene.world.time_step); !s) return in_file(s.take_error());
   if (!(scene.world.time_step > 0 && scene.world.time_step <= 1))
     return in_file(r.err("time_step", "must be in (0, 1] seconds"));
-  if (scene.duration / scene.world.time_step > 1e8) return in_file(r.err("duration", "needs more than 10⁸ steps"));
-  if (auto s = r.vec3("gravity", scene.world.gravity); !s) return in_file(s.take_error());
+  if (auto s = validate_duration(scene.duration, scene.world.time_step); !s) return in_file(s.take_error());
+  if (auto s = r.bounded_vec3("gravity", scene.world.gravity, kMaxAcceleration, "m/s²"); !s) return in_file(s.take_error());
   if (r.has("body_contact"))
     if (auto s = parse_body_contact(ObjectReader(r.raw("body_contact"), "body_contact"), scene.world.body_contact); !s)
       return in_file(s.take_error());
@@ -503,6 +648,7 @@ Result<Scene> parse_scene(const std::string& text, const std::string& name, cons
 }
 
 Result<Scene> load_scene(const std::string& path) {
+  if (auto s = io::check_input_file(path); !s) return s.take_error();
   std::ifstream in(path, std::ios::binary);
   if (!in) return Error{"cannot open scene file", path};
   std::ostringstream s;
@@ -520,10 +666,12 @@ Result<TetMesh> body_mesh(const BodySpec& spec, const Tetrahedralizer& tetrahedr
   if (io::is_tet_mesh_path(spec.mesh)) {
     auto mesh = io::read_tet_mesh(spec.mesh);
     if (!mesh) return mesh;
+    if (auto s = within_coordinate_bound(mesh->nodes, spec.mesh); !s) return s.take_error();
     return remove_unreferenced_nodes(*mesh);
   }
   auto surface = io::read_surface(spec.mesh);
   if (!surface) return surface.take_error();
+  if (auto s = within_coordinate_bound(surface->vertices, spec.mesh); !s) return s.take_error();
   if (!tetrahedralize)
     return Error{"a surface mesh needs tetrahedralising, and this program has no tetrahedraliser; "
                  "convert it with 'toonfem mesh' first", spec.mesh};

@@ -1,11 +1,13 @@
 // Headless runs of a scene: step it for its duration and write the outputs of DESIGN §10
-// (stats.json, trace/<body>.csv, final/<body>.node), each file written atomically.
+// (stats.json, trace/<body>.csv, final/<body>.node), each file written atomically, into an output
+// folder opened as a transaction (io::OutputFolder: locked, swept, stats.json written last).
 #pragma once
 
 #include <functional>
 #include <optional>
 #include <string>
 
+#include "toonfem/io/output_folder.hpp"
 #include "toonfem/scene/scene.hpp"
 
 namespace toonfem {
@@ -23,6 +25,13 @@ struct RunOptions {
   std::function<Status(const World&, long frame)> on_frame;
   /// Writes the exports the scene asks for (output.export) at every output frame.
   bool exports = true;
+  /// Called once after the last step, when traces, final nodes and exports are written and before
+  /// stats.json: the renderer closes the video and draws the time-lapse still here, so stats.json
+  /// is the last file of a run. An error stops the run (no stats.json) and is returned.
+  std::function<Status(const World&)> on_finish;
+  /// The output folder, when the caller opened (and so locked) out_dir before the run, as
+  /// `toonfem run` does to create its video there; otherwise run_scene opens it.
+  const io::OutputFolder* folder = nullptr;
 };
 
 struct BodyRunStats {
@@ -49,8 +58,10 @@ struct RunSummary {
   bool failed() const { return status != "ok"; }
 };
 
-/// Runs the scene and writes its outputs. Errors are input errors (meshes, output folder);
-/// a simulation failure is a RunSummary with status "failed" (outputs are still written).
+/// Runs the scene and writes its outputs. Errors are input errors (meshes, output folder, a write
+/// that failed with the OS's reason) or io::interrupted_error() after SIGINT/SIGTERM (nothing
+/// claimed complete: no stats.json); a simulation failure is a RunSummary with status "failed"
+/// (outputs are still written).
 Result<RunSummary> run_scene(const Scene& scene, const RunOptions& options, const Tetrahedralizer& tetrahedralize = {});
 
 }  // namespace toonfem

@@ -7,6 +7,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "toonfem/collide/ground_plane.hpp"
@@ -77,6 +78,31 @@ struct Scene {
   CameraSpec camera;
   OutputSpec output;
 };
+
+/// Sanity bounds on scene values (docs/scene-format.md, "Limits"): a typo such as 1e300 is an
+/// error naming the key before anything runs, instead of a run whose state overflows.
+inline constexpr Real kMaxSceneNumber = 1e15;    ///< |any number| in a scene
+inline constexpr Real kMaxCoordinate = 1e5;      ///< m: each coordinate of positions, centres, ends, targets, boxes
+inline constexpr Real kMaxSpeed = 1e4;           ///< m/s: |velocity| of a body or a moving obstacle
+inline constexpr Real kMaxAngularSpeed = 1e4;    ///< rad/s
+inline constexpr Real kMaxAcceleration = 1e4;    ///< m/s²: |gravity|
+inline constexpr Real kMinSize = 1e-6, kMaxSize = 1e4;  ///< m: radii and box sizes; also the range of `scale`
+inline constexpr Real kMaxYoungModulus = 1e13;   ///< Pa (diamond: 1.2e12)
+inline constexpr Real kMaxDensity = 1e5;         ///< kg/m³ (osmium: 2.3e4)
+inline constexpr Real kMaxDamping = 1e4;         ///< 1/s (mass) and s (stiffness)
+inline constexpr long kMaxSteps = 100'000'000;   ///< duration / time_step
+inline constexpr std::size_t kMaxNameLength = 64;
+
+/// Names of the scene, bodies and obstacles become file and folder names: 1 to 64 characters
+/// of letters, digits, '_', '-' and '.', not starting with '.' (so no ".", "..", hidden files or
+/// path separators). The error quotes at most a short excerpt of the name.
+Status validate_name(const std::string& name);
+/// The run's length: positive, finite and at most kMaxSteps steps of time_step. `field` names
+/// where it came from ("duration", or "--duration" for the command line's override).
+Status validate_duration(Real duration, Real time_step, const std::string& field = "duration");
+/// A short, printable excerpt of user text for messages: at most `max` characters, control
+/// characters replaced, with the full length said when it was cut.
+std::string excerpt(std::string_view text, std::size_t max = 40);
 
 /// Parses and validates a scene file.
 Result<Scene> load_scene(const std::string& path);
