@@ -5,10 +5,13 @@
 
 #include <poll.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstdio>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -196,12 +199,54 @@ Result<TetMesh> deserialise(const std::string& in, TetrahedralizeReport* report)
   return make_tet_mesh(std::move(X), std::move(t));
 }
 
+/// The child: dies with the parent, meshes, writes its answer on the pipe and exits.
+[[noreturn]] void run_child(const SurfaceMesh& input, const TetrahedralizeOptions& opt, int out, pid_t parent) {
+  ::setpgid(0, 0);  // a group of its own: a Ctrl-C reaches the parent, which stops the group
+  ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+  if (::getppid() != parent) ::_exit(1);  // the parent died before prctl took effect
+  TetrahedralizeReport rep;
+  Result<TetMesh> mesh = Error{"gmsh failed"};
+  try {
+    mesh = mesh_to_target(input, opt, &rep);
+  } catch (...) {
+    mesh = Error{"gmsh failed with an exception"};
+  }
+  const std::string bytes = serialise(mesh, rep);
+  std::size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::write(out, bytes.data() + done, bytes.size() - done);
+    if (n <= 0) break;
+    done += static_cast<std::size_t>(n);
+  }
+  ::_exit(0);
+}
+
+enum class ChildEnd { finished, timed_out, cancelled };
+
+/// Reads the child's answer until it closes the pipe, the time is up or the caller cancels.
+ChildEnd read_child(int in, const TetrahedralizeOptions& opt, std::string& bytes) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(opt.timeout_s);
+  for (;;) {
+    if (opt.cancelled && opt.cancelled()) return ChildEnd::cancelled;
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now()).count();
+    if (left <= 0) return ChildEnd::timed_out;
+    pollfd p{in, POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(std::min<long long>(left, 200))) <= 0) continue;  // timeout or EINTR
+    char buf[65536];
+    const ssize_t n = ::read(in, buf, sizeof buf);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return ChildEnd::finished;  // EOF: the child is done
+    bytes.append(buf, static_cast<std::size_t>(n));
+  }
+}
+
 }  // namespace
 
 Result<TetMesh> tetrahedralize_surface(const SurfaceMesh& s, const TetrahedralizeOptions& opt,
                                        TetrahedralizeReport* report) {
   if (s.triangles.empty()) return Error{"the surface has no triangles"};
   if (opt.target_tets < 4) return Error{"target tet count must be at least 4", "", 0, "tets"};
+  if (!(opt.timeout_s > 0 && opt.timeout_s <= 86400)) return Error{"the time limit must be in (0, 86400] s", "", 0, "timeout"};
   if (const Index open = open_edge_count(s); open > 0)
     return Error{"the surface is not closed (" + std::to_string(open) +
                  " edges are used by only one triangle); a lattice cage is needed for open surfaces"};
@@ -217,6 +262,7 @@ Result<TetMesh> tetrahedralize_surface(const SurfaceMesh& s, const Tetrahedraliz
   // gives it opt.timeout_s, then kills it, and returns an error instead of hanging or crashing.
   int fds[2];
   if (::pipe(fds) != 0) return Error{"cannot create a pipe for the gmsh process"};
+  const pid_t parent = ::getpid();
   const pid_t child = ::fork();
   if (child < 0) {
     ::close(fds[0]);
@@ -225,45 +271,24 @@ Result<TetMesh> tetrahedralize_surface(const SurfaceMesh& s, const Tetrahedraliz
   }
   if (child == 0) {
     ::close(fds[0]);
-    TetrahedralizeReport rep;
-    Result<TetMesh> mesh = Error{"gmsh failed"};
-    try {
-      mesh = mesh_to_target(input, opt, &rep);
-    } catch (...) {
-      mesh = Error{"gmsh failed with an exception"};
-    }
-    const std::string bytes = serialise(mesh, rep);
-    std::size_t done = 0;
-    while (done < bytes.size()) {
-      const ssize_t n = ::write(fds[1], bytes.data() + done, bytes.size() - done);
-      if (n <= 0) break;
-      done += static_cast<std::size_t>(n);
-    }
-    ::_exit(0);
+    run_child(input, opt, fds[1], parent);
   }
   ::close(fds[1]);
+  // Both sides set the group: whichever runs first, the kill below finds it.
+  ::setpgid(child, child);
   std::string bytes;
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(opt.timeout_s);
-  bool timed_out = false;
-  for (;;) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now()).count();
-    if (left <= 0) {
-      timed_out = true;
-      break;
-    }
-    pollfd p{fds[0], POLLIN, 0};
-    if (::poll(&p, 1, static_cast<int>(std::min<long long>(left, 1000))) <= 0) continue;
-    char buf[65536];
-    const ssize_t n = ::read(fds[0], buf, sizeof buf);
-    if (n <= 0) break;  // EOF: the child is done
-    bytes.append(buf, static_cast<std::size_t>(n));
-  }
+  const ChildEnd end = read_child(fds[0], opt, bytes);
   ::close(fds[0]);
-  if (timed_out) ::kill(child, SIGKILL);
+  if (end != ChildEnd::finished) ::kill(-child, SIGKILL);  // the whole group, should gmsh have forked
   int status = 0;
-  ::waitpid(child, &status, 0);
-  if (timed_out)
-    return Error{"gmsh did not finish within " + std::to_string(static_cast<int>(opt.timeout_s)) + " s (stopped)"};
+  while (::waitpid(child, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (end == ChildEnd::timed_out) {
+    char s[64];
+    std::snprintf(s, sizeof s, "%g", opt.timeout_s);
+    return Error{"gmsh did not finish within " + std::string(s) + " s (stopped)"};
+  }
+  if (end == ChildEnd::cancelled) return Error{"stopped while gmsh was meshing"};
   if (!WIFEXITED(status) || bytes.empty()) return Error{"gmsh crashed on this surface"};
   return deserialise(bytes, report);
 }

@@ -2,25 +2,30 @@
 
 #include <png.h>
 
+#include <cerrno>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+
+#include "toonfem/io/atomic_file.hpp"
 
 namespace toonfem::render {
 
 Status write_png(const Image& image, const std::string& path) {
   if (image.width <= 0 || image.height <= 0 || image.rgba.size() != 4u * image.width * image.height)
     return Error{"image has no pixels or the wrong size", path};
-  const std::string tmp = path + ".tmp";
+  const std::string tmp = io::temp_path(path);
   std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) return Error{"cannot open for writing", tmp};
+  if (!f) return Error{"cannot write: " + io::os_error(errno), path};
+  errno = 0;
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
   png_infop info = png ? png_create_info_struct(png) : nullptr;
   if (!png || !info || setjmp(png_jmpbuf(png))) {
     png_destroy_write_struct(&png, &info);
+    const int error = errno;  // libpng's write error is a failed fwrite: say why
     std::fclose(f);
-    std::filesystem::remove(tmp);
-    return Error{"PNG encoding failed", path};
+    std::remove(tmp.c_str());
+    return Error{error ? "cannot write: " + io::os_error(error) : std::string("PNG encoding failed"), path};
   }
   png_init_io(png, f);
   png_set_IHDR(png, info, image.width, image.height, 8, PNG_COLOR_TYPE_RGBA, PNG_INTERLACE_NONE,
@@ -29,10 +34,17 @@ Status write_png(const Image& image, const std::string& path) {
   for (int y = 0; y < image.height; ++y) png_write_row(png, image.rgba.data() + 4u * image.width * y);
   png_write_end(png, nullptr);
   png_destroy_write_struct(&png, &info);
-  if (std::fclose(f) != 0) return Error{"write failed", tmp};
+  if (std::fclose(f) != 0) {
+    const int error = errno;
+    std::remove(tmp.c_str());
+    return Error{"cannot write: " + io::os_error(error), path};
+  }
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
-  if (ec) return Error{"cannot rename " + tmp + ": " + ec.message(), path};
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    return Error{"cannot move the finished file into place: " + ec.message(), path};
+  }
   return Ok{};
 }
 

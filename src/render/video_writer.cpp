@@ -10,7 +10,18 @@ extern "C" {
 
 #include <filesystem>
 
+#include "toonfem/io/atomic_file.hpp"
+#include "toonfem/io/interrupt.hpp"
+
 namespace toonfem::render {
+namespace {
+/// libav's words for an error code ("No space left on device").
+std::string av_error(int code) {
+  char text[AV_ERROR_MAX_STRING_SIZE] = {};
+  av_strerror(code, text, sizeof text);
+  return text;
+}
+}  // namespace
 
 struct VideoWriter::Av {
   AVFormatContext* format = nullptr;
@@ -34,10 +45,10 @@ struct VideoWriter::Av {
     for (;;) {
       const int r = avcodec_receive_packet(codec, packet);
       if (r == AVERROR(EAGAIN) || r == AVERROR_EOF) return Ok{};
-      if (r < 0) return Error{"video encoding failed"};
+      if (r < 0) return Error{"video encoding failed: " + av_error(r)};
       av_packet_rescale_ts(packet, codec->time_base, stream->time_base);
       packet->stream_index = stream->index;
-      if (av_interleaved_write_frame(format, packet) < 0) return Error{"cannot write the video"};
+      if (const int w = av_interleaved_write_frame(format, packet); w < 0) return Error{"cannot write the video: " + av_error(w)};
     }
   }
 };
@@ -48,7 +59,7 @@ Result<std::unique_ptr<VideoWriter>> VideoWriter::open(const std::string& path, 
   av_log_set_level(AV_LOG_ERROR);  // the encoder's statistics are not the user's business
   std::unique_ptr<VideoWriter> w(new VideoWriter());
   w->path_ = path;
-  w->tmp_ = path + ".tmp";
+  w->tmp_ = io::temp_path(path);
   w->av_ = std::make_unique<Av>();
   Av& av = *w->av_;
   av.width = width & ~1;
@@ -80,7 +91,8 @@ Result<std::unique_ptr<VideoWriter>> VideoWriter::open(const std::string& path, 
   if (avcodec_open2(av.codec, codec, nullptr) < 0) return Error{"cannot open the " + w->codec_ + " encoder", path};
   avcodec_parameters_from_context(av.stream->codecpar, av.codec);
   av.stream->time_base = av.codec->time_base;
-  if (avio_open(&av.format->pb, w->tmp_.c_str(), AVIO_FLAG_WRITE) < 0) return Error{"cannot open for writing", w->tmp_};
+  if (const int r = avio_open(&av.format->pb, w->tmp_.c_str(), AVIO_FLAG_WRITE); r < 0)
+    return Error{"cannot write: " + av_error(r), path};
   if (avformat_write_header(av.format, nullptr) < 0) return Error{"cannot write the MP4 header", path};
   av.frame = av_frame_alloc();
   av.frame->format = AV_PIX_FMT_YUV420P;
@@ -103,6 +115,7 @@ VideoWriter::~VideoWriter() {
 }
 
 Status VideoWriter::add(const Image& image) {
+  if (io::interrupted()) return io::interrupted_error();
   Av& av = *av_;
   if (av_frame_make_writable(av.frame) < 0) return Error{"video frame not writable", path_};
   const uint8_t* src[1] = {image.rgba.data()};
@@ -117,13 +130,15 @@ Status VideoWriter::close() {
   if (closed_) return Ok{};
   Av& av = *av_;
   avcodec_send_frame(av.codec, nullptr);
-  if (auto s = av.drain(); !s) return s;
-  if (av_write_trailer(av.format) < 0) return Error{"cannot finish the MP4", path_};
-  avio_closep(&av.format->pb);
+  if (auto s = av.drain(); !s) return s.take_error().in_file(path_);
+  if (const int r = av_write_trailer(av.format); r < 0) return Error{"cannot finish the MP4: " + av_error(r), path_};
+  if (const int r = avio_closep(&av.format->pb); r < 0) return Error{"cannot finish the MP4: " + av_error(r), path_};
   av_.reset();
+  // A run stopped now keeps no video: the destructor removes the temporary.
+  if (io::interrupted()) return io::interrupted_error();
   std::error_code ec;
   std::filesystem::rename(tmp_, path_, ec);
-  if (ec) return Error{"cannot rename " + tmp_ + ": " + ec.message(), path_};
+  if (ec) return Error{"cannot move the finished video into place: " + ec.message(), path_};
   closed_ = true;
   return Ok{};
 }
