@@ -9,7 +9,9 @@
 #include <nlohmann/json.hpp>
 
 #include "toonfem/collide/sphere_tree.hpp"
+#include "toonfem/io/interrupt.hpp"
 #include "toonfem/io/mesh_io.hpp"
+#include "toonfem/io/output_folder.hpp"
 #include "toonfem/mesh/embedding.hpp"
 #include "toonfem/mesh/primitives.hpp"
 #include "toonfem/render/run_output.hpp"
@@ -24,6 +26,7 @@ Tetrahedralizer gmsh_tetrahedralizer() {
   return [](const SurfaceMesh& s, Index tets) -> Result<TetMesh> {
     mesher::TetrahedralizeOptions o;
     o.target_tets = tets;
+    o.cancelled = [] { return io::interrupted() != 0; };
     return mesher::tetrahedralize_surface(s, o);
   };
 #else
@@ -36,6 +39,14 @@ namespace {
 int bad_input(const Error& e) {
   std::cerr << "toonfem: error: " << e.message() << "\n";
   return kExitBadInput;
+}
+
+/// An error, or the stop a SIGINT/SIGTERM asked for (exit 128 + signal; docs/rendering.md).
+int failed(const Error& e) {
+  if (!io::interrupted()) return bad_input(e);
+  std::cerr << "toonfem: " << io::interrupted_error().reason << ": stopped; this run's temporary files are removed and "
+            << "nothing is claimed complete\n";
+  return io::interrupted_exit_code();
 }
 
 
@@ -67,9 +78,10 @@ int mesh_command(const MeshArgs& a) {
     mesher::TetrahedralizeOptions o;
     o.target_tets = a.tets > 0 ? static_cast<Index>(a.tets) : 1000;
     o.timeout_s = a.timeout_s;
+    o.cancelled = [] { return io::interrupted() != 0; };
     mesher::TetrahedralizeReport report;
     auto m = mesher::tetrahedralize_surface(*surface, o, &report);
-    if (!m) return bad_input(m.take_error().in_file(a.input));
+    if (!m) return failed(m.take_error().in_file(a.input));
     const double ratio = double(m->num_tets()) / o.target_tets;
     if (ratio < 0.75 || ratio > 1.25) {
       std::cerr << "toonfem: error: " << a.input << ": gmsh gave " << m->num_tets() << " tets for a target of "
@@ -82,6 +94,7 @@ int mesh_command(const MeshArgs& a) {
 #endif
   }
   const bool msh22 = a.msh_version == "2.2" && std::filesystem::path(a.output).extension() == ".msh";
+  if (io::interrupted()) return failed(io::interrupted_error());
   auto s = msh22 ? io::write_msh(mesh, a.output, io::MshVersion::v22) : io::write_tet_mesh(mesh, a.output);
   if (!s) return bad_input(s.error());
   std::cout << "wrote " << a.output << ": " << mesh.num_nodes() << " nodes, " << mesh.num_tets() << " tets, "
@@ -139,7 +152,7 @@ int info_command(const InfoArgs& a) {
                                    {"root_volume_ratio", t.stats.root_volume_ratio},
                                    {"mean_leaf_radius", t.stats.mean_leaf_radius},
                                    {"build_ms", t.build_ms}});
-    std::cout << j.dump(2) << "\n";
+    std::cout << j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";  // a path need not be UTF-8
     return kExitOk;
   }
   std::printf("%s\n", a.mesh.c_str());
@@ -161,9 +174,12 @@ int info_command(const InfoArgs& a) {
 int run_command(const RunArgs& a) {
   auto scene = load_scene(a.scene);
   if (!scene) return bad_input(scene.error());
+  if (a.duration) {
+    // The override obeys the scene key's rules: positive, finite, at most kMaxSteps steps.
+    if (auto s = validate_duration(*a.duration, scene->world.time_step, "--duration"); !s) return bad_input(s.error());
+    scene->duration = *a.duration;
+  }
   RunOptions opt;
-  opt.out_dir = a.out;
-  if (a.duration) opt.duration = *a.duration;
   if (!a.solver.empty()) opt.solver = *parse_solver_kind(a.solver);
   opt.threads = a.threads;
   const bool bar = !a.quiet && ::isatty(STDERR_FILENO);
@@ -179,11 +195,14 @@ int run_command(const RunArgs& a) {
   if (a.frames) scene->output.frames = true;
   if (a.timelapse) scene->output.timelapse = *a.timelapse;
   if (a.no_render) scene->output.video = scene->output.frames = false, scene->output.timelapse = 0;
-  std::unique_ptr<render::RunOutput> output;
   const std::string out_dir = a.out.empty() ? (std::filesystem::path("out") / scene->name).string() : a.out;
+  // The folder first (locked, swept, an earlier run's outputs removed), then the video in it.
+  auto folder = io::OutputFolder::open(out_dir, scene->name);
+  if (!folder) return bad_input(folder.error());
+  opt.folder = folder->get();
+  std::unique_ptr<render::RunOutput> output;
   if (scene->output.video || scene->output.frames || scene->output.timelapse >= 2) {
-    const double duration = a.duration ? *a.duration : scene->duration;
-    const long steps = std::max<long>(1, std::lround(duration / scene->world.time_step));
+    const long steps = std::max<long>(1, std::lround(scene->duration / scene->world.time_step));
     const long frames = 1 + static_cast<long>(std::floor(steps * scene->world.time_step * scene->output.fps + 1e-9));
     auto o = render::RunOutput::create(render::run_output_spec(*scene), out_dir, scene->name, frames);
     if (!o) {
@@ -192,19 +211,13 @@ int run_command(const RunArgs& a) {
     }
     output = std::move(*o);
     opt.on_frame = [&](const World& world, long k) { return output->on_frame(world, k); };
+    // The video is closed and the still drawn before stats.json, from the run's final world.
+    opt.on_finish = [&](const World& world) { return output->finish(world); };
   }
   opt.out_dir = out_dir;
   auto summary = run_scene(*scene, opt, gmsh_tetrahedralizer());
-  if (!summary) return bad_input(summary.error());
+  if (!summary) return failed(summary.error());
   const RunSummary& s = *summary;
-  if (output) {
-    // The run's world is gone; the still is drawn from the moments it kept and the final scene.
-    auto world = build_world(*scene, gmsh_tetrahedralizer());
-    if (auto st = output->finish(**world); !st) {
-      std::cerr << "toonfem: " << st.error().message() << "\n";
-      return kExitFailure;
-    }
-  }
   if (!a.quiet) {
     std::printf("%s: %s, %ld steps of %.4g s in %.2f s wall (%.3f ms/step: rotations %.3f, forces %.3f, solve %.3f, "
                 "collision %.3f)\n",

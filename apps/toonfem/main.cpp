@@ -1,8 +1,34 @@
 // toonfem: run, mesh, inspect and benchmark cartoon-deformation scenes.
+//
+// Every error reaches the user as one line naming the file, line or key, with the exit status of
+// DESIGN §10: the commands return Result errors, and the one handler below turns anything thrown
+// past them (an allocation that failed, a library's exception) into the same kind of line.
 #include <CLI/CLI.hpp>
+#include <csignal>
+#include <cstdlib>
 #include <iostream>
+#include <new>
 
 #include "commands.hpp"
+#include "toonfem/io/interrupt.hpp"
+#include "toonfem/mesh/primitives.hpp"
+
+namespace {
+
+/// CLI11's Range lets NaN through (every comparison with NaN is false); this one does not.
+CLI::Validator finite_in(double lo, double hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(text.c_str(), &end);
+        if (end == text.c_str() || *end != '\0') return "'" + text + "' is not a number";
+        if (!(v >= lo && v <= hi)) return "must be a number from " + CLI::detail::to_string(lo) + " to " + CLI::detail::to_string(hi);
+        return {};
+      },
+      "NUMBER in [" + CLI::detail::to_string(lo) + ", " + CLI::detail::to_string(hi) + "]");
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace toonfem::app;
@@ -15,8 +41,8 @@ int main(int argc, char** argv) {
   mesh_cmd->add_option("input", mesh.input, "surface or tet mesh (.node/.ele/.msh/.vtk)")->required();
   mesh_cmd->add_option("-o,--output", mesh.output, "output tet mesh; its extension picks the format (.msh, .node, .vtk)")->required();
   mesh_cmd->add_option("--tets", mesh.tets, "target number of tetrahedra (surfaces; result within ±25%)")
-      ->check(CLI::Range(4L, 5'000'000L));
-  mesh_cmd->add_option("--timeout", mesh.timeout_s, "seconds gmsh may take before it is stopped")->check(CLI::Range(1.0, 86400.0));
+      ->check(CLI::Range(4L, static_cast<long>(toonfem::kMaxPrimitiveTets)));  // as the scene's "tets"
+  mesh_cmd->add_option("--timeout", mesh.timeout_s, "seconds gmsh may take before it is stopped")->check(finite_in(1.0, 86400.0));
   mesh_cmd->add_flag("--lattice", mesh.lattice,
                      "a lattice cage that encloses any surface (open, multi-part) instead of gmsh's fill");
   mesh_cmd->add_option("--msh-version", mesh.msh_version, "version of a written .msh file: 4.1 or 2.2")->check(CLI::IsMember({"4.1", "2.2"}));
@@ -30,7 +56,8 @@ int main(int argc, char** argv) {
   auto* run_cmd = app.add_subcommand("run", "Simulate a scene headless and write stats.json, traces and final nodes");
   run_cmd->add_option("scene", run.scene, "scene file (JSON)")->required();
   run_cmd->add_option("--out", run.out, "output folder (default out/<scene name>)");
-  run_cmd->add_option("--duration", run.duration, "simulated time in seconds (overrides the scene)");
+  run_cmd->add_option("--duration", run.duration, "simulated time in seconds (overrides the scene; the scene key's rules apply)")
+      ->check(finite_in(1e-9, 1e12));
   run_cmd->add_option("--solver", run.solver, "override every body's solver")->check(CLI::IsMember({"element", "global", "hybrid"}));
   run_cmd->add_option("--threads", run.threads, "worker threads over bodies (results do not depend on it)")->check(CLI::Range(1, 256));
   run_cmd->add_flag("-q,--quiet", run.quiet, "no progress or summary");
@@ -68,10 +95,26 @@ int main(int argc, char** argv) {
     app.exit(e);
     return kExitBadInput;
   }
-  if (*mesh_cmd) return mesh_command(mesh);
-  if (*info_cmd) return info_command(info);
-  if (*run_cmd) return run_command(run);
-  if (*bench_cmd) return bench_command(bench);
-  if (*view_cmd) return view_command(view);
+  // A file-size limit (ulimit -f) then fails a write with EFBIG, reported like a full disk,
+  // instead of killing the process between a temporary file and its rename.
+  std::signal(SIGXFSZ, SIG_IGN);
+  const std::string& input = *mesh_cmd ? mesh.input : *info_cmd ? info.mesh : *run_cmd ? run.scene : *bench_cmd ? bench.scene : view.scene;
+  try {
+    if (*mesh_cmd || *run_cmd) toonfem::io::install_interrupt_handlers();  // the commands that write files
+    if (*mesh_cmd) return mesh_command(mesh);
+    if (*info_cmd) return info_command(info);
+    if (*run_cmd) return run_command(run);
+    if (*bench_cmd) return bench_command(bench);
+    if (*view_cmd) return view_command(view);
+  } catch (const std::bad_alloc&) {
+    std::cerr << "toonfem: error: " << input << ": out of memory (the input asks for more than this machine has)\n";
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::cerr << "toonfem: error: " << input << ": " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (...) {
+    std::cerr << "toonfem: error: " << input << ": unexpected error\n";
+    return kExitBadInput;
+  }
   return kExitBadInput;
 }
