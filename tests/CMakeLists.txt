@@ -9,6 +9,7 @@ add_executable(toonfem_tests
   world/test_dynamics.cpp
   world/test_cantilever.cpp
   io/test_mesh_io.cpp
+  io/test_output_folder.cpp
   scene/test_scene.cpp
   control/test_deformation_control.cpp
   control/test_stretch.cpp
@@ -56,3 +57,6 @@ if(TOONFEM_BUILD_RENDER)
   target_compile_options(toonfem_render_tests PRIVATE ${TOONFEM_WARNINGS})
   gtest_discover_tests(toonfem_render_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endif()
+
+# Fuzz targets: replayed on their seeds and regression inputs in every build; fuzzed in the sanitize preset.
+add_subdirectory(fuzz)

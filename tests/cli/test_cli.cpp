@@ -1,13 +1,21 @@
 // The command line end to end: exit codes (0 ok, 2 bad input, 1 failure), messages that name the
 // file and field, outputs on disk.
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <array>
+#include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+#include <thread>
 
 namespace {
 
@@ -164,6 +172,290 @@ TEST(Cli, RunRendersVideoFramesAndATimelapse) {
   EXPECT_TRUE(fs::exists(out / "frames" / "frame_00015.png"));  // 30 fps: frames 0 … 15
   EXPECT_FALSE(fs::exists(out / "frames" / "frame_00016.png"));
   EXPECT_FALSE(fs::exists(out / "drop.mp4.tmp"));
+}
+
+}  // namespace
+
+// ---- Issue 12: crash-proof inputs, safe output folders, a gmsh child that dies with its parent.
+namespace {
+
+/// A toonfem started in the background, its stdout and stderr in a log file.
+struct Started {
+  pid_t pid = -1;
+  fs::path log;
+};
+
+Started start(const std::vector<std::string>& args, const std::string& log_name, const std::string& shell_prefix = "") {
+  Started s;
+  s.log = work() / log_name;
+  std::string command = shell_prefix + "exec " + TOONFEM_EXE;
+  for (const std::string& a : args) command += " '" + a + "'";
+  s.pid = ::fork();
+  if (s.pid == 0) {
+    const int fd = ::open(s.log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(fd, 1);
+    ::dup2(fd, 2);
+    ::execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  return s;
+}
+
+struct Ended {
+  bool exited = false;
+  int code = -1;    ///< exit status, when exited
+  int signal = 0;   ///< the signal that killed it, otherwise
+};
+
+Ended wait_for(const Started& s) {
+  int status = 0;
+  ::waitpid(s.pid, &status, 0);
+  return Ended{WIFEXITED(status), WIFEXITED(status) ? WEXITSTATUS(status) : -1, WIFSIGNALED(status) ? WTERMSIG(status) : 0};
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+/// Polls a condition (a liveness wait, not a timing assertion): false if it never held within the limit.
+bool eventually(const std::function<bool()>& condition, double limit_s = 60) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(limit_s);
+  while (std::chrono::steady_clock::now() < end) {
+    if (condition()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return condition();
+}
+
+/// Temporary files anywhere under dir (toonfem's, of any version: "<name>.tmp…").
+std::vector<fs::path> temporaries(const fs::path& dir) {
+  std::vector<fs::path> out;
+  std::error_code ec;
+  for (fs::recursive_directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec))
+    if (it->path().filename().string().find(".tmp") != std::string::npos) out.push_back(it->path());
+  return out;
+}
+
+long frame_files(const fs::path& dir) {
+  long n = 0;
+  std::error_code ec;
+  for (fs::directory_iterator it(dir / "frames", ec), end; !ec && it != end; it.increment(ec)) n += it->path().extension() == ".png";
+  return n;
+}
+
+const std::string kDrop = std::string(TOONFEM_SOURCE_DIR) + "/scenes/drop.json";
+
+/// A finished run's folder holds one run: stats.json "ok", its video, exactly its frames, no temp.
+void expect_one_complete_run(const fs::path& out, long frames) {
+  ASSERT_TRUE(fs::exists(out / "stats.json"));
+  const auto stats = nlohmann::json::parse(slurp(out / "stats.json"));
+  EXPECT_EQ(stats["status"], "ok");
+  EXPECT_EQ(stats["frames"].get<long>(), frames);
+  EXPECT_EQ(frame_files(out), frames) << "frames of another run are mixed in";
+  EXPECT_TRUE(fs::exists(out / "drop.mp4"));
+  EXPECT_GE(fs::last_write_time(out / "stats.json"), fs::last_write_time(out / "drop.mp4")) << "stats.json is not last";
+  EXPECT_TRUE(temporaries(out).empty()) << temporaries(out).front();
+}
+
+TEST(Cli, ARenderKilledAtARandomMomentLeavesNoTempAndTheRerunIsOneWholeRun) {
+  std::mt19937 rng(std::random_device{}());
+  for (int sig : {SIGKILL, SIGINT, SIGTERM}) {
+    const fs::path out = work() / ("killed_" + std::to_string(sig));
+    fs::remove_all(out);
+    const Started run = start({"run", kDrop, "--duration", "20", "--video", "--frames", "-q", "--out", out.string()}, "killed.log");
+    std::this_thread::sleep_for(std::chrono::milliseconds(std::uniform_int_distribution<int>(100, 1500)(rng)));
+    ::kill(run.pid, sig);
+    const Ended e = wait_for(run);
+    if (sig != SIGKILL && e.exited) {
+      EXPECT_EQ(e.code, 128 + sig) << slurp(run.log);  // stopped by the handler: 130 / 143
+      EXPECT_TRUE(temporaries(out).empty()) << "left behind: " << temporaries(out).front();
+    } else {
+      EXPECT_EQ(e.signal, sig) << slurp(run.log);  // SIGKILL, or a signal before the handlers were in place
+    }
+    EXPECT_FALSE(fs::exists(out / "stats.json")) << "a stopped run claims to be complete";
+    // Run again into the same folder, shorter: 0.5 s at 30 fps is frames 0 … 15.
+    const Output again = ::run("run " + kDrop + " --duration 0.5 --video --frames -q --out " + out.string());
+    ASSERT_EQ(again.code, 0) << again.text;
+    expect_one_complete_run(out, 16);
+  }
+}
+
+TEST(Cli, SigintOrSigtermMidRunStopsWithTheirExitCodeAndNoTemp) {
+  for (int sig : {SIGINT, SIGTERM}) {
+    const fs::path out = work() / ("stopped_" + std::to_string(sig));
+    fs::remove_all(out);
+    const Started run = start({"run", kDrop, "--duration", "20", "--video", "--frames", "-q", "--out", out.string()}, "stopped.log");
+    // Once a frame is on disk the run is in its loop (the handlers are long installed).
+    ASSERT_TRUE(eventually([&] { return fs::exists(out / "frames" / "frame_00002.png"); })) << slurp(run.log);
+    ::kill(run.pid, sig);
+    const Ended e = wait_for(run);
+    ASSERT_TRUE(e.exited) << "killed by signal " << e.signal;
+    EXPECT_EQ(e.code, 128 + sig) << slurp(run.log);
+    EXPECT_NE(slurp(run.log).find(sig == SIGINT ? "interrupted by SIGINT" : "interrupted by SIGTERM"), std::string::npos);
+    EXPECT_TRUE(temporaries(out).empty()) << temporaries(out).front();
+    EXPECT_FALSE(fs::exists(out / "drop.mp4"));
+    EXPECT_FALSE(fs::exists(out / "stats.json"));
+  }
+}
+
+TEST(Cli, TwoRunsOnOneFolderTheSecondIsRefusedWhileTheFirstFinishesWithItsVideo) {
+  const fs::path out = work() / "shared";
+  fs::remove_all(out);
+  const Started first = start({"run", kDrop, "--duration", "2", "--video", "-q", "--out", out.string()}, "first.log");
+  ASSERT_TRUE(eventually([&] { return slurp(out / ".toonfem.lock") == std::to_string(first.pid) + "\n"; })) << slurp(first.log);
+  const Output second = run("run " + std::string(TOONFEM_SOURCE_DIR) + "/scenes/stretch.json --duration 0.5 -q --out " + out.string());
+  EXPECT_EQ(second.code, 2) << second.text;
+  EXPECT_NE(second.text.find("in use by another toonfem run (PID " + std::to_string(first.pid) + ")"), std::string::npos)
+      << second.text;
+  const Ended e = wait_for(first);
+  ASSERT_TRUE(e.exited);
+  EXPECT_EQ(e.code, 0) << slurp(first.log);
+  EXPECT_TRUE(fs::exists(out / "drop.mp4"));
+  EXPECT_EQ(nlohmann::json::parse(slurp(out / "stats.json"))["status"], "ok");
+  EXPECT_FALSE(fs::exists(out / "trace" / "ball_stretch.csv"));  // nothing of the refused run
+  EXPECT_TRUE(temporaries(out).empty());
+}
+
+/// The pid of a child of pid, once it has one.
+pid_t child_of(pid_t pid) {
+  std::istringstream children(slurp("/proc/" + std::to_string(pid) + "/task/" + std::to_string(pid) + "/children"));
+  pid_t child = -1;
+  children >> child;
+  return child;
+}
+
+/// Gone, or a zombie nobody reaps yet: either way it runs no more.
+bool dead(pid_t pid) {
+  const std::string stat = slurp("/proc/" + std::to_string(pid) + "/stat");
+  const auto close = stat.rfind(')');
+  return stat.empty() || close == std::string::npos || stat.substr(close + 2, 1) == "Z";
+}
+
+TEST(Cli, AKilledMeshLeavesNoGmshChildRunning) {
+  const std::string bunny = std::string(TOONFEM_SOURCE_DIR) + "/third_party/bunny/bunny.obj";
+  ASSERT_TRUE(fs::exists(bunny)) << "scripts/setup.sh fetches it";
+  for (int sig : {SIGKILL, SIGTERM}) {
+    const fs::path target = work() / "huge_bunny.msh";
+    const Started mesh = start({"mesh", bunny, "-o", target.string(), "--tets", "2000000"}, "mesh.log");
+    pid_t gmsh = -1;
+    ASSERT_TRUE(eventually([&] { return (gmsh = child_of(mesh.pid)) > 0; })) << slurp(mesh.log);
+    ::kill(mesh.pid, sig);
+    const Ended e = wait_for(mesh);
+    if (sig == SIGTERM) {
+      ASSERT_TRUE(e.exited) << e.signal;
+      EXPECT_EQ(e.code, 143) << slurp(mesh.log);
+    }
+    EXPECT_TRUE(eventually([&] { return dead(gmsh); })) << "gmsh child " << gmsh << " outlived toonfem (signal " << sig << ")";
+    EXPECT_FALSE(fs::exists(target));
+  }
+}
+
+TEST(Cli, CommandLineValuesObeyTheScenesRules) {
+  for (const char* d : {"inf", "nan", "-1", "0", "1e9", "1e400"}) {
+    const Output o = run("run " + kDrop + " -q --no-render --out " + (work() / "cli_rules").string() + " --duration " + d);
+    EXPECT_EQ(o.code, 2) << d << ": " << o.text;
+    EXPECT_NE(o.text.find("--duration"), std::string::npos) << o.text;
+  }
+  const std::string surface = write("rule.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n");
+  for (const std::string args : {"--timeout nan", "--timeout inf", "--timeout 0", "--tets 0", "--tets 1e10", "--tets nan"}) {
+    const Output o = run("mesh " + surface + " -o " + (work() / "rule.msh").string() + " " + args);
+    EXPECT_EQ(o.code, 2) << args << ": " << o.text;
+    EXPECT_EQ(o.text.find("-2147483648"), std::string::npos) << o.text;
+  }
+  EXPECT_EQ(run("run " + kDrop + " --threads 0").code, 2);
+  EXPECT_EQ(run("run " + kDrop + " --threads nan").code, 2);
+}
+
+TEST(Cli, BadInputsAreErrorsNamingThemNeverCrashes) {
+  const auto expect_error = [](const std::string& args, const std::string& says) {
+    const Output o = run(args);
+    EXPECT_EQ(o.code, 2) << args << ": " << o.text;
+    EXPECT_NE(o.text.find(says), std::string::npos) << args << ": " << o.text;
+    EXPECT_LT(o.text.size(), 1000u) << "a short message";
+  };
+  const std::string sphere = R"("primitive": {"shape": "sphere", "radius": 0.3, "tets": 84})";
+  expect_error("run " + write("overflow.json", "{\"bodies\": [{\"name\": \"a\", " + sphere + ", \"velocity\": [0, 1e400, 0]}]}"),
+               "bodies[0].velocity[1]");
+  expect_error("run " + write("far.json", "{\"bodies\": [{\"name\": \"a\", " + sphere + ", \"position\": [0, 1e300, 0]}]}"),
+               "bodies[0].position");
+  expect_error("run " + write("fast.json", "{\"bodies\": [{\"name\": \"a\", " + sphere + ", \"velocity\": [0, 1e300, 0]}]}"),
+               "bodies[0].velocity");
+  const std::string huge = "1000000000000";
+  write("huge.node", huge + " 3 0 0\n0 0 0 0\n");
+  write("huge.ele", "1 4 0\n0 0 1 2 3\n");
+  write("huge.vtk", "# vtk DataFile Version 3.0\nt\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS " + huge + " double\n0 0 0\n");
+  for (const char* m : {"huge.node", "huge.vtk"}) {
+    expect_error("info " + (work() / m).string(), m);
+    expect_error("mesh " + (work() / m).string() + " -o " + (work() / "huge_out.msh").string(), m);
+    expect_error("run " + write("huge_scene.json", std::string("{\"bodies\": [{\"name\": \"a\", \"mesh\": \"") + m + "\"}]}"), m);
+  }
+  const std::string nan_obj = write("nan.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv nan 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n");
+  expect_error("mesh " + nan_obj + " -o " + (work() / "nan.msh").string(), "nan.obj");
+  expect_error("run " + write("nan_scene.json", R"({"bodies": [{"name": "a", "mesh": "nan.obj"}]})"), "nan.obj");
+  fs::create_directories(work() / "folder.json");
+  fs::create_directories(work() / "folder.msh");
+  expect_error("run " + (work() / "folder.json").string(), "is a directory");
+  expect_error("info " + (work() / "folder.msh").string(), "is a directory");
+  expect_error("mesh " + (work() / "folder.msh").string() + " -o " + (work() / "f.vtk").string(), "is a directory");
+}
+
+TEST(Cli, BadNamesAreRefusedBeforeAnythingIsWritten) {
+  const fs::path cwd = work() / "names_cwd";
+  fs::remove_all(cwd);
+  fs::create_directories(cwd);
+  const std::string sphere = R"("primitive": {"shape": "sphere", "radius": 0.3, "tets": 84})";
+  const std::string long_name(300, 'n'), huge_name(20'000'000, 'n');
+  for (const std::string& name : {std::string(".."), std::string("a/b"), long_name, huge_name}) {
+    const std::string scene = write("named.json", "{\"name\": \"" + name + "\", \"bodies\": [{\"name\": \"a\", " + sphere + "}]}");
+    const Output o = run("run " + scene + " -q");  // default folder: out/<name>, relative to the test's folder
+    EXPECT_EQ(o.code, 2) << o.text.substr(0, 200);
+    EXPECT_NE(o.text.find("name:"), std::string::npos) << o.text.substr(0, 200);
+    EXPECT_LT(o.text.size(), 400u) << "the name is echoed whole";
+  }
+  const std::string body = write("body.json", "{\"bodies\": [{\"name\": \"" + long_name + "\", " + sphere + "}]}");
+  const Output o = run("run " + body + " -q --out " + (cwd / "out").string());
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.text.find("bodies[0].name"), std::string::npos) << o.text.substr(0, 200);
+  EXPECT_FALSE(fs::exists(cwd / "out")) << "the error came after the output folder was made";
+  EXPECT_FALSE(fs::exists(work() / "stats.json"));
+  EXPECT_FALSE(fs::exists(work() / "trace"));
+}
+
+TEST(Cli, AnUnwritableOutIsExitTwoWhetherOrNotTheSceneRenders) {
+  write("a_file", "x");
+  for (const char* render : {"--no-render", "--video"}) {
+    const Output o = run("run " + kDrop + " --duration 0.2 -q " + render + " --out " + (work() / "a_file" / "out").string());
+    EXPECT_EQ(o.code, 2) << render << ": " << o.text;
+    EXPECT_NE(o.text.find("Not a directory"), std::string::npos) << o.text;
+  }
+}
+
+TEST(Cli, AFullDiskFailsWithTheReasonAndClaimsNothingComplete) {
+  const fs::path out = work() / "full";
+  fs::remove_all(out);
+  // A file-size limit of 8 KB: the first PNG frame is larger (EFBIG, as ENOSPC on a full disk).
+  const Started run = start({"run", kDrop, "--duration", "0.5", "--frames", "-q", "--out", out.string()}, "full.log", "ulimit -f 16; ");
+  const Ended e = wait_for(run);
+  ASSERT_TRUE(e.exited) << "killed by signal " << e.signal;
+  EXPECT_EQ(e.code, 2) << slurp(run.log);
+  EXPECT_NE(slurp(run.log).find("File too large"), std::string::npos) << slurp(run.log);
+  EXPECT_FALSE(fs::exists(out / "stats.json"));
+  EXPECT_TRUE(temporaries(out).empty());
+}
+
+TEST(Cli, MeshWritesNodeEleFaceAsASet) {
+  const std::string cube = write("set.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n");
+  const fs::path dir = work() / "set";
+  fs::remove_all(dir);
+  fs::create_directories(dir / "x.ele");  // x.ele cannot be written
+  const Output o = run("mesh " + cube + " --lattice --tets 12 -o " + (dir / "x.node").string());
+  EXPECT_EQ(o.code, 2) << o.text;
+  EXPECT_NE(o.text.find("x.ele: is a directory"), std::string::npos) << o.text;
+  EXPECT_EQ(o.text.find("Success"), std::string::npos) << o.text;
+  EXPECT_FALSE(fs::exists(dir / "x.node"));
+  EXPECT_FALSE(fs::exists(dir / "x.face"));
+  EXPECT_TRUE(temporaries(dir).empty());
 }
 
 }  // namespace

@@ -1,7 +1,11 @@
 // Mesh readers and writers: round trips for every format, and every malformed-file case names
 // the file, the line and the reason.
 #include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 
@@ -217,6 +221,102 @@ TEST_F(MeshIo, WriteFailsCleanlyWhereItCannotWrite) {
   auto s = io::write_tet_mesh(*mesh, path("blocker") + "/m.msh");  // parent is a file
   ASSERT_FALSE(s.ok());
   EXPECT_FALSE(s.error().reason.empty());
+}
+
+}  // namespace
+}  // namespace toonfem
+
+namespace toonfem {
+namespace {
+
+// Issue 12: a header count is never trusted before the data backs it (it used to size arrays:
+// std::bad_alloc, exit 134, in run, info and mesh alike).
+TEST_F(MeshIo, HeaderCountsBeyondTheFileAreErrorsNotAllocations) {
+  const std::string huge = "1000000000000";
+  file("n.node", huge + " 3 0 0\n0 0 0 0\n");
+  file("n.ele", "1 4 0\n0 0 1 2 3\n");
+  file("e.node", "4 3 0 0\n0 0 0 0\n1 1 0 0\n2 0 1 0\n3 0 0 1\n");
+  file("e.ele", huge + " 4 0\n0 0 1 2 3\n");
+  const std::string head = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET UNSTRUCTURED_GRID\n";
+  file("p.vtk", head + "POINTS " + huge + " double\n0 0 0\n");
+  file("c.vtk", head + "POINTS 4 double\n0 0 0 1 0 0 0 1 0 0 0 1\nCELLS " + huge + " 5\n4 0 1 2 3\n");
+  file("n22.msh", "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n" + huge + "\n1 0 0 0\n");
+  file("b41.msh", "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$Nodes\n" + huge + " 4 1 4\n3 1 0 " + huge + "\n1\n");
+  for (const char* name : {"n.node", "e.ele", "p.vtk", "c.vtk", "n22.msh", "b41.msh"}) {
+    auto r = io::read_tet_mesh(path(name));
+    ASSERT_FALSE(r.ok()) << name;
+    EXPECT_NE(r.error().reason.find("file ends"), std::string::npos) << r.error().message();
+    EXPECT_NE(r.error().file.find(name), std::string::npos) << r.error().message();
+  }
+}
+
+// Issue 12: `v nan 0 0` was welded onto a finite vertex (NaN compares equal to every map key).
+TEST_F(MeshIo, ANonFiniteSurfaceVertexIsAnErrorNamingTheFile) {
+  for (const char* bad : {"nan", "inf", "-nan"}) {
+    const std::string obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv " + std::string(bad) + " 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+    auto r = io::read_surface(file("nan.obj", obj));
+    ASSERT_FALSE(r.ok()) << bad;
+    EXPECT_NE(r.error().reason.find("non-finite"), std::string::npos) << r.error().message();
+    EXPECT_NE(r.error().file.find("nan.obj"), std::string::npos);
+  }
+}
+
+// Issue 12: a folder given as a mesh was "invalid" or "no triangles"; a device would be read forever.
+TEST_F(MeshIo, FoldersAndDevicesAreNotReadAsFiles) {
+  for (const char* name : {"d.msh", "d.vtk", "d.node", "d.obj"}) {
+    fs::create_directories(path(name));
+    const Error e = io::is_tet_mesh_path(name) ? io::read_tet_mesh(path(name)).error() : io::read_surface(path(name)).error();
+    EXPECT_NE(e.reason.find("is a directory"), std::string::npos) << name << ": " << e.message();
+  }
+  auto dev = io::read_vtk("/dev/zero");
+  ASSERT_FALSE(dev.ok());
+  EXPECT_NE(dev.error().reason.find("not a regular file"), std::string::npos) << dev.error().message();
+}
+
+// Issue 12: `mesh a.node -o x.node` with x.ele unwritable replaced x.node alone and said "Success".
+TEST_F(MeshIo, ATetgenSetIsWrittenAllOrNone) {
+  auto mesh = make_box_mesh_cells(Vec3::Ones(), {1, 1, 1});
+  ASSERT_TRUE(mesh.ok());
+  file("x.node", "old");
+  fs::create_directories(path("x.ele"));  // cannot be replaced by a file
+  auto s = io::write_tetgen(*mesh, path("x.node"));
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.error().message().find("x.ele"), std::string::npos) << s.error().message();
+  EXPECT_NE(s.error().reason.find("is a directory"), std::string::npos) << s.error().message();
+  std::ifstream in(path("x.node"));
+  std::string old;
+  in >> old;
+  EXPECT_EQ(old, "old");  // untouched
+  EXPECT_FALSE(fs::exists(path("x.face")));
+  for (const auto& entry : fs::directory_iterator(dir_)) EXPECT_FALSE(io::is_temp_path(entry.path().string())) << entry.path();
+}
+
+TEST(AtomicFile, TemporaryNamesAreUniquePerCallAndRecognised) {
+  const std::string a = io::temp_path("out/x.png"), b = io::temp_path("out/x.png");
+  EXPECT_NE(a, b);
+  EXPECT_NE(a.find(std::to_string(::getpid())), std::string::npos);
+  for (const std::string& t : {a, std::string("a/b.mp4.tmp"), std::string("final/ball.node.tmp1234")}) EXPECT_TRUE(io::is_temp_path(t)) << t;
+  for (const char* t : {"x.png", "x.tmpl", ".tmp", "notes.tmp.txt"}) EXPECT_FALSE(io::is_temp_path(t)) << t;
+}
+
+// A full disk (here a file-size limit, EFBIG) is reported in the OS's words and leaves no file.
+TEST_F(MeshIo, AFailedWriteSaysWhyAndLeavesNothing) {
+  const std::string target = path("big.txt");
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    ::signal(SIGXFSZ, SIG_IGN);
+    const rlimit limit{1000, 1000};
+    ::setrlimit(RLIMIT_FSIZE, &limit);
+    auto s = io::write_file_atomic(target, std::string(5000, 'x'));
+    ::_exit(!s.ok() && s.error().reason.find("File too large") != std::string::npos ? 0 : 1);
+  }
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "no error, or one without the OS's reason";
+  EXPECT_FALSE(fs::exists(target));
+  for (const auto& entry : fs::directory_iterator(dir_)) EXPECT_FALSE(io::is_temp_path(entry.path().string())) << entry.path();
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "toonfem/control/squash_stretch_settings.hpp"
@@ -238,6 +239,144 @@ TEST(Run, WritesStatsTracesAndFinalNodes) {
   while (std::getline(trace, line)) ++rows;
   EXPECT_EQ(rows, 50);
   EXPECT_TRUE(fs::exists(out / "final" / "ball.node"));
+}
+
+// Issue 12: a number beyond a double (1e400) escaped the JSON library as an exception (exit 134).
+TEST(Scene, NumbersBeyondADoubleNameTheirKeyAndLine) {
+  const Error e = parse_error("{\"name\": \"x\",\n \"bodies\": [{\"name\": \"a\",\n  \"velocity\": [0, 1e400, 0]}]}");
+  EXPECT_EQ(e.field, "bodies[0].velocity[1]") << e.message();
+  EXPECT_EQ(e.line, 3);
+  EXPECT_NE(e.reason.find("out of range"), std::string::npos) << e.message();
+  EXPECT_EQ(parse_error("{\"duration\": -1e999}").field, "duration");
+}
+
+// Issue 12: JSON errors were cut to fragments like "invalid JSON: N'".
+TEST(Scene, InvalidJsonKeepsTheParsersWholeReason) {
+  const Error e = parse_error("{\"name\": \"x\", N}");
+  EXPECT_NE(e.reason.find("invalid JSON at column"), std::string::npos) << e.message();
+  EXPECT_NE(e.reason.find("invalid literal"), std::string::npos) << e.message();
+  const Error unterminated = parse_error("{\"name\": \"" + std::string(100000, 'x'));
+  EXPECT_LT(unterminated.message().size(), 400u) << "a long token is not echoed whole";
+}
+
+// Issue 12: a scene named ".." wrote into the current folder; a 300-character or 100 MB name failed
+// only after the whole run, with the name echoed whole.
+TEST(Scene, NamesAreCheckedUpFrontAndQuotedShort) {
+  const auto error_for = [](const std::string& where, const std::string& name) {
+    auto j = base();
+    if (where == "scene") j["name"] = name;
+    if (where == "body") j["bodies"][0]["name"] = name;
+    if (where == "obstacle") j["obstacles"][0]["name"] = name, j["bodies"][0]["squash_stretch"]["squash_with"] = {name};
+    return parse_error(j.dump());
+  };
+  const std::string huge(1'000'000, 'n');
+  for (const std::string name : {std::string(".."), std::string("."), std::string("a/b"), std::string("a\\b"),
+                                 std::string(".hidden"), std::string(""), std::string(65, 'x'), std::string("tab\tname"), huge}) {
+    EXPECT_EQ(error_for("scene", name).field, "name") << name.substr(0, 80);
+    EXPECT_EQ(error_for("body", name).field, "bodies[0].name") << name.substr(0, 80);
+    EXPECT_EQ(error_for("obstacle", name).field, "obstacles[0].name") << name.substr(0, 80);
+  }
+  EXPECT_LT(error_for("scene", huge).message().size(), 300u);
+  EXPECT_TRUE(validate_name(std::string(64, 'x')).ok());
+  EXPECT_TRUE(validate_name("ball_1-final.v2").ok());
+  auto from_file = parse_scene(R"({"bodies": [{"name": "a", "primitive": {"shape": "sphere"}}]})", "dir/my scene.json", ".");
+  ASSERT_FALSE(from_file.ok());
+  EXPECT_NE(from_file.error().reason.find("from the file name"), std::string::npos) << from_file.error().message();
+}
+
+// Issue 12: position or velocity 1e300 ran "ok, finite: true" with inf/nan in the trace.
+TEST(Scene, ValuesBeyondTheDocumentedLimitsAreErrorsNamingTheKey) {
+  const auto field_of = [](auto edit) {
+    auto j = base();
+    edit(j);
+    return parse_error(j.dump()).field;
+  };
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["position"] = {0, 1e300, 0}; }), "bodies[0].position");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["position"] = {0, 2e5, 0}; }), "bodies[0].position");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["velocity"] = {1e300, 0, 0}; }), "bodies[0].velocity");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["velocity"] = {8e3, 8e3, 0}; }), "bodies[0].velocity");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["angular_velocity"] = {0, 1e5, 0}; }), "bodies[0].angular_velocity");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["scale"] = 1e-300; }), "bodies[0].scale");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["primitive"]["radius"] = 1e300; }), "bodies[0].primitive.radius");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["material"]["young_modulus"] = 1e300; }), "bodies[0].material.young_modulus");
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["material"]["density"] = 1e300; }), "bodies[0].material.density");
+  EXPECT_EQ(field_of([](auto& j) { j["gravity"] = {0, -1e300, 0}; }), "gravity");
+  EXPECT_EQ(field_of([](auto& j) { j["obstacles"][0]["offset"] = 1e300; }), "obstacles[0].offset");
+  EXPECT_EQ(field_of([](auto& j) { j["output"] = {{"fps", 1e12}}; }), "output.fps");
+  EXPECT_EQ(field_of([](auto& j) { j["output"] = {{"width", 4294967312LL}}; }), "output.width");  // 2³² + 16 wrapped to 16
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["squash_stretch"]["max_stretch"] = 1e300; }),
+            "bodies[0].squash_stretch.max_stretch");
+  auto j = base();
+  j["bodies"][0]["position"] = {1e5, -1e5, 0};  // the limits themselves are fine
+  j["bodies"][0]["velocity"] = {1e4, 0, 0};
+  EXPECT_TRUE(parse_scene(j.dump(), "t.json", ".").ok());
+}
+
+// Issue 12: `--duration inf` ran one step and said ok; `--duration 1e9` ignored the step cap.
+TEST(Scene, TheDurationOverrideObeysTheScenesRule) {
+  for (Real d : {std::numeric_limits<Real>::infinity(), std::numeric_limits<Real>::quiet_NaN(), -1.0, 0.0, 1e9}) {
+    EXPECT_FALSE(validate_duration(d, 1.0 / 60, "--duration").ok()) << d;
+    auto scene = parse_scene(kScene, "t.json", ".");
+    ASSERT_TRUE(scene.ok());
+    RunOptions opt;
+    opt.duration = d;
+    opt.out_dir = (fs::path(TOONFEM_BINARY_DIR) / "test_run_duration").string();
+    auto run = run_scene(*scene, opt);
+    ASSERT_FALSE(run.ok()) << d;
+    EXPECT_EQ(run.error().field, "--duration") << run.error().message();
+  }
+  EXPECT_EQ(parse_error(R"({"duration": 1e9, "bodies": [{"name": "a", "primitive": {"shape": "sphere"}}]})").field, "duration");
+  EXPECT_TRUE(validate_duration(2.0, 1.0 / 60).ok());
+}
+
+// Issue 12: stats.json ("ok") was renamed before the video, and a killed re-run left the old one
+// beside new frames. Now the folder is cleared of it first and it is written after everything.
+TEST(Run, StatsJsonIsWrittenLastAndAnUnfinishedRunHasNone) {
+  auto scene = parse_scene(kScene, "t.json", ".");
+  ASSERT_TRUE(scene.ok());
+  const fs::path out = fs::path(TOONFEM_BINARY_DIR) / "test_run_last";
+  fs::remove_all(out);
+  RunOptions opt;
+  opt.out_dir = out.string();
+  bool finished = false;
+  opt.on_finish = [&](const World&) -> Status {
+    finished = true;
+    EXPECT_FALSE(fs::exists(out / "stats.json")) << "stats.json before the last output";
+    EXPECT_TRUE(fs::exists(out / "trace" / "ball.csv"));
+    EXPECT_TRUE(fs::exists(out / "final" / "ball.node"));
+    return Ok{};
+  };
+  ASSERT_TRUE(run_scene(*scene, opt).ok());
+  EXPECT_TRUE(finished);
+  ASSERT_TRUE(fs::exists(out / "stats.json"));
+  // A re-run that fails part-way (a frame that cannot be written) leaves no stats.json at all.
+  RunOptions again;
+  again.out_dir = out.string();
+  again.on_frame = [](const World&, long k) -> Status { return k < 3 ? Status(Ok{}) : Status(Error{"disk full"}); };
+  auto failed = run_scene(*scene, again);
+  ASSERT_FALSE(failed.ok());
+  EXPECT_FALSE(fs::exists(out / "stats.json"));
+  // And an output that fails at the end (the video) keeps stats.json away too.
+  RunOptions last;
+  last.out_dir = out.string();
+  last.on_finish = [](const World&) -> Status { return Error{"cannot finish the MP4"}; };
+  ASSERT_FALSE(run_scene(*scene, last).ok());
+  EXPECT_FALSE(fs::exists(out / "stats.json"));
+}
+
+TEST(Run, ARunOnAFolderAnotherRunHoldsIsRefused) {
+  auto scene = parse_scene(kScene, "t.json", ".");
+  ASSERT_TRUE(scene.ok());
+  const fs::path out = fs::path(TOONFEM_BINARY_DIR) / "test_run_locked";
+  auto holder = io::OutputFolder::open(out.string(), "t");
+  ASSERT_TRUE(holder.ok());
+  RunOptions opt;
+  opt.out_dir = out.string();
+  auto r = run_scene(*scene, opt);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().reason.find("in use"), std::string::npos) << r.error().message();
+  opt.folder = holder->get();  // the holder itself may run into it
+  EXPECT_TRUE(run_scene(*scene, opt).ok());
 }
 
 TEST(Scene, EveryExampleSceneLoadsAndRunsAShortTime) {
