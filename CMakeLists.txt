@@ -15,17 +15,34 @@ option(TOONFEM_BUILD_BENCH  "Build the benchmarks (Google Benchmark, Bullet peer
 option(TOONFEM_BUILD_APPS   "Build the toonfem command line (links gmsh: GPL)" ON)
 option(TOONFEM_BUILD_VIEWER "Build the interactive viewer"              OFF)
 option(TOONFEM_SANITIZE     "Build with address and undefined-behaviour sanitizers" OFF)
+option(TOONFEM_BUILD_FUZZERS "Build the libFuzzer targets (clang; see docs/robustness.md)" OFF)
 
 if(TOONFEM_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
+  # ASan, and UBSan's checks for what can go wrong in this code: integer overflow and shifts, a
+  # huge double converted to an integer, division by zero, array bounds, a missing return, bad
+  # bool or enum values. UBSan's null, alignment, pointer-overflow and vptr checks are left out:
+  # they double the compile time of the Eigen-heavy sources (docs/robustness.md has the figures)
+  # and ASan stops a null or stray dereference itself. Any report stops the program: a finding
+  # fails its test.
+  set(TOONFEM_SANITIZERS "address,signed-integer-overflow,shift,float-cast-overflow,integer-divide-by-zero,bounds,return,unreachable,bool,enum,vla-bound,builtin"
+      CACHE STRING "the -fsanitize= list of TOONFEM_SANITIZE")
+  add_compile_options(-fsanitize=${TOONFEM_SANITIZERS} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${TOONFEM_SANITIZERS})
+endif()
+if(TOONFEM_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "TOONFEM_BUILD_FUZZERS needs clang (libFuzzer); the sanitize preset uses clang++")
+  endif()
+  # Coverage for the fuzzers in every library they call; the fuzz binaries add libFuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+  add_link_options(-fsanitize=fuzzer-no-link)
 endif()
 
 include(GNUInstallDirs)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 
-set(TOONFEM_WARNINGS -Wall -Wextra -Wpedantic -Wno-maybe-uninitialized -Wno-missing-field-initializers)
+set(TOONFEM_WARNINGS -Wall -Wextra -Wpedantic $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized> -Wno-missing-field-initializers)
 
 # ---- toonfem::core — Eigen only: no GL, no files, no GPL code. -------------------------------
 add_library(toonfem_core

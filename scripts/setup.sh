@@ -4,6 +4,7 @@
 #
 #   scripts/setup.sh            # install packages, configure and build (release preset)
 #   TOONFEM_PRESET=debug scripts/setup.sh
+#   TOONFEM_PRESET=sanitize scripts/setup.sh   # clang, ASan + UBSan, the fuzz targets
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -23,6 +24,8 @@ PACKAGES=(
   libtinygltf-dev          # reads the glTF exports back in the tests
   # the viewer: a window (GLFW), panels (Dear ImGui); Xvfb runs it without a display in the tests
   libglfw3-dev libimgui-dev xvfb xauth
+  # the sanitize preset: clang's ASan/UBSan and libFuzzer (docs/robustness.md)
+  clang libclang-rt-14-dev libfuzzer-14-dev
 )
 
 need=()

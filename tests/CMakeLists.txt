@@ -1,7 +1,6 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
-add_executable(toonfem_tests
-  test_main.cpp
+set(toonfem_test_sources
   math/test_rotation.cpp
   mesh/test_tet_mesh.cpp
   fem/test_tet_kernels.cpp
@@ -18,12 +17,18 @@ add_executable(toonfem_tests
   collide/test_obstacles.cpp
   collide/test_body_contact.cpp
 )
+# The sanitize preset builds and runs a subset (docs/robustness.md says which, and why).
+set(TOONFEM_TEST_SUBSET "" CACHE STRING "test files of toonfem_tests to build, as a list of paths below tests/ (empty: all)")
+if(TOONFEM_TEST_SUBSET)
+  set(toonfem_test_sources ${TOONFEM_TEST_SUBSET})
+endif()
+add_executable(toonfem_tests test_main.cpp ${toonfem_test_sources})
 find_package(nlohmann_json 3 REQUIRED)
 target_link_libraries(toonfem_tests PRIVATE toonfem::core toonfem::io GTest::gtest nlohmann_json::nlohmann_json)
 target_include_directories(toonfem_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
 target_compile_definitions(toonfem_tests PRIVATE
   TOONFEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TOONFEM_BINARY_DIR="${PROJECT_BINARY_DIR}")
-if(TOONFEM_HAVE_GMSH)
+if(TOONFEM_HAVE_GMSH AND NOT TOONFEM_TEST_SUBSET)
   target_sources(toonfem_tests PRIVATE mesher/test_tetrahedralize.cpp)
   target_link_libraries(toonfem_tests PRIVATE toonfem::mesher)
 endif()

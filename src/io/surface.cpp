@@ -8,9 +8,21 @@
 #include <cmath>
 #include <filesystem>
 #include <map>
+#include <stdexcept>
 #include <sstream>
 
 #include "toonfem/io/mesh_io.hpp"
+
+// Debian's assimp is built with its assertions on, and a failed one calls abort(): a malformed
+// OFF file (found by the surface fuzzer, tests/fuzz/regressions/surface/) took the whole program
+// down. assimp calls this function through the dynamic linker, so this definition takes the place
+// of the library's: it throws, assimp's importer catches the exception like any import error,
+// frees the scene it was building and returns null with the message, and the caller reports it.
+namespace Assimp {
+void aiAssertViolation(const char* failed, const char* file, int line) {
+  throw std::runtime_error(std::string("assimp's check failed: ") + failed + " (" + file + ":" + std::to_string(line) + ")");
+}
+}  // namespace Assimp
 
 namespace toonfem::io {
 

@@ -291,6 +291,17 @@ TEST_F(MeshIo, ATetgenSetIsWrittenAllOrNone) {
   for (const auto& entry : fs::directory_iterator(dir_)) EXPECT_FALSE(io::is_temp_path(entry.path().string())) << entry.path();
 }
 
+// Found by the surface fuzzer (tests/fuzz/regressions/surface/crash-5a42…): a NUL in an OFF face
+// line failed an assertion inside Debian's assimp, which aborted the program (exit 134).
+TEST_F(MeshIo, AnAssertionInsideAssimpIsAnErrorNotAnAbort) {
+  std::string off = "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 ";
+  off += '\0';
+  off += "C1 3\n3 0 3 2\n3 1 2 3\n";
+  auto r = io::read_surface(file("assert.off", off));
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().file.find("assert.off"), std::string::npos) << r.error().message();
+}
+
 TEST(AtomicFile, TemporaryNamesAreUniquePerCallAndRecognised) {
   const std::string a = io::temp_path("out/x.png"), b = io::temp_path("out/x.png");
   EXPECT_NE(a, b);
