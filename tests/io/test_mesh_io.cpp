@@ -8,6 +8,7 @@
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 #include "toonfem/io/mesh_io.hpp"
 #include "toonfem/mesh/primitives.hpp"
@@ -300,6 +301,19 @@ TEST_F(MeshIo, AnAssertionInsideAssimpIsAnErrorNotAnAbort) {
   auto r = io::read_surface(file("assert.off", off));
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.error().file.find("assert.off"), std::string::npos) << r.error().message();
+}
+
+// Found by the surface fuzzer (regressions/surface/crash-1ece…): assimp 5.2.5 reads out of bounds
+// (SEGV) on this OFF file. The importer runs in a child process, so it is an error, not a crash.
+TEST_F(MeshIo, AnImporterThatCrashesIsAnErrorNamingTheFile) {
+  std::ifstream in(fs::path(TOONFEM_SOURCE_DIR) / "tests/fuzz/regressions/surface/crash-1ece368fc430cabfd0d84cc3a54f6dec40469feb",
+                   std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(bytes.size(), 1u);
+  auto r = io::read_surface(file("segv.off", bytes.substr(1)));  // the first byte picks the format: OFF
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().file.find("segv.off"), std::string::npos) << r.error().message();
+  EXPECT_TRUE(io::read_surface(file("fine.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n")).ok());
 }
 
 TEST(AtomicFile, TemporaryNamesAreUniquePerCallAndRecognised) {
