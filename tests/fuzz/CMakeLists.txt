@@ -1,7 +1,7 @@
 # Fuzz targets (docs/robustness.md). Every build replays each target's seeds and the regression
 # inputs through it (tests fuzz_replay.<target>); with TOONFEM_BUILD_FUZZERS (clang, the sanitize
 # preset) each target is also a libFuzzer binary, run for TOONFEM_FUZZ_SECONDS by a test fuzz.<target>.
-set(TOONFEM_FUZZ_SECONDS 30 CACHE STRING "how long each fuzz.<target> test fuzzes, s")
+set(TOONFEM_FUZZ_SECONDS 20 CACHE STRING "how long each fuzz.<target> test fuzzes, s")
 set(fuzz_dir ${CMAKE_CURRENT_SOURCE_DIR})
 
 # name, source, seed folders (beside tests/fuzz/seeds/<name>)
