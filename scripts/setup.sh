@@ -4,6 +4,7 @@
 #
 #   scripts/setup.sh            # install packages, configure and build (release preset)
 #   TOONFEM_PRESET=debug scripts/setup.sh
+#   TOONFEM_PRESET=sanitize scripts/setup.sh   # clang, ASan + UBSan, the fuzz targets
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -29,6 +30,8 @@ PACKAGES=(
   pybind11-dev python3-dev python3-numpy python3-pytest
   python3-vtk9             # reads the VTK exports back in the tests (ParaView's readers)
   blender                  # the Blender add-on's tests, headless (Debian's 3.4)
+  # the sanitize preset: clang's ASan/UBSan and libFuzzer (docs/robustness.md)
+  clang libclang-rt-14-dev libfuzzer-14-dev
 )
 
 need=()
