@@ -6,6 +6,7 @@ set(toonfem_test_sources
   fem/test_tet_kernels.cpp
   solve/test_solvers.cpp
   solve/test_node_cholesky.cpp
+  solve/test_convergence.cpp
   world/test_dynamics.cpp
   world/test_cantilever.cpp
   io/test_mesh_io.cpp

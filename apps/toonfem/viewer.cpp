@@ -61,6 +61,7 @@ struct Viewer {
   bool squash_on = true;
   bool playing = true;
   long steps = 0;
+  long unconverged_steps = 0, direct_solves = 0;  // since the scene was (re)loaded
   std::filesystem::file_time_type stamp;
   OrbitCamera orbit;
   Drag drag;
@@ -78,6 +79,7 @@ struct Viewer {
     if (!w) return w.take_error();
     scene = std::move(*s);
     world = std::move(*w);
+    unconverged_steps = direct_solves = 0;
     styles.clear();
     for (Index b = 0; b < world->num_bodies(); ++b) styles.push_back(world->body(b).squash_stretch);
     if (!squash_on)
@@ -101,6 +103,9 @@ struct Viewer {
     }
     const StepStatus st = world->step();
     if (st.failed()) message = st.message;
+    // What the solvers could not do cleanly, shown until the next reload.
+    if (st.code == StepCode::not_converged) ++unconverged_steps;
+    direct_solves += world->last_profile().direct_solves;
     ++steps;
   }
 
@@ -198,12 +203,17 @@ struct Viewer {
     ImGui::Text("ms/step %.2f: rot %.2f  forces %.2f  solve %.2f  collide %.2f", p.total_ms, p.rotations_ms, p.forces_ms,
                 p.solve_ms, p.collision_ms);
     ImGui::Text("contacts %zu events, %zu body contacts", world->contacts().size(), world->body_contacts().size());
+    ImGui::Text("PCG iterations %ld (split: passes), factor %.1f ms", p.iterations, p.factor_ms);
+    if (unconverged_steps > 0)
+      ImGui::TextColored(ImVec4(1, 0.6f, 0.2f, 1), "warning: %ld steps kept a solve that missed its tolerance", unconverged_steps);
+    if (direct_solves > 0)
+      ImGui::TextColored(ImVec4(1, 0.6f, 0.2f, 1), "warning: %ld solves PCG did not finish were solved directly (slow)", direct_solves);
     if (world->num_bodies() > 0) {
       ImGui::SliderInt("body", &selected, 0, world->num_bodies() - 1);
       Body& body = world->body(selected);
       ImGui::Text("%s: %d nodes, %d tets", body.name().c_str(), body.num_nodes(), body.rest().num_tets());
       int kind = static_cast<int>(body.solver_settings().kind);
-      if (ImGui::Combo("solver", &kind, "element (ERS)\0global (GRS)\0hybrid\0")) {
+      if (ImGui::Combo("solver", &kind, "element (ERS)\0global (GRS)\0hybrid\0split\0")) {
         SolverSettings s = body.solver_settings();
         s.kind = static_cast<SolverKind>(kind);
         body.set_solver(s);

@@ -223,6 +223,7 @@ Result<SolverSettings> parse_solver(ObjectReader& r) {
     TRY(o.number("absolute_tolerance", s.pcg.absolute_tolerance));
     TRY(o.integer("max_iterations", s.pcg.max_iterations));
     TRY(o.integer("split_iterations", s.split_iterations));
+    TRY(o.number("split_tolerance", s.split_tolerance));
     TRY(o.boolean("direct_fallback", s.direct_fallback));
     if (o.has("preconditioner")) {
       std::string p;

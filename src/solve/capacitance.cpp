@@ -80,30 +80,47 @@ int CapacitanceSolver::slot(const NodeCholesky& F, Index k, NodeCholesky::Worksp
 
 void CapacitanceSolver::solve(const NodeCholesky& F, const Mat3& Q, const VecX& b, const VelocityConstraints& c, VecX& v,
                               std::vector<Real>* impulses, NodeCholesky::Workspace& w) {
+  // v₀ = F⁻¹ Qᵀ b is kept while b and Q stay the same (the active-set passes of one step re-solve
+  // with the same right-hand side and another contact set).
+  const bool reuse = b.size() == b_last_.size() && b == b_last_ && Q == Q_last_ && v0_.size() == b.size() && &F == factor_last_;
+  b_last_ = b;
+  Q_last_ = Q;
+  solve_rotated(F, [&](Index, const Vec3& u, bool transposed) { return transposed ? Vec3(Q.transpose() * u) : Vec3(Q * u); }, reuse, b,
+                c, v, impulses, w);
+}
+
+void CapacitanceSolver::solve(const NodeCholesky& F, const std::vector<Mat3>& Q, const VecX& b, const VelocityConstraints& c,
+                              VecX& v, std::vector<Real>* impulses, NodeCholesky::Workspace& w) {
+  b_last_.resize(0);  // per-node rotations: nothing to reuse
+  solve_rotated(F, [&](Index i, const Vec3& u, bool transposed) { return transposed ? Vec3(Q[i].transpose() * u) : Vec3(Q[i] * u); },
+                false, b, c, v, impulses, w);
+}
+
+template <class Rotate>
+void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, const VecX& b,
+                                      const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses,
+                                      NodeCholesky::Workspace& w) {
   const int width = F.structure() == NodeCholesky::Structure::block ? 9 : 1;
   if (&F != factor_last_ || width != width_) {
     reset();
     width_ = width;
     factor_last_ = &F;
+    reuse = false;
   }
   ++calls_;
   const Index n = F.num_nodes();
   const bool any_fixed = c.any_fixed();
-  // v₀ = F⁻¹ Qᵀ b in the factor's frame; kept while b and Q stay the same (the active-set passes
-  // of one step re-solve with the same right-hand side and another contact set).
-  if (!(b.size() == b_last_.size() && b == b_last_ && Q == Q_last_ && v0_.size() == b.size())) {
+  if (!reuse) {
     b_body_.resize(b.size());
     for (Index i = 0; i < n; ++i)
-      b_body_.segment<3>(3 * i) = (any_fixed && c.fixed_nodes[i]) ? Vec3::Zero() : Vec3(Q.transpose() * b.segment<3>(3 * i));
+      b_body_.segment<3>(3 * i) = (any_fixed && c.fixed_nodes[i]) ? Vec3::Zero() : rotate(i, Vec3(b.segment<3>(3 * i)), true);
     F.solve(b_body_, v0_, w);
-    b_last_ = b;
-    Q_last_ = Q;
   }
   const std::size_t m = c.normals.size();
   if (impulses) impulses->assign(m, 0.0);
+  v.resize(b.size());
   if (m == 0) {
-    v.resize(b.size());
-    for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = Q * v0_.segment<3>(3 * i);
+    for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = rotate(i, Vec3(v0_.segment<3>(3 * i)), false);
     return;
   }
   std::vector<int> slots(m);
@@ -112,7 +129,7 @@ void CapacitanceSolver::solve(const NodeCholesky& F, const Mat3& Q, const VecX& 
   for (std::size_t a = 0; a < m; ++a) {
     const NormalConstraint& k = c.normals[a];
     slots[a] = slot(F, k.node, w);
-    normals[a] = Q.transpose() * k.normal;
+    normals[a] = rotate(k.node, k.normal, true);
     residual[a] = k.velocity - normals[a].dot(v0_.segment<3>(3 * k.node));
   }
   Eigen::MatrixXd D(m, m);
@@ -128,8 +145,7 @@ void CapacitanceSolver::solve(const NodeCholesky& F, const Mat3& Q, const VecX& 
   for (std::size_t a = 0; a < m; ++a) rhs.segment<3>(3 * c.normals[a].node) += lambda[a] * normals[a];
   VecX vb;
   F.solve(rhs, vb, w);
-  v.resize(b.size());
-  for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = Q * vb.segment<3>(3 * i);
+  for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = rotate(i, Vec3(vb.segment<3>(3 * i)), false);
   // Exactly on the constraint (round-off of the dense solve aside).
   for (std::size_t a = 0; a < m; ++a) {
     const NormalConstraint& k = c.normals[a];

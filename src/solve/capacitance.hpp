@@ -26,6 +26,9 @@ class CapacitanceSolver {
   /// constraint in `impulses`. Pinned nodes (fixed) are zeroed in the right-hand side.
   void solve(const NodeCholesky& F, const Mat3& Q, const VecX& b, const VelocityConstraints& c, VecX& v,
              std::vector<Real>* impulses, NodeCholesky::Workspace& w);
+  /// The same with one rotation per node: G⁻¹ = Q F⁻¹ Qᵀ, Q block-diagonal (Q[i] at node i).
+  void solve(const NodeCholesky& F, const std::vector<Mat3>& Q, const VecX& b, const VelocityConstraints& c, VecX& v,
+             std::vector<Real>* impulses, NodeCholesky::Workspace& w);
   /// Forgets the cached blocks (the factor changed).
   void reset();
   int columns_computed() const { return computed_; }  ///< F⁻¹ columns computed so far (for tests)
@@ -33,6 +36,10 @@ class CapacitanceSolver {
  private:
   /// The slot of node k in the cached Delassus blocks, computing F⁻¹'s column block at k if new.
   int slot(const NodeCholesky& F, Index k, NodeCholesky::Workspace& w);
+  /// The body of both solves: rotate(i, u, transposed) applies node i's rotation.
+  template <class Rotate>
+  void solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, const VecX& b, const VelocityConstraints& c,
+                     VecX& v, std::vector<Real>* impulses, NodeCholesky::Workspace& w);
   void grow(int capacity);
   Real* block(int s, int t) { return &Z_[(static_cast<std::size_t>(s) * capacity_ + t) * width_]; }
 

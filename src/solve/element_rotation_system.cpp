@@ -108,20 +108,22 @@ void ElementRotationSystem::inverse_diagonal_blocks(Real mass_scale, Real stiffn
   });
 }
 
-void ElementRotationSystem::node_rotations(std::vector<Quat>& q) const {
-  corners_.resize(static_cast<std::size_t>(36 * kLanes) * lanes_.num_blocks);
-  for_chunks(ex_, lanes_.num_blocks, kBlockGrain, [&](Index begin, Index end, Index) {
+void node_rotations(const RestModel& rest, const std::vector<Mat3L>& R, std::vector<Quat>& q, std::vector<Real>& corners,
+                    Executor* ex) {
+  const ElementLanes& lanes = *rest.lanes;
+  corners.resize(static_cast<std::size_t>(36 * kLanes) * lanes.num_blocks);
+  for_chunks(ex, lanes.num_blocks, kBlockGrain, [&](Index begin, Index end, Index) {
     for (Index b = begin; b < end; ++b) {
       Lane VR[9];
-      for (int k = 0; k < 9; ++k) VR[k] = lanes_.volume[b] * R_[b].m[k];
-      for (int a = 0; a < 4; ++a) store_corner(b, a, VR, 9, corners_.data());
+      for (int k = 0; k < 9; ++k) VR[k] = lanes.volume[b] * R[b].m[k];
+      for (int a = 0; a < 4; ++a) store_corner(b, a, VR, 9, corners.data());
     }
   });
-  const Index n = rest_.num_nodes();
+  const Index n = rest.num_nodes();
   q.resize(n, Quat::Identity());
   std::vector<Real> sums(9 * static_cast<std::size_t>(n));
-  for_chunks(ex_, n, kNodeGrain, [&](Index begin, Index end, Index) {
-    gather_corner_values<9>(lanes_, corners_.data(), begin, end, sums.data(), false);
+  for_chunks(ex, n, kNodeGrain, [&](Index begin, Index end, Index) {
+    gather_corner_values<9>(lanes, corners.data(), begin, end, sums.data(), false);
     for (Index i = begin; i < end; ++i) {
       const Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>> S(&sums[9 * static_cast<std::size_t>(i)]);
       toonfem::extract_rotation(S, q[i], RotationExtraction{4, 1e-6});

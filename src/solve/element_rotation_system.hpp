@@ -22,6 +22,11 @@ namespace toonfem::detail {
 Real corotated_energy(const RestModel& rest, const std::vector<QuatL>& warm, const VecX& x, const RotationExtraction& settings,
                       Executor* ex);
 
+/// One rotation per node: the polar rotation of the volume-weighted sum of its elements' rotations
+/// R (per block), warm-started from q (N, updated); scratch is reused between calls.
+void node_rotations(const RestModel& rest, const std::vector<Mat3L>& R, std::vector<Quat>& q, std::vector<Real>& scratch,
+                    Executor* ex);
+
 class ElementRotationSystem {
  public:
   explicit ElementRotationSystem(const RestModel& rest);
@@ -39,7 +44,7 @@ class ElementRotationSystem {
   void inverse_diagonal_blocks(Real mass_scale, Real stiffness_scale, std::vector<Mat3>& out) const;
   /// One rotation per node: the polar rotation of the volume-weighted sum of its elements' Re
   /// (warm-started from the last call).
-  void node_rotations(std::vector<Quat>& inout) const;
+  void node_rotations(std::vector<Quat>& inout) const { detail::node_rotations(rest_, R_, inout, corners_, ex_); }
   /// mass_scale M + stiffness_scale K assembled (3N × 3N, lower triangle and diagonal).
   SparseMatrix assemble(Real mass_scale, Real stiffness_scale) const;
 

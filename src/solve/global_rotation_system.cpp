@@ -61,6 +61,7 @@ Result<bool> GlobalRotationSystem::prepare(Real h, const std::vector<char>& fixe
   mass_scale_ = key_.mass_scale;
   stiffness_scale_ = key_.stiffness_scale;
   contacts_.reset();
+  node_contacts_.reset();
   return true;
 }
 
@@ -85,8 +86,12 @@ void GlobalRotationSystem::rotate(const Mat3& R, const VecX& in, VecX& out) {
 }
 
 void GlobalRotationSystem::internal_forces(const VecX& x, VecX& f) const {
-  rotate(R_.transpose(), x, scratch_a_);
-  scratch_a_ -= rest_.X;  // K0 annihilates translations, so no centring is needed
+  // u = Rgᵀ (x − c) − (X − c0): K0 annihilates translations, but only up to round-off, and a body
+  // far from the origin or moving fast would feel that round-off as force.
+  const Vec3 c = mass_center(rest_.mass, x);
+  scratch_a_.resize(x.size());
+  for (Index i = 0; i < rest_.num_nodes(); ++i)
+    node(scratch_a_, i) = R_.transpose() * (node(x, i) - c) - (node(rest_.X, i) - rest_.rest_com);
   scratch_b_.noalias() = K0_ * scratch_a_;
   rotate(R_, scratch_b_, f);
   f = -f;
@@ -124,9 +129,9 @@ void GlobalRotationSystem::apply(const VecX& in, VecX& out) const {
 
 Real GlobalRotationSystem::energy(const VecX& x, const RotationExtraction& settings) const {
   const Mat3 R = shape_matching_rotation(x, q_, settings).toRotationMatrix();
-  VecX u;
-  rotate(R.transpose(), x, u);
-  u -= rest_.X;
+  const Vec3 c = mass_center(rest_.mass, x);
+  VecX u(x.size());
+  for (Index i = 0; i < rest_.num_nodes(); ++i) node(u, i) = R.transpose() * (node(x, i) - c) - (node(rest_.X, i) - rest_.rest_com);
   return 0.5 * u.dot(K0_ * u);
 }
 

@@ -30,6 +30,11 @@ class GlobalRotationSystem {
   void solve_node_rotated(const std::vector<Mat3>& Q, const VecX& in, VecX& out) const;
   /// Solves G v = rhs + Cᵀλ under the contact constraints exactly on the factor (capacitance).
   void solve_constrained(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses);
+  /// The same with one rotation per node (Q G0 Qᵀ v = rhs + Cᵀλ).
+  void solve_constrained(const std::vector<Mat3>& Q, const VecX& rhs, const VelocityConstraints& c, VecX& v,
+                         std::vector<Real>* impulses) {
+    node_contacts_.solve(*factor_, Q, rhs, c, v, impulses, work_);
+  }
   /// out = Rg G0 Rgᵀ in.
   void apply(const VecX& in, VecX& out) const;
   const Mat3& rotation() const { return R_; }
@@ -55,7 +60,7 @@ class GlobalRotationSystem {
   Mat3 R_ = Mat3::Identity();
   mutable NodeCholesky::Workspace work_;
   mutable VecX scratch_a_, scratch_b_;
-  CapacitanceSolver contacts_;
+  CapacitanceSolver contacts_, node_contacts_;
 };
 
 /// Removes the net force from f with corrections proportional to mass: fᵢ −= mᵢ F / M.

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 
 #include "solve/element_rotation_system.hpp"
 #include "solve/global_rotation_system.hpp"
@@ -54,6 +56,7 @@ Status validate(const SolverSettings& s) {
     return Error{"must be a non-negative speed in m/s", "", 0, "absolute_tolerance"};
   if (s.pcg.max_iterations < 1 || s.pcg.max_iterations > 100000) return Error{"must be between 1 and 100000", "", 0, "max_iterations"};
   if (s.split_iterations < 1 || s.split_iterations > 1000) return Error{"must be between 1 and 1000", "", 0, "split_iterations"};
+  if (!(s.split_tolerance >= 0 && s.split_tolerance < 1)) return Error{"must be in [0, 1)", "", 0, "split_tolerance"};
   if (s.direct_fallback_max_unknowns < 0) return Error{"must be ≥ 0", "", 0, "direct_fallback_max_unknowns"};
   return Ok{};
 }
@@ -377,22 +380,98 @@ class SplitSolver final : public DeformableSolver {
   }
   using DeformableSolver::solve;
   SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
-    // A v = rhs + h (f(x_k) − f(x₀)). The first solve of a step makes its passes from x₀; the
-    // contact phase's re-solves (new constraints, contact impulses) keep the last fit, so the
-    // response to contact is the linear one of A the contact solver's compliance estimates assume.
-    // (Refitting there too lets a stack of boxes find a softer state each round and sink.)
-    const int passes = first_solve_ ? settings_.split_iterations : 1;
-    const bool refit = first_solve_;
+    // The step solves R(v) = rhs + h (f(v) − f₀) − A v = 0 (split_system.hpp), f(v) the local step's
+    // forces at x = xₙ + h v and f₀ those of the predictor. The first solve of a step starts with
+    // the local–global pass v = A⁻¹ rhs, exact for every mode A captures. A resists bending too
+    // much (a slender beam's), so while the residual is above split_tolerance of the impulse the
+    // step distributes, passes correct v by Newton-like steps with the rest stiffness rotated node
+    // by node, Q G0 Qᵀ δ = R(v) under the contacts (the hybrid solver's preconditioner, built on
+    // first need), refitting the elements each time, up to split_iterations passes in all. The
+    // contact phase's re-solves (new constraints, contact impulses) do the same from the last fit,
+    // so every solve of the step is of the same equations.
+    SolveReport r;
+    const bool first = first_solve_;
     first_solve_ = false;
-    for (int pass = 0; pass < passes; ++pass) {
-      if (pass > 0 && refit) split_.local_step(v, f_last_, settings_.rotation);
+    const int max_passes = settings_.split_iterations;
+    const Real tolerance = settings_.split_tolerance;
+    // Correction passes need the contacts as constraints of the nonlinear solve; the contact
+    // phase's active set releases and adds them from the impulses of one linear solve, and fed
+    // corrected (residual) impulses it lets stiff balls on the ground shake (E ≥ 1e7 Pa). A body
+    // touching an obstacle makes one local–global pass per solve; free and pinned bodies, and
+    // bodies that only touch other bodies, iterate.
+    const bool iterate = max_passes > 1 && tolerance > 0 && c.normals.empty();
+    if (!iterate) {  // local–global only: one pass per solve, re-solves keeping the last fit
       rhs_k_ = rhs + h_ * (f_last_ - f0_);
       split_.global_step(rhs_k_, c, v, impulses);
+      finish(rhs, c, v);
+      r.iterations = 1;
+      pending_.move_into(r);
+      return r;
     }
-    if (c.empty() && split_.free_body())  // only external forces change a free body's angular momentum
-      detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, f0_, rhs, v);
-    SolveReport r;
+    if (first) {
+      // The scale, as PCG's: ‖rhs − M v_w‖_M⁻¹ with v_w the world's warm start vₙ + h M⁻¹ f_ext: the
+      // impulse the solve distributes (at rest, the weight's support), invariant to the body's speed.
+      scratch_ = rhs;
+      for (Index i = 0; i < rest_->num_nodes(); ++i) node(scratch_, i) -= rest_->mass[i] * node(v, i);
+      c.project(scratch_);
+      scale_ = mass_norm_inv(scratch_);
+    }
+    // The local–global pass from the last fit (f_last = f₀ on the first solve): v = A⁻¹ (rhs + h (f_last − f₀)).
+    rhs_k_ = rhs + h_ * (f_last_ - f0_);
+    split_.global_step(rhs_k_, c, v, impulses);
+    const Real target = std::max(tolerance * scale_, settings_.pcg.absolute_tolerance * std::sqrt(rest_->total_mass));
+    int passes = 1;
+    bool converged = false, corrected = false;
+    Real best = std::numeric_limits<Real>::infinity();
+    for (;;) {
+      split_.local_step(v, f_last_, settings_.rotation);
+      split_.apply(v, residual_full_);
+      residual_full_ = rhs + h_ * (f_last_ - f0_) - residual_full_;  // R(v); on constrained nodes −λ n
+      if (impulses && corrected) {
+        impulses->assign(c.normals.size(), 0.0);
+        for (std::size_t k = 0; k < c.normals.size(); ++k)
+          (*impulses)[k] = -c.normals[k].normal.dot(Vec3(node(residual_full_, c.normals[k].node)));
+      }
+      residual_ = residual_full_;
+      c.project(residual_);
+      const Real res = mass_norm_inv(residual_);
+      if (res <= target) {
+        converged = true;
+        break;
+      }
+      // A correction that made it worse (a violent step the rest stiffness does not describe):
+      // back to the best iterate. One that helped little: stop there (the decisions keep a margin,
+      // so round-off — a body moving at 50 m/s instead of resting — does not tip them).
+      if (!(res < best)) {
+        v = best_v_, f_last_ = best_f_;
+        if (impulses) *impulses = best_impulses_;
+        break;
+      }
+      if (res > 0.5 * best) break;
+      best = res;
+      if (passes >= max_passes) break;
+      if (auto st = prepare_correction(); !st) break;
+      best_v_ = v, best_f_ = f_last_;
+      if (impulses) best_impulses_ = *impulses;
+      detail::node_rotations(*rest_, split_.rotation_lanes(), node_q_, node_scratch_, ex_);
+      node_R_.resize(node_q_.size());
+      for (std::size_t i = 0; i < node_q_.size(); ++i) node_R_[i] = node_q_[i].toRotationMatrix();
+      // δ with Q G0 Qᵀ δ = R(v) + Cᵀμ and nᵢ·(v + δ)ᵢ = the prescribed normal velocity: a
+      // Newton-like step that lands on the contacts.
+      if (c.normals.empty()) {
+        correction_->solve_node_rotated(node_R_, residual_full_, g_);
+      } else {
+        c_zero_ = c;
+        for (NormalConstraint& k : c_zero_.normals) k.velocity = 0;
+        correction_->solve_constrained(node_R_, residual_full_, c_zero_, g_, nullptr);
+      }
+      v += g_;
+      corrected = true;
+      ++passes;
+    }
+    finish(rhs, c, v);
     r.iterations = passes;
+    r.converged = converged;
     pending_.move_into(r);
     return r;
   }
@@ -406,11 +485,43 @@ class SplitSolver final : public DeformableSolver {
   void reset_rotations(const Mat3& R) override { split_.reset_rotations(R); }
 
  private:
+  /// ‖w‖_M⁻¹ = √(Σ wᵢ²/mᵢ).
+  Real mass_norm_inv(const VecX& w) const {
+    Real s = 0;
+    for (Index i = 0; i < rest_->num_nodes(); ++i) s += node(w, i).squaredNorm() / rest_->mass[i];
+    return std::sqrt(s);
+  }
+  /// The correction passes' factor: G0 = (1 + hα) M + (h² + hβ) K0 of the rest model (shared with
+  /// GRS and hybrid bodies), built when a step first needs it.
+  Status prepare_correction() {
+    if (!correction_) correction_ = std::make_unique<detail::GlobalRotationSystem>(*rest_);
+    const auto start = Clock::now();
+    auto built = correction_->prepare(h_, pinned_, detail::FactorOptions{progress_what_ + " (correction passes)", progress_});
+    if (!built) return built.take_error();
+    pending_.add(*built, ms_since(start));
+    return Ok{};
+  }
+  /// Only external forces change a free body's momentum: A v = rhs conserves the linear part
+  /// exactly, the correction passes only to first order; both parts are restored (linear first:
+  /// the angular momentum about the origin mixes in position × linear momentum).
+  void finish(const VecX& rhs, const VelocityConstraints& c, VecX& v) const {
+    if (!c.empty() || !split_.free_body()) return;
+    detail::restore_linear_momentum(*rest_, h_, rhs, v);
+    detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, f0_, rhs, v);
+  }
+
   SolverSettings settings_;
   detail::SplitSystem split_;
+  std::unique_ptr<detail::GlobalRotationSystem> correction_;
+  std::vector<Quat> node_q_;
+  std::vector<Mat3> node_R_;
+  std::vector<Real> node_scratch_;
   const std::vector<Vec6>* control_ = nullptr;
   Real h_ = 0;
-  VecX x_, v_, f0_, f_last_, rhs_k_;
+  VecX x_, v_, f0_, f_last_, rhs_k_, residual_, residual_full_, scratch_, g_, best_v_, best_f_;
+  Real scale_ = 0;
+  VelocityConstraints c_zero_;
+  std::vector<Real> best_impulses_;
   bool first_solve_ = true;
   bool pinned_any_ = false;
   PendingFactors pending_;

@@ -66,6 +66,7 @@ class SplitSystem {
   bool factored() const { return factor_ != nullptr; }
   bool free_body() const { return free_; }
   const std::vector<QuatL>& rotations() const { return q_; }
+  const std::vector<Mat3L>& rotation_lanes() const { return R_; }
 
  private:
   const RestModel& rest_;

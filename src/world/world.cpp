@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <optional>
 #include <set>
@@ -192,6 +193,11 @@ StepStatus World::step() {
       Scratch& s = scratch_[b];
       s.rhs = h * (s.f_in + s.f_ext + s.f_control + s.f_momentum);
       for (Index i = 0; i < body.num_nodes(); ++i) node(s.rhs, i) += body.rest().mass[i] * node(body.v, i);
+      // Last step's contact impulses from other bodies enter this solve too: a box resting on
+      // another is then solved supported, as it will be once this step's contacts are found (phase
+      // 6 replaces them by this step's and re-solves; it drops them where the contact ended).
+      s.rhs_free = s.rhs;
+      s.warm_supported = add_last_contact_impulses(b, s.rhs);
       // Warm start: v(n) plus the external impulse, exact for uniform fields such as gravity.
       s.v_new = body.v;
       for (Index i = 0; i < body.num_nodes(); ++i) node(s.v_new, i) += (h / body.rest().mass[i]) * node(s.f_ext, i);
@@ -497,6 +503,7 @@ void World::collide_bodies(Real h) {
   const auto finish_obstacles = [&] { executor_->parallel_for(nb, [&](Index b) { apply_obstacle_friction(b); }); };
   if (!settings_.body_contact.enabled || nb < 2) {
     PhaseTimer response(collision_parts_.response_ms);
+    drop_ended_support(std::vector<char>(nb, 0), h);
     return finish_obstacles();
   }
   std::vector<Sphere> roots(nb);
@@ -538,7 +545,10 @@ void World::collide_bodies(Real h) {
   keep_deep_contacts(view);
   narrow.reset();
   PhaseTimer response(collision_parts_.response_ms);
-  if (body_contacts_.empty()) return finish_obstacles();
+  if (body_contacts_.empty()) {
+    drop_ended_support(std::vector<char>(nb, 0), h);
+    return finish_obstacles();
+  }
   auto& contacts = body_contacts_;
   for (BodyContact& c : contacts) c.approach = -relative_normal_velocity(c, view);
 
@@ -551,12 +561,10 @@ void World::collide_bodies(Real h) {
   // (a secant on the pair's collective mode), bounded by the rigid and the free-node values.
   std::vector<char> involved(nb, 0);
   for (const BodyContact& c : contacts) involved[c.body_a] = involved[c.body_b] = 1;
+  drop_ended_support(involved, h);
   std::vector<Index> bodies;
   for (Index b = 0; b < nb; ++b)
-    if (involved[b]) {
-      bodies.push_back(b);
-      scratch_[b].rhs_free = scratch_[b].rhs;
-    }
+    if (involved[b]) bodies.push_back(b);
   const std::size_t nc = contacts.size();
   struct PairState {
     Real compliance = 0, rigid = 0, free_node = 0;
@@ -641,6 +649,31 @@ void World::collide_bodies(Real h) {
   warm_impulse_.clear();
   for (const BodyContact& c : contacts)
     if (c.impulse > 0 || c.gap < 0) warm_impulse_[{c.body_a, c.node, c.body_b}] = {c.impulse, c.friction};
+}
+
+bool World::add_last_contact_impulses(Index b, VecX& rhs) const {
+  bool any = false;
+  for (const BodyContact& c : body_contacts_) {
+    if (c.impulse <= 0 || (c.body_a != b && c.body_b != b)) continue;
+    const Vec3 J = c.impulse * c.normal + c.friction;
+    if (c.body_a == b) node(rhs, c.node) += J;
+    if (c.body_b == b)
+      for (int j = 0; j < 3; ++j) node(rhs, c.triangle[j]) -= c.weights[j] * J;
+    any = true;
+  }
+  return any;
+}
+
+void World::drop_ended_support(const std::vector<char>& involved, Real h) {
+  std::vector<Index> ended;
+  for (Index b = 0; b < num_bodies(); ++b)
+    if (scratch_[b].warm_supported && !involved[b]) ended.push_back(b);
+  executor_->parallel_for(static_cast<Index>(ended.size()), [&](Index k) {
+    Scratch& s = scratch_[ended[k]];
+    s.rhs = s.rhs_free;
+    s.warm_supported = false;
+    resolve_with_contact_impulses(ended[k], h);
+  });
 }
 
 void World::keep_deep_contacts(const std::vector<ContactBody>& view) {

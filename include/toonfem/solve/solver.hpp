@@ -56,10 +56,12 @@ struct SolverSettings {
   /// direct factorisation of the same (constrained) system, for bodies up to this many unknowns (3N).
   bool direct_fallback = true;
   Index direct_fallback_max_unknowns = 600'000;
-  /// split: local–global passes per step. The static equilibrium is exact for any count (see
-  /// split_system.hpp); more passes bring the dynamics closer to converged implicit Euler. They are
-  /// made before the contact phase, so bodies resting on other bodies (stacks, piles) want 1.
-  int split_iterations = 1;
+  /// split: the most local–global passes a step makes (Anderson-accelerated), and the residual at
+  /// which it stops, relative to the impulse the step distributes (0: always make split_iterations).
+  /// A fixed point is the exact implicit step and the exact static equilibrium (split_system.hpp);
+  /// slender stiff bodies, whose bending the constant matrix resists too much, need more passes.
+  int split_iterations = 20;
+  Real split_tolerance = 1e-2;
   RotationExtraction rotation;    ///< Müller et al. 2016 iteration controls (element rotations)
   /// GRS body rotation Rg: updated only when it is off by more than this, radians. The deadband
   /// cuts a feedback loop in which a stiff body's round-off-level deformation moves its (lagged,

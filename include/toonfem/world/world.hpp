@@ -142,6 +142,12 @@ class World {
   std::vector<Index> reachable_obstacles(Index b, Real h) const;
   /// Contacts between bodies: broad, mid and narrow phase, momentum-conserving response.
   void collide_bodies(Real h);
+  /// Adds last step's body contact impulses on body b to rhs (they are still in body_contacts_
+  /// during phase 5); true if there were any.
+  bool add_last_contact_impulses(Index b, VecX& rhs) const;
+  /// Bodies whose first solve had last step's contact impulses but that touch no body now: solved
+  /// again without them.
+  void drop_ended_support(const std::vector<char>& involved, Real h);
   /// Adds the contacts of last step that went deeper than the narrow phase looks.
   void keep_deep_contacts(const std::vector<ContactBody>& view);
   /// Last resort after the body–body response: nodes it pushed into an obstacle land on it.
@@ -180,6 +186,7 @@ class World {
     std::vector<Real> solve_impulses;  // of the last solve, per normal constraint
     std::vector<Real> node_impulse;    // of the last solve, per node (0 where unconstrained)
     VecX rhs_free;                // the rhs without body–body contact impulses
+    bool warm_supported = false;  // this step's first solve had last step's body contact impulses
   };
   std::vector<Scratch> scratch_;
   std::vector<SolveReport> solves_;
