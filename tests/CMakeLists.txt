@@ -66,9 +66,12 @@ if(TOONFEM_BUILD_RENDER)
 endif()
 
 # find_package(toonfem) from an install: a consumer of toonfem::core alone needs Eigen alone.
-add_test(NAME install.core_consumer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.sh
-         ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
-set_tests_properties(install.core_consumer PROPERTIES TIMEOUT 600)
+# (Not in the sanitize build: its libraries need the sanitizer runtimes a plain consumer lacks.)
+if(NOT TOONFEM_SANITIZE)
+  add_test(NAME install.core_consumer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.sh
+           ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(install.core_consumer PROPERTIES TIMEOUT 600)
+endif()
 
 # Python (pytest through CTest): the bindings, and the exports as their consumers read them
 # (VTK 9's readers, the Khronos glTF validator, Blender headless with the add-on).

@@ -51,29 +51,34 @@ void ElementRotationSystem::internal_forces(const VecX& x, VecX& f) {
              [&](Index begin, Index end, Index) { gather_corner_values(lanes_, corners_.data(), begin, end, f.data(), false); });
 }
 
-void ElementRotationSystem::apply_stiffness(const VecX& in, VecX& out) const {
-  corners_.resize(static_cast<std::size_t>(12 * kLanes) * lanes_.num_blocks);
-  const Real mu = rest_.mu, lambda = rest_.lambda;
-  for_chunks(ex_, lanes_.num_blocks, kBlockGrain, [&](Index begin, Index end, Index) {
+void apply_corotated_system(const RestModel& rest, const std::vector<Mat3L>& R, Real mass_scale, Real stiffness_scale,
+                            const VecX& in, VecX& out, std::vector<Real>& corners, Executor* ex) {
+  const ElementLanes& lanes = *rest.lanes;
+  corners.resize(static_cast<std::size_t>(12 * kLanes) * lanes.num_blocks);
+  const Real mu = rest.mu, lambda = rest.lambda;
+  for_chunks(ex, lanes.num_blocks, kBlockGrain, [&](Index begin, Index end, Index) {
     Vec3L P[4];
     for (Index b = begin; b < end; ++b) {
-      gather_corners(lanes_, b, in.data(), P);
+      gather_corners(lanes, b, in.data(), P);
       // Re Ke Reᵀ p: the stress of the un-rotated displacement gradient Reᵀ ∇p, rotated back.
-      const Mat3L sigma = isotropic_stress(transpose_times(R_[b], deformation_gradient(lanes_, b, P)), mu, lambda, 0.0);
-      write_corner_forces(lanes_, b, times(R_[b], sigma), 1.0, corners_.data());
+      const Mat3L sigma = isotropic_stress(transpose_times(R[b], deformation_gradient(lanes, b, P)), mu, lambda, 0.0);
+      write_corner_forces(lanes, b, times(R[b], sigma), stiffness_scale, corners.data());
     }
   });
   out.resize(in.size());
-  for_chunks(ex_, rest_.num_nodes(), kNodeGrain,
-             [&](Index begin, Index end, Index) { gather_corner_values(lanes_, corners_.data(), begin, end, out.data(), false); });
+  for_chunks(ex, rest.num_nodes(), kNodeGrain, [&](Index begin, Index end, Index) {
+    gather_corner_values(lanes, corners.data(), begin, end, out.data(), false);
+    if (mass_scale != 0)
+      for (Index i = begin; i < end; ++i) out.segment<3>(3 * i) += (mass_scale * rest.mass[i]) * in.segment<3>(3 * i);
+  });
+}
+
+void ElementRotationSystem::apply_stiffness(const VecX& in, VecX& out) const {
+  apply_corotated_system(rest_, R_, 0.0, 1.0, in, out, corners_, ex_);
 }
 
 void ElementRotationSystem::apply_system(Real mass_scale, Real stiffness_scale, const VecX& in, VecX& out) const {
-  apply_stiffness(in, out);
-  for_chunks(ex_, rest_.num_nodes(), kNodeGrain, [&](Index begin, Index end, Index) {
-    for (Index i = begin; i < end; ++i)
-      out.segment<3>(3 * i) = stiffness_scale * out.segment<3>(3 * i) + (mass_scale * rest_.mass[i]) * in.segment<3>(3 * i);
-  });
+  apply_corotated_system(rest_, R_, mass_scale, stiffness_scale, in, out, corners_, ex_);
 }
 
 void ElementRotationSystem::inverse_diagonal_blocks(Real mass_scale, Real stiffness_scale, std::vector<Mat3>& out) const {

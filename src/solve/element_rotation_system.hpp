@@ -27,6 +27,10 @@ Real corotated_energy(const RestModel& rest, const std::vector<QuatL>& warm, con
 void node_rotations(const RestModel& rest, const std::vector<Mat3L>& R, std::vector<Quat>& q, std::vector<Real>& scratch,
                     Executor* ex);
 
+/// out = (mass_scale M + stiffness_scale Σ Re Ke Reᵀ) in, matrix-free, with the rotations R (per block).
+void apply_corotated_system(const RestModel& rest, const std::vector<Mat3L>& R, Real mass_scale, Real stiffness_scale,
+                            const VecX& in, VecX& out, std::vector<Real>& corners, Executor* ex);
+
 class ElementRotationSystem {
  public:
   explicit ElementRotationSystem(const RestModel& rest);

@@ -4,6 +4,7 @@
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <future>
 #include <numeric>
 #include <thread>
@@ -212,39 +213,65 @@ Result<std::shared_ptr<const NodeCholesky>> NodeCholesky::factor(const SparseMat
   out->n_ = structure == Structure::block ? dofs / 3 : dofs;
   out->perm_.resize(out->n_);
   for (Index k = 0; k < out->n_; ++k) out->perm_[k] = structure == Structure::block ? f->dof_perm[3 * k] / 3 : f->dof_perm[k];
-  out->adopt_factor(dofs, f->col_ptr.data(), f->row_idx.data(), f->values.data());
+  if (!out->adopt_factor(dofs, f->col_ptr.data(), f->row_idx.data(), f->values.data()))
+    return Error{"internal: the factor's node blocks are not aligned"};
   out->seconds_ = seconds_since(start);
   return std::shared_ptr<const NodeCholesky>(std::move(out));
 }
 
-void NodeCholesky::adopt_factor(Index dofs, const int* col_ptr, const int* row_idx, const Real* values) {
+bool NodeCholesky::adopt_factor(Index dofs, const int* col_ptr, const int* row_idx, const Real* values) {
+  (void)dofs;
+  // L comes column-compressed, rows sorted, each column's diagonal first; a node's unknowns are
+  // ordered together, so node column J is the union of dof columns 3J..3J+2 (missing entries of a
+  // block are zeros). Rows of our layout are filled in increasing J, so each row ends with its
+  // diagonal block.
   const bool block = structure_ == Structure::block;
-  const auto node_of = [&](int dof) { return block ? dof / 3 : dof; };
-  // Count the distinct node entries of each node row (strictly lower ones, then the diagonal).
-  std::vector<std::vector<int>> cols(n_);
-  for (Index j = 0; j < dofs; ++j)
-    for (int k = col_ptr[j]; k < col_ptr[j + 1]; ++k) cols[node_of(row_idx[k])].push_back(node_of(j));
-  row_ptr_.assign(n_ + 1, 0);
-  for (Index r = 0; r < n_; ++r) {
-    auto& c = cols[r];
-    std::sort(c.begin(), c.end());
-    c.erase(std::unique(c.begin(), c.end()), c.end());
-    row_ptr_[r + 1] = row_ptr_[r] + static_cast<int>(c.size());
-  }
-  col_.resize(row_ptr_[n_]);
-  for (Index r = 0; r < n_; ++r) std::copy(cols[r].begin(), cols[r].end(), col_.begin() + row_ptr_[r]);
-  cols.clear();
+  const int b = block ? 3 : 1;
   const int width = block ? 9 : 1;
-  val_.assign(static_cast<std::size_t>(width) * col_.size(), 0.0);
-  for (Index j = 0; j < dofs; ++j)
-    for (int k = col_ptr[j]; k < col_ptr[j + 1]; ++k) {
-      const int i = row_idx[k], r = node_of(i), c = node_of(j);
-      const int* begin = col_.data() + row_ptr_[r];
-      const int* end = col_.data() + row_ptr_[r + 1];
-      const int pos = static_cast<int>(std::lower_bound(begin, end, c) - col_.data());
-      val_[static_cast<std::size_t>(width) * pos + (block ? 3 * (i % 3) + (j % 3) : 0)] = values[k];
+  // Node rows of node column J: the union of its b dof columns' rows / b (each sorted).
+  std::vector<int> rows;
+  const auto node_rows = [&](Index J) {
+    rows.clear();
+    for (int c = 0; c < b; ++c) {
+      const std::size_t mid = rows.size();
+      int last = -1;
+      for (int k = col_ptr[b * J + c]; k < col_ptr[b * J + c + 1]; ++k) {
+        const int I = row_idx[k] / b;
+        if (I != last) rows.push_back(I), last = I;
+      }
+      if (c > 0) {
+        std::inplace_merge(rows.begin(), rows.begin() + static_cast<std::ptrdiff_t>(mid), rows.end());
+        rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
+      }
     }
-  diag_inv_.resize(static_cast<std::size_t>(width) * n_);
+  };
+  row_ptr_.assign(n_ + 1, 0);
+  for (Index J = 0; J < n_; ++J) {
+    node_rows(J);
+    for (int I : rows) ++row_ptr_[I + 1];
+  }
+  for (Index I = 0; I < n_; ++I) row_ptr_[I + 1] += row_ptr_[I];
+  col_.resize(row_ptr_[n_]);
+  val_.assign(static_cast<std::size_t>(width) * col_.size(), 0.0);
+  std::vector<int> fill(row_ptr_.begin(), row_ptr_.end() - 1), slots;
+  for (Index J = 0; J < n_; ++J) {
+    node_rows(J);
+    slots.resize(rows.size());
+    for (std::size_t q = 0; q < rows.size(); ++q) {
+      slots[q] = fill[rows[q]]++;
+      col_[slots[q]] = static_cast<int>(J);
+    }
+    for (int c = 0; c < b; ++c) {  // each column's rows are a sorted subset of the union
+      std::size_t at = 0;
+      for (int k = col_ptr[b * J + c]; k < col_ptr[b * J + c + 1]; ++k) {
+        const int i = row_idx[k], I = i / b;
+        while (at < rows.size() && rows[at] != I) ++at;
+        if (at == rows.size()) return false;
+        val_[static_cast<std::size_t>(width) * slots[at] + (block ? 3 * (i % 3) + c : 0)] = values[k];
+      }
+    }
+  }
+  diag_inv_.assign(static_cast<std::size_t>(width) * n_, 0.0);
   for (Index r = 0; r < n_; ++r) {
     const Real* d = &val_[static_cast<std::size_t>(width) * (row_ptr_[r + 1] - 1)];
     if (!block) {
@@ -255,6 +282,7 @@ void NodeCholesky::adopt_factor(Index dofs, const int* col_ptr, const int* row_i
     Eigen::Map<Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>> Di(&diag_inv_[9 * r]);
     Di = D.triangularView<Eigen::Lower>().solve(Mat3::Identity());
   }
+  return true;
 }
 
 namespace {
@@ -290,12 +318,20 @@ void NodeCholesky::solve(const VecX& b, VecX& x, Workspace& w) const {
       for (int k = rp[r]; k < rp[r + 1] - 1; ++k) Y(cl[k]) -= v[k] * xr;
     }
   } else {
+    // Three accumulators, one per column of a block, keep the row's sum from being one chain of
+    // dependent multiply-adds.
     using M3 = Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>;
     using Map3 = Eigen::Map<const M3>;
     for (Index r = 0; r < n_; ++r) {
-      Vec3 acc = Y(r).head<3>().matrix();
-      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) acc.noalias() -= Map3(v + 9 * k) * Y(cl[k]).head<3>().matrix();
-      Y(r).head<3>() = (Map3(&diag_inv_[9 * r]) * acc).array();
+      Vec3 a0 = Y(r).head<3>().matrix(), a1 = Vec3::Zero(), a2 = Vec3::Zero();
+      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) {
+        const Real* b = v + 9 * k;
+        const auto y = Y(cl[k]);
+        a0 -= Eigen::Map<const Vec3, 0, Eigen::InnerStride<3>>(b) * y[0];
+        a1 -= Eigen::Map<const Vec3, 0, Eigen::InnerStride<3>>(b + 1) * y[1];
+        a2 -= Eigen::Map<const Vec3, 0, Eigen::InnerStride<3>>(b + 2) * y[2];
+      }
+      Y(r).head<3>() = (Map3(&diag_inv_[9 * r]) * (a0 + a1 + a2)).array();
     }
     for (Index r = n_ - 1; r >= 0; --r) {
       const Vec3 xr = Map3(&diag_inv_[9 * r]).transpose() * Y(r).head<3>().matrix();

@@ -59,14 +59,14 @@ class NodeCholesky {
  private:
   NodeCholesky() = default;
   /// Fills the row-wise node layout from a lower-triangular CSC factor over permuted unknowns.
-  void adopt_factor(Index dofs, const int* col_ptr, const int* row_idx, const Real* values);
+  bool adopt_factor(Index dofs, const int* col_ptr, const int* row_idx, const Real* values);
 
   Structure structure_ = Structure::scalar;
   Index n_ = 0;
   std::vector<Index> perm_;        ///< perm_[k] = original node at position k
   std::vector<int> row_ptr_, col_; ///< L by node rows; each row's last entry is its diagonal
   std::vector<Real> val_;          ///< scalar: one value per entry; block: 9 (row-major 3×3)
-  std::vector<Real> diag_inv_;     ///< scalar: 1/Lᵢᵢ; block: the inverse of the lower-triangular diagonal block
+  std::vector<Real> diag_inv_;     ///< scalar: 1/Lᵢᵢ; block: the inverse of the lower-triangular diagonal block (as val_)
   double flops_ = 0, seconds_ = 0;
   std::string backend_;
 };

@@ -1,22 +1,73 @@
 #include "solve/shared_solver_data.hpp"
 
+#include <algorithm>
+
 #include "toonfem/fem/rest_model.hpp"
 #include "toonfem/fem/tet_kernels.hpp"
 
 namespace toonfem::detail {
 
+namespace {
+
+/// Sorted neighbours (self included) of every node of a tet mesh, compressed.
+void node_adjacency(const RestModel& rest, std::vector<int>& ptr, std::vector<int>& adj) {
+  const Index n = rest.num_nodes();
+  std::vector<std::vector<int>> nb(n);
+  for (const Tet& t : rest.mesh.tets)
+    for (int a = 0; a < 4; ++a)
+      for (int b = 0; b < 4; ++b) nb[t[a]].push_back(t[b]);
+  ptr.assign(n + 1, 0);
+  for (Index i = 0; i < n; ++i) {
+    std::sort(nb[i].begin(), nb[i].end());
+    nb[i].erase(std::unique(nb[i].begin(), nb[i].end()), nb[i].end());
+    ptr[i + 1] = ptr[i] + static_cast<int>(nb[i].size());
+  }
+  adj.resize(ptr[n]);
+  for (Index i = 0; i < n; ++i) std::copy(nb[i].begin(), nb[i].end(), adj.begin() + ptr[i]);
+}
+
+}  // namespace
+
 const SparseMatrix& SharedSolverData::rest_stiffness(const RestModel& rest) {
   std::call_once(k0_once_, [&] {
-    std::vector<Eigen::Triplet<Real, int>> t;
-    t.reserve(static_cast<std::size_t>(rest.num_tets()) * 144);
+    // Assembled straight into its compressed pattern: node J's three columns list the three rows
+    // of every neighbour I; element blocks Kab = V [λ gₐ g_bᵀ + μ g_b gₐᵀ + μ (gₐ·g_b) I] add in.
+    std::vector<int> ptr, adj;
+    node_adjacency(rest, ptr, adj);
+    const Index n = rest.num_nodes();
+    k0_.resize(3 * n, 3 * n);
+    k0_.reserve(Eigen::VectorXi::Constant(3 * n, 0));
+    std::vector<int> outer(3 * n + 1, 0);
+    for (Index J = 0; J < n; ++J)
+      for (int c = 0; c < 3; ++c) outer[3 * J + c + 1] = outer[3 * J + c] + 3 * (ptr[J + 1] - ptr[J]);
+    std::vector<int> inner(outer.back());
+    std::vector<Real> values(outer.back(), 0.0);
+    for (Index J = 0; J < n; ++J)
+      for (int c = 0; c < 3; ++c) {
+        int at = outer[3 * J + c];
+        for (int k = ptr[J]; k < ptr[J + 1]; ++k)
+          for (int r = 0; r < 3; ++r) inner[at++] = 3 * adj[k] + r;
+      }
+    const Real mu = rest.mu, lambda = rest.lambda;
     for (Index e = 0; e < rest.num_tets(); ++e) {
-      const Mat12 K = rest.stiffness(e);
-      const Tet& tet = rest.mesh.tets[e];
-      for (int i = 0; i < 12; ++i)
-        for (int j = 0; j < 12; ++j) t.emplace_back(3 * tet[i / 3] + i % 3, 3 * tet[j / 3] + j % 3, K(i, j));
+      const Tet& t = rest.mesh.tets[e];
+      Eigen::Matrix<Real, 3, 4> g;
+      g.leftCols<3>() = rest.Dm_inv[e].transpose();
+      g.col(3) = -g.leftCols<3>().rowwise().sum();
+      const Real V = rest.volume[e];
+      for (int b = 0; b < 4; ++b) {
+        const int J = t[b];
+        for (int a = 0; a < 4; ++a) {
+          const int I = t[a];
+          const int pos = static_cast<int>(std::lower_bound(adj.begin() + ptr[J], adj.begin() + ptr[J + 1], I) - adj.begin() - ptr[J]);
+          const Mat3 K = V * (lambda * g.col(a) * g.col(b).transpose() + mu * g.col(b) * g.col(a).transpose() +
+                              mu * g.col(a).dot(g.col(b)) * Mat3::Identity());
+          for (int c = 0; c < 3; ++c)
+            for (int r = 0; r < 3; ++r) values[outer[3 * J + c] + 3 * pos + r] += K(r, c);
+        }
+      }
     }
-    k0_.resize(3 * rest.num_nodes(), 3 * rest.num_nodes());
-    k0_.setFromTriplets(t.begin(), t.end());
+    k0_ = Eigen::Map<const SparseMatrix>(3 * n, 3 * n, outer.back(), outer.data(), inner.data(), values.data());
     k0_.makeCompressed();
   });
   return k0_;
@@ -52,8 +103,7 @@ SparseMatrix SharedSolverData::system_matrix(const RestModel& rest, const Factor
       for (SparseMatrix::InnerIterator it(A, col); it; ++it)
         if (pinned(it.row()) || pinned(it.col())) it.valueRef() = (it.row() == it.col()) ? 1.0 : 0.0;
   }
-  A.prune(0.0);
-  return A;
+  return A;  // structural zeros kept: every 3×3 node block stays whole (the factor is node-blocked)
 }
 
 Result<SharedFactor> SharedSolverData::factor(const RestModel& rest, const FactorKey& key, const FactorOptions& options) {

@@ -98,8 +98,8 @@ bool direct_constrained_solve(const SparseMatrix& G_lower, const VecX& b, const 
   std::vector<Mat3> S(n, Mat3::Identity());
   for (std::size_t i = 0; i < c.fixed_nodes.size(); ++i)
     if (c.fixed_nodes[i]) S[i].setZero();
-  for (const NormalConstraint& k : c.normals)
-    if (c.fixed_nodes.empty() || !c.fixed_nodes[k.node]) S[k.node] = Mat3::Identity() - k.normal * k.normal.transpose();
+  for (const NormalConstraint& k : c.normals)  // orthonormal rows at a node: I − Σ n nᵀ
+    if (c.fixed_nodes.empty() || !c.fixed_nodes[k.node]) S[k.node] -= k.normal * k.normal.transpose();
   VecX z = VecX::Zero(b.size());
   c.impose(z);
   std::vector<Eigen::Triplet<Real, int>> t;
@@ -369,8 +369,11 @@ class SplitSolver final : public DeformableSolver {
     // deformation velocity is left to the global step, as implicit Euler treats it — a node kicked
     // by a contact is then smoothed by the solve instead of being fitted as a deformed element.
     // At rest x₀ = xₙ: a resting body sits exactly at its static equilibrium.
-    if (pinned_any_) v_ = VecX::Zero(v.size());
-    else rigid_part(*rest_, x, v, h_, v_);
+    // A pinned body's rigid part is its swing about the pins (zero on the pinned nodes themselves).
+    rigid_part(*rest_, x, v, h_, v_);
+    if (pinned_any_)
+      for (std::size_t i = 0; i < pinned_.size(); ++i)
+        if (pinned_[i]) node(v_, static_cast<Index>(i)).setZero();
   }
   void internal_forces(const VecX&, VecX& f) override {
     split_.local_step(v_, f0_, settings_.rotation);  // at x₀ = xₙ + h u, u the rigid part of vₙ
@@ -456,15 +459,15 @@ class SplitSolver final : public DeformableSolver {
       detail::node_rotations(*rest_, split_.rotation_lanes(), node_q_, node_scratch_, ex_);
       node_R_.resize(node_q_.size());
       for (std::size_t i = 0; i < node_q_.size(); ++i) node_R_[i] = node_q_[i].toRotationMatrix();
-      // δ with Q G0 Qᵀ δ = R(v) + Cᵀμ and nᵢ·(v + δ)ᵢ = the prescribed normal velocity: a
-      // Newton-like step that lands on the contacts.
-      if (c.normals.empty()) {
-        correction_->solve_node_rotated(node_R_, residual_full_, g_);
-      } else {
-        c_zero_ = c;
-        for (NormalConstraint& k : c_zero_.normals) k.velocity = 0;
-        correction_->solve_constrained(node_R_, residual_full_, c_zero_, g_, nullptr);
-      }
+      // δ ≈ G⁻¹ R(v), G = (1 + hα) M + (h² + hβ) Σ Re Ke Reᵀ the step's linearisation with this fit's
+      // rotations: a few PCG iterations preconditioned by the rest factor rotated node by node.
+      const Real ms = 1 + h_ * rest_->material.mass_damping, ks = h_ * h_ + h_ * rest_->material.stiffness_damping;
+      const auto G = [&](const VecX& in, VecX& out) {
+        detail::apply_corotated_system(*rest_, split_.rotation_lanes(), ms, ks, in, out, node_scratch_, ex_);
+      };
+      const auto P = [&](const VecX& in, VecX& out) { correction_->solve_node_rotated(node_R_, in, out); };
+      g_.setZero(v.size());
+      pcg_solve(G, P, residual_full_, g_, VelocityConstraints{pinned_, {}}, inverse_mass_, correction_pcg_, ex_);
       v += g_;
       corrected = true;
       ++passes;
@@ -519,6 +522,8 @@ class SplitSolver final : public DeformableSolver {
   const std::vector<Vec6>* control_ = nullptr;
   Real h_ = 0;
   VecX x_, v_, f0_, f_last_, rhs_k_, residual_, residual_full_, scratch_, g_, best_v_, best_f_;
+  VecX inverse_mass_ = rest_->mass.cwiseInverse();
+  PcgSettings correction_pcg_{0.25, 4, 0.0};  // a correction need not be exact: the passes iterate
   Real scale_ = 0;
   VelocityConstraints c_zero_;
   std::vector<Real> best_impulses_;

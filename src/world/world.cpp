@@ -353,7 +353,10 @@ void World::find_contacts(Index b, Real h) {
     const auto c = node_contact(b, o, i, h, kSkin);
     if (!c) continue;
     s.slot[i] = static_cast<Index>(s.hits.size());
-    s.hits.push_back({*c, o});
+    Scratch::Hit hit = old;  // keeps its friction state: sticking stays, sliding keeps its impulse
+    hit.contact = *c;
+    if (!hit.sticking) hit.friction -= c->normal * c->normal.dot(hit.friction);  // tangential to the new normal
+    s.hits.push_back(hit);
   }
   add_new_contacts(b, h);
 }
@@ -373,30 +376,67 @@ bool World::add_new_contacts(Index b, Real h) {
       Index& k = s.slot[i];
       if (k < 0) {
         k = static_cast<Index>(s.hits.size());
-        s.hits.push_back({*c, o});
+        s.hits.push_back(new_hit(*c, o));
         added = true;
       } else if (s.hits[k].obstacle != o && c->depth > s.hits[k].contact.depth) {
-        s.hits[k] = {*c, o};
+        s.hits[k] = new_hit(*c, o);
         added = true;
       }
     }
   return added;
 }
 
+World::Scratch::Hit World::new_hit(const ObstacleContact& c, Index o) const {
+  Scratch::Hit hit{c, o};
+  hit.sticking = obstacles_[o].friction > 0;  // a new contact grips; the solve's impulse decides
+  return hit;
+}
+
+namespace {
+
+/// Two unit tangents completing n to a right-handed orthonormal frame.
+std::pair<Vec3, Vec3> tangents(const Vec3& n) {
+  const Vec3 a = std::abs(n.x()) < 0.57 ? Vec3::UnitX() : (std::abs(n.y()) < 0.57 ? Vec3::UnitY() : Vec3::UnitZ());
+  const Vec3 t1 = n.cross(a).normalized();
+  return {t1, n.cross(t1)};
+}
+
+}  // namespace
+
 VelocityConstraints World::contact_constraints(Index b) const {
   const Scratch& s = scratch_[b];
   VelocityConstraints c{bodies_[b]->fixed, {}};
-  for (const Scratch::Hit& hit : s.hits) c.normals.push_back({hit.contact.node, hit.contact.normal, hit.contact.landing});
+  for (const Scratch::Hit& hit : s.hits) {
+    const ObstacleContact& k = hit.contact;
+    c.normals.push_back({k.node, k.normal, k.landing});
+    if (!hit.sticking) continue;
+    const auto [t1, t2] = tangents(k.normal);
+    c.normals.push_back({k.node, t1, t1.dot(k.surface_velocity)});
+    c.normals.push_back({k.node, t2, t2.dot(k.surface_velocity)});
+  }
   return c;
 }
 
 void World::resolve_under_contacts(Index b) {
   Scratch& s = scratch_[b];
   const VelocityConstraints c = contact_constraints(b);
-  const SolveReport r = bodies_[b]->solver().solve(s.rhs, s.v_new, c, &s.solve_impulses);
-  // The normal impulse λ of each constrained node (G v = rhs + λ n there; > 0 pushes), by node.
-  s.node_impulse.assign(bodies_[b]->num_nodes(), 0.0);
-  for (std::size_t k = 0; k < c.normals.size() && k < s.solve_impulses.size(); ++k) s.node_impulse[c.normals[k].node] = s.solve_impulses[k];
+  // Sliding contacts push against their slip with μ λ (λ from the previous solve).
+  const bool sliding = std::any_of(s.hits.begin(), s.hits.end(), [](const Scratch::Hit& h) { return !h.friction.isZero(0); });
+  if (sliding) {
+    s.rhs_friction = s.rhs;
+    for (const Scratch::Hit& hit : s.hits)
+      if (!hit.sticking) node(s.rhs_friction, hit.contact.node) += hit.friction;
+  }
+  const SolveReport r = bodies_[b]->solver().solve(sliding ? s.rhs_friction : s.rhs, s.v_new, c, &s.solve_impulses);
+  // Each hit's impulses: G v = rhs + Σ λ n on its rows (λ > 0 along n pushes).
+  std::size_t row = 0;
+  for (Scratch::Hit& hit : s.hits) {
+    const auto impulse = [&](std::size_t k) { return k < s.solve_impulses.size() ? s.solve_impulses[k] : 0.0; };
+    hit.lambda = impulse(row++);
+    hit.tangential.setZero();
+    if (!hit.sticking) continue;
+    for (int j = 0; j < 2; ++j, ++row) hit.tangential += impulse(row) * c.normals[row].normal;
+  }
   SolveReport& total = solves_[b];
   total.iterations += r.iterations;
   total.converged = total.converged && r.converged;
@@ -411,13 +451,15 @@ void World::solve_obstacle_contacts(Index b, Real h) {
   Scratch& s = scratch_[b];
   auto& hits = s.hits;
   auto& slot = s.slot;
-  std::vector<Real> impulse;
   s.landed.assign(body.num_nodes(), 0);
   // Active set: a contact whose normal impulse pulls (adhesion) is released and not taken back
   // within the step, which rules out cycling; every node the new solution drives into an obstacle
   // is added; solve again while the set changes (a few passes at most).
+  // Friction joins the same passes: a sticking contact whose tangential impulse leaves the
+  // Coulomb cone |J_t| ≤ μ λ slides with μ λ against it; a sliding one whose slip the friction
+  // stopped or reversed sticks; a sliding one's impulse follows λ and the slip direction.
   bool need_solve = add_new_contacts(b, h);
-  constexpr int kPasses = 4;
+  constexpr int kPasses = 6;
   for (int pass = 0; pass < kPasses; ++pass) {
     if (need_solve) {
       resolve_under_contacts(b);
@@ -428,25 +470,24 @@ void World::solve_obstacle_contacts(Index b, Real h) {
       }
     }
     if (hits.empty()) break;
-    impulse.assign(hits.size(), 0);
+    const bool last = pass == kPasses - 1;
     std::size_t kept = 0;
+    bool friction_changed = false;
     for (std::size_t k = 0; k < hits.size(); ++k) {
-      const Index i = hits[k].contact.node;
-      // G v = rhs + λ n on a constrained node: λ is the normal impulse the obstacle applies (> 0 pushes).
-      const Real lambda = s.node_impulse[i];
-      if (lambda < 0 && pass < kPasses - 1) {
+      Scratch::Hit hit = hits[k];
+      const Index i = hit.contact.node;
+      if (hit.lambda < 0 && !last) {
         slot[i] = -1;
         s.released[i] = 1;
         continue;
       }
-      hits[kept] = hits[k];
-      impulse[kept] = lambda;
+      if (!last) friction_changed |= update_friction(b, hit);
+      hits[kept] = hit;
       slot[i] = static_cast<Index>(kept);
       ++kept;
     }
-    need_solve = kept < hits.size();
+    need_solve = kept < hits.size() || friction_changed;
     hits.resize(kept);
-    impulse.resize(kept);
     if (!need_solve) break;
   }
   // Whatever the passes left crossing an obstacle lands on it (position correction, no bounce).
@@ -459,40 +500,53 @@ void World::solve_obstacle_contacts(Index b, Real h) {
       s.landed[i] = 1;  // moved after the solve: no impulse of the solve to read
       if (slot[i] < 0) {
         slot[i] = static_cast<Index>(hits.size());
-        hits.push_back({*c, o});
+        hits.push_back(new_hit(*c, o));
       }
     }
 }
 
+bool World::update_friction(Index b, Scratch::Hit& hit) const {
+  const Real mu = obstacles_[hit.obstacle].friction;
+  if (!(mu > 0)) return false;
+  const ObstacleContact& c = hit.contact;
+  const Real bound = mu * std::max<Real>(hit.lambda, 0);
+  if (hit.sticking) {
+    const Real jt = hit.tangential.norm();
+    if (jt <= bound * (1 + 1e-9)) return false;
+    hit.sticking = false;  // leaves the cone: slides, pushed back by μ λ along the grip
+    hit.friction = hit.tangential * (bound / jt);
+    return true;
+  }
+  const Vec3 u = Vec3(node(scratch_[b].v_new, c.node)) - c.surface_velocity;
+  const Vec3 ut = u - c.normal * c.normal.dot(u);
+  const Real ut_norm = ut.norm();
+  // The slip's scale below which it counts as stopped: what the friction impulse changes in it.
+  const Real stopped = 1e-6 + 1e-3 * bound / bodies_[b]->rest().mass[c.node];
+  if (ut_norm <= stopped || (!hit.friction.isZero(0) && ut.dot(hit.friction) > 0)) {
+    hit.sticking = true;  // the friction stopped the slip or overshot: it grips
+    hit.friction.setZero();
+    return true;
+  }
+  const Vec3 next = -bound * ut / ut_norm;
+  const bool changed = (next - hit.friction).norm() > 1e-3 * std::max(bound, hit.friction.norm()) + 1e-12;
+  hit.friction = next;
+  return changed;
+}
+
 void World::apply_obstacle_friction(Index b) {
-  Body& body = *bodies_[b];
+  // The solve included friction; what is left is the velocity kept for the next step: it leaves
+  // with the obstacle's normal velocity plus e times the approach (bounce).
   Scratch& s = scratch_[b];
   const auto& hits = s.hits;
   s.v_keep = s.v_new;
   s.impulse.assign(hits.size(), 0);
-  if (hits.empty()) return;
-  // The normal impulse of each contact from the last solve (none for nodes landed after it).
   for (std::size_t k = 0; k < hits.size(); ++k) {
-    const Index i = hits[k].contact.node;
-    if (!s.landed[i] && i < static_cast<Index>(s.node_impulse.size())) s.impulse[k] = std::max<Real>(0, s.node_impulse[i]);
-  }
-  const std::vector<Real>& impulse = s.impulse;
-  // Coulomb friction on the velocity relative to the obstacle, bounded by μ λ / m; the kept
-  // velocity leaves with the obstacle's normal velocity plus e times the approach (bounce).
-  for (std::size_t k = 0; k < hits.size(); ++k) {
-    const Obstacle& ob = obstacles_[hits[k].obstacle];
     const ObstacleContact& c = hits[k].contact;
     const Index i = c.node;
-    const Vec3 n = c.normal;
-    const Real m = body.rest().mass[i];
-    const Vec3 u = Vec3(node(s.v_new, i)) - c.surface_velocity;
-    const Real un = n.dot(u);
-    Vec3 ut = u - un * n;
-    const Real ut_norm = ut.norm();
-    const Real friction_dv = ob.friction * std::max<Real>(impulse[k], 0) / m;  // Coulomb: |Δvt| ≤ μ λ / m
-    ut = (ut_norm <= friction_dv) ? Vec3::Zero() : Vec3(ut * (1 - friction_dv / ut_norm));
-    node(s.v_new, i) = c.surface_velocity + ut + un * n;
-    node(s.v_keep, i) = c.surface_velocity + ut + (c.approach > 0 ? ob.restitution * c.approach : 0.0) * n;
+    if (!s.landed[i]) s.impulse[k] = std::max<Real>(0, hits[k].lambda);
+    const Real e = obstacles_[hits[k].obstacle].restitution;
+    const Vec3 v = node(s.v_new, i);
+    node(s.v_keep, i) = v + (c.normal.dot(c.surface_velocity) + (c.approach > 0 ? e * c.approach : 0.0) - c.normal.dot(v)) * c.normal;
   }
 }
 

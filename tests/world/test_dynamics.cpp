@@ -2,6 +2,7 @@
 // recovery from a crushed state, determinism.
 #include <gtest/gtest.h>
 
+#include <numbers>
 #include <random>
 
 #include "test_util.hpp"
@@ -134,6 +135,49 @@ TEST_P(Dynamics, SameInputGivesBitIdenticalStatesWithAnyThreadCount) {
   }
 }
 
+// Coulomb friction on a slope of angle θ: a box sticks where μ > tan θ (it creeps by no more than
+// its elastic settling) and slides where μ < tan θ with the acceleration g (sin θ − μ cos θ).
+struct SlopeRun {
+  Real travel;        // m, of the centre of mass along the slope's downhill direction, after 1 s
+  Real acceleration;  // m/s², fitted from the downhill velocity between 0.5 s and 1 s
+};
+
+SlopeRun slide_on_slope(SolverKind solver, Real theta, Real mu) {
+  const Real h = 1.0 / 120;
+  World world(WorldSettings{Vec3(0, -9.81, 0), h});
+  GroundPlane slope;
+  slope.normal = Vec3(-std::sin(theta), std::cos(theta), 0);
+  slope.friction = mu;
+  world.add_plane(slope);
+  Material m;
+  m.young_modulus = 1e6;
+  Body& box = world.add_body("box", test::rest_model(make_box_mesh_cells(Vec3(0.4, 0.2, 0.4), {4, 2, 4}), m), SolverSettings{solver});
+  const Mat3 tilt = Eigen::AngleAxis<Real>(theta, Vec3::UnitZ()).toRotationMatrix();
+  box.place(tilt, tilt * Vec3(0, 0.1 + 1e-4, 0));  // resting on the slope, bottom face flush
+  const Vec3 downhill = -Vec3(std::cos(theta), std::sin(theta), 0);
+  const Vec3 start = box.center_of_mass();
+  Real v_half = 0;
+  const int steps = static_cast<int>(std::lround(1.0 / h));
+  for (int n = 1; n <= steps; ++n) {
+    const StepStatus s = world.step();
+    EXPECT_FALSE(s.failed()) << s.message;
+    if (n == steps / 2) v_half = box.com_velocity().dot(downhill);
+  }
+  return {(box.center_of_mass() - start).dot(downhill), (box.com_velocity().dot(downhill) - v_half) / 0.5};
+}
+
+TEST_P(Dynamics, ABoxSticksOnASlopeBelowItsFrictionAngleAndSlidesAtCoulombsRateAbove) {
+  const Real theta = 20 * std::numbers::pi / 180;  // tan θ = 0.364
+  const SlopeRun stick = slide_on_slope(GetParam(), theta, 0.6);
+  EXPECT_LT(std::abs(stick.travel), 2e-3) << "a box with μ = 0.6 > tan θ must not slide";
+  for (const Real mu : {0.0, 0.2}) {
+    const SlopeRun slide = slide_on_slope(GetParam(), theta, mu);
+    const Real expected = 9.81 * (std::sin(theta) - mu * std::cos(theta));
+    EXPECT_NEAR(slide.acceleration, expected, 0.05 * expected) << "μ = " << mu;
+    EXPECT_GT(slide.travel, 0.3 * expected) << "μ = " << mu;  // ≈ a/2 after 1 s, less its start-up
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Solvers, Dynamics, ::testing::ValuesIn(kAllSolvers),
                          [](const auto& info) { return std::string(to_string(info.param)); });
 
@@ -152,9 +196,14 @@ TEST_P(Stability, DroppedSphereStaysFiniteAndComesToRest) {
   World world(WorldSettings{Vec3(0, -9.81, 0), c.h});
   world.add_plane(GroundPlane{});
   Body& body = world.add_body("ball", test::sphere_model(0.5, 156, m), SolverSettings{c.solver});
-  body.place(Mat3::Identity(), Vec3(0, 1.5, 0));
-  // A 1 kPa ball is jelly whose slowest sloshing mode has a period of seconds: give it longer.
-  const Real duration = c.young_modulus < 1e4 ? 20.0 : 6.0;
+  // Dropped slightly turned, not axis-aligned: the faceted ball would otherwise land balanced on an
+  // edge (two contact nodes), an unstable equilibrium that it leaves, as an inverted pendulum, only
+  // when round-off has grown enough (seconds later, at a time set by the last bits).
+  body.place(Eigen::AngleAxis<Real>(0.05, Vec3(1, 2, 3).normalized()).toRotationMatrix(), Vec3(0, 1.5, 0));
+  // A 1 kPa ball is jelly whose slowest sloshing mode has a period of seconds: give it longer. A
+  // stiff ball lands on one node, and sticking friction turns the fall into rolling on its facets,
+  // each facet's landing taking a share of the energy (measured: at rest after 8–10 s at 240 Hz).
+  const Real duration = c.young_modulus < 1e4 ? 20.0 : (c.young_modulus >= 1e7 ? 12.0 : 6.0);
   const int steps = static_cast<int>(std::lround(duration / c.h));
   Real max_speed = 0;
   for (int n = 0; n < steps; ++n) {

@@ -19,7 +19,7 @@ struct NormalConstraint {
 
 struct VelocityConstraints {
   std::vector<char> fixed_nodes;          ///< per node (may be empty: none fixed)
-  std::vector<NormalConstraint> normals;  ///< at most one per node
+  std::vector<NormalConstraint> normals;  ///< rows at one node are orthonormal (at most three)
 
   bool empty() const { return normals.empty() && !any_fixed(); }
   bool any_fixed() const;

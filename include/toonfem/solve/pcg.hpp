@@ -27,7 +27,7 @@ using LinearOperator = std::function<void(const VecX& in, VecX& out)>;
 
 struct PcgSettings {
   /// Stop when the error's energy norm is this fraction of its value at the warm start.
-  Real tolerance = 1e-3;
+  Real tolerance = 1e-4;
   int max_iterations = 200;  ///< cap; the report says whether the tolerance was met
   /// ...or when it corresponds to an RMS velocity error below this, m/s.
   Real absolute_tolerance = 1e-9;

@@ -167,28 +167,40 @@ class World {
   /// Re-solves body b with its rhs (which now holds body–body contact impulses) under its obstacle
   /// contacts, adding obstacle contacts the new velocities reach.
   void resolve_with_contact_impulses(Index b, Real h);
-  /// Coulomb friction and restitution of body b's obstacle contacts, from the solve's impulses.
+  /// The velocity body b keeps for the next step (restitution at its obstacle contacts) and the
+  /// contacts' normal impulses; friction is in the solves.
   void apply_obstacle_friction(Index b);
 
   // Per-body scratch, reused between steps.
   struct Scratch {
     VecX f_ext, f_control, f_momentum, f_in, rhs, v_new, v_keep, x_prev, v_prev;
+    VecX rhs_friction;            // rhs plus the sliding contacts' friction impulses
     std::vector<Real> impulse;    // normal impulse of each hit, N·s
     struct Hit {
       ObstacleContact contact;
       Index obstacle;
+      // Coulomb friction, implicit: a sticking contact is three velocity rows (normal and two
+      // tangents at the obstacle's surface velocity); a sliding one is the normal row plus a
+      // tangential impulse of magnitude μ λ in the solve's rhs, against the slip.
+      bool sticking = false;
+      Vec3 friction = Vec3::Zero();     // sliding: the tangential impulse in the rhs, N s
+      Real lambda = 0;                  // normal impulse of the last solve, N s (> 0 pushes)
+      Vec3 tangential = Vec3::Zero();   // sticking: tangential impulse of the last solve, N s
     };
     std::vector<Index> near;      // obstacles the body can reach this step
     std::vector<Hit> hits;        // the contact constraints of this step
     std::vector<Index> slot;      // per node: index into hits, or −1
     std::vector<char> released;   // per node: released within this step
     std::vector<char> landed;     // per node: landed on an obstacle after the solve
-    std::vector<Real> solve_impulses;  // of the last solve, per normal constraint
-    std::vector<Real> node_impulse;    // of the last solve, per node (0 where unconstrained)
+    std::vector<Real> solve_impulses;  // of the last solve, per velocity row
     VecX rhs_free;                // the rhs without body–body contact impulses
     bool warm_supported = false;  // this step's first solve had last step's body contact impulses
   };
   std::vector<Scratch> scratch_;
+  /// A contact found this step: it sticks where the obstacle has friction.
+  Scratch::Hit new_hit(const ObstacleContact& c, Index o) const;
+  /// One active-set update of a contact's friction from the last solve; true if it changed.
+  bool update_friction(Index b, Scratch::Hit& hit) const;
   std::vector<SolveReport> solves_;
   std::vector<std::string> failures_;               // per body: why its solver could not be prepared
   std::vector<const DeformableSolver*> configured_;  // per body: the solver configure_solver() set up
