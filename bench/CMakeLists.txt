@@ -37,3 +37,8 @@ add_dependencies(toonfem_bench toonfem_bullet_f64 toonfem_bullet_f32)
 add_executable(toonfem_bench_collision bench_collision.cpp)
 target_link_libraries(toonfem_bench_collision PRIVATE toonfem::core toonfem::io toonfem::mesher)
 target_compile_definitions(toonfem_bench_collision PRIVATE TOONFEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The solver core against FastCorotatedFEM (run by bench/run.sh, which builds the peer) and against
+# converged references: docs/benchmarks.md.
+add_executable(toonfem_bench_solver_core bench_solver_core.cpp)
+target_link_libraries(toonfem_bench_solver_core PRIVATE toonfem::core toonfem::io)

@@ -26,6 +26,7 @@ namespace {
 using namespace toonfem;
 
 constexpr Real kTimeStep = 1.0 / 60.0;
+constexpr SolverKind kSolvers[] = {SolverKind::element, SolverKind::global, SolverKind::hybrid, SolverKind::split};
 constexpr int kWarmup = 30, kMeasured = 240;
 const Material kMaterial{1e5, 0.3, 1000, 0.0, 0.01};
 
@@ -69,6 +70,7 @@ const std::vector<BenchMesh>& meshes() {
       out.push_back({name + "_" + std::to_string(rest.value()->num_tets()), rest.value(), 0.5});
     };
     add("sphere", gmsh_mesh(sphere_surface, 107));
+    add("sphere", gmsh_mesh(sphere_surface, 703));  // the size issue 9 measures Bullet on
     add("bunny", gmsh_mesh(*bunny, 1100));
     add("bunny", gmsh_mesh(*bunny, 4300));
     return out;
@@ -186,12 +188,12 @@ void print_table() {
   const std::vector<Peer> peers = load_peers();
   std::printf("\nms per step, single-threaded, h = 1/60 s, E = 1e5 Pa, nu = 0.3, rho = 1000, beta = 0.01; a drop on the ground, "
               "%d warm-up and %d measured steps\n", kWarmup, kMeasured);
-  std::printf("%-12s %6s | %8s %8s %8s | %8s %8s | %9s %9s %9s | %s\n", "mesh", "tets", "element", "global", "hybrid",
-              "bullet64", "bullet32", "ERS/b64", "hyb/b64", "GRS/b64", "paper GRS / ERS");
+  std::printf("%-12s %6s | %8s %8s %8s %8s | %8s %8s | %8s %8s %8s %8s | %s\n", "mesh", "tets", "element", "global", "hybrid",
+              "split", "bullet64", "bullet32", "b64/ERS", "b64/hyb", "b64/GRS", "b64/spl", "paper GRS / ERS");
   for (const BenchMesh& m : meshes()) {
-    double ms[3];
+    double ms[4];
     int k = 0;
-    for (SolverKind kind : {SolverKind::element, SolverKind::global, SolverKind::hybrid}) ms[k++] = mean_profile(m, kind, kMeasured).total_ms;
+    for (SolverKind kind : kSolvers) ms[k++] = mean_profile(m, kind, kMeasured).total_ms;
     double peer_ms[2] = {std::nan(""), std::nan("")};
     for (std::size_t p = 0; p < peers.size() && p < 2; ++p) {
       const BulletPeerOutput out = run_peer(peers[p], m, kMeasured);
@@ -209,41 +211,43 @@ void print_table() {
     std::string paper_text = "-";
     for (const auto& [key, value] : paper)
       if (m.name.rfind(key, 0) == 0) paper_text = std::to_string(value.first).substr(0, 5) + " / " + std::to_string(value.second).substr(0, 5);
-    std::printf("%-12s %6d | %8.3f %8.3f %8.3f | %8.3f %8.3f | %9.3f %9.3f %9.3f | %s\n", m.name.c_str(), m.rest->num_tets(), ms[0],
-                ms[1], ms[2], peer_ms[0], peer_ms[1], ms[0] / peer_ms[0], ms[2] / peer_ms[0], ms[1] / peer_ms[0],
-                paper_text.c_str());
+    std::printf("%-12s %6d | %8.3f %8.3f %8.3f %8.3f | %8.3f %8.3f | %8.1f %8.1f %8.1f %8.1f | %s\n", m.name.c_str(),
+                m.rest->num_tets(), ms[0], ms[1], ms[2], ms[3], peer_ms[0], peer_ms[1], peer_ms[0] / ms[0], peer_ms[0] / ms[2],
+                peer_ms[0] / ms[1], peer_ms[0] / ms[3], paper_text.c_str());
   }
   std::printf("\nthe same without contacts (no gravity, no ground; the body spins and rings from a 20%% stretch):\n");
-  std::printf("%-12s %6s | %8s %8s %8s\n", "mesh", "tets", "element", "global", "hybrid");
+  std::printf("%-12s %6s | %8s %8s %8s %8s\n", "mesh", "tets", "element", "global", "hybrid", "split");
   for (const BenchMesh& m : meshes()) {
-    double ms[3];
+    double ms[4];
     int k = 0;
-    for (SolverKind kind : {SolverKind::element, SolverKind::global, SolverKind::hybrid})
+    for (SolverKind kind : kSolvers)
       ms[k++] = mean_profile(m, kind, kMeasured, Scenario::free).total_ms;
-    std::printf("%-12s %6d | %8.3f %8.3f %8.3f\n", m.name.c_str(), m.rest->num_tets(), ms[0], ms[1], ms[2]);
+    std::printf("%-12s %6d | %8.3f %8.3f %8.3f %8.3f\n", m.name.c_str(), m.rest->num_tets(), ms[0], ms[1], ms[2], ms[3]);
   }
   // The paper's "stretch force computation" column: the control phase of a stretched body in flight.
   const std::map<std::string, std::pair<double, double>> paper_stretch = {{"sphere", {0.06, 0.08}}, {"bunny_1", {1.06, 1.24}}};
   std::printf("\nstretch force computation (the control phase, ms per step; a body flying stretched, no gravity):\n");
-  std::printf("%-12s %6s | %8s %8s %8s | %s\n", "mesh", "tets", "element", "global", "hybrid", "paper GRS / ERS stretch");
+  std::printf("%-12s %6s | %8s %8s %8s %8s | %s\n", "mesh", "tets", "element", "global", "hybrid", "split", "paper GRS / ERS stretch");
   for (const BenchMesh& m : meshes()) {
-    double ms[3];
+    double ms[4];
     int k = 0;
-    for (SolverKind kind : {SolverKind::element, SolverKind::global, SolverKind::hybrid})
+    for (SolverKind kind : kSolvers)
       ms[k++] = mean_profile(m, kind, kMeasured, Scenario::stretch).control_ms;
     std::string paper_text = "-";
     for (const auto& [key, value] : paper_stretch)
       if (m.name.rfind(key, 0) == 0) paper_text = std::to_string(value.first).substr(0, 4) + " / " + std::to_string(value.second).substr(0, 4);
-    std::printf("%-12s %6d | %8.4f %8.4f %8.4f | %s\n", m.name.c_str(), m.rest->num_tets(), ms[0], ms[1], ms[2], paper_text.c_str());
+    std::printf("%-12s %6d | %8.4f %8.4f %8.4f %8.4f | %s\n", m.name.c_str(), m.rest->num_tets(), ms[0], ms[1], ms[2], ms[3],
+                paper_text.c_str());
   }
-  std::printf("targets for ~1100 tets on this machine: element <= 1.5 ms, hybrid <= 1.0 ms, global <= 0.15 ms\n");
+  std::printf("targets for ~1100 tets on this machine: element <= 1.5 ms, hybrid <= 1.0 ms, global <= 0.15 ms\n"
+              "targets against Bullet float64 (b64/ours, the ~700-tet sphere): element >= 8x, hybrid >= 10x, global and split >= 30x\n");
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   for (std::size_t i = 0; i < meshes().size(); ++i)
-    for (SolverKind kind : {SolverKind::element, SolverKind::global, SolverKind::hybrid})
+    for (SolverKind kind : kSolvers)
       benchmark::RegisterBenchmark(("step/" + meshes()[i].name + "/" + std::string(to_string(kind))).c_str(), BM_Step, i, kind)
           ->Unit(benchmark::kMillisecond);
   benchmark::Initialize(&argc, argv);

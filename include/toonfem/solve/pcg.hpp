@@ -26,7 +26,8 @@ class Executor;
 using LinearOperator = std::function<void(const VecX& in, VecX& out)>;
 
 struct PcgSettings {
-  /// Stop when the error's energy norm is this fraction of its value at the warm start.
+  /// Stop when the mass-weighted residual ‖r‖_M⁻¹ is this fraction of the impulse the solve
+  /// distributes, ‖b − M x₀‖_M⁻¹ (x₀ the warm start): both are invariant to the body's speed.
   Real tolerance = 1e-4;
   int max_iterations = 200;  ///< cap; the report says whether the tolerance was met
   /// ...or when it corresponds to an RMS velocity error below this, m/s.
@@ -35,7 +36,7 @@ struct PcgSettings {
 
 struct PcgReport {
   int iterations = 0;
-  Real relative_residual = 0;   ///< final error over the warm start's, energy norm (estimated)
+  Real relative_residual = 0;   ///< final ‖r‖_M⁻¹ over the impulse ‖b − M x₀‖_M⁻¹
   Real velocity_residual = 0;   ///< final error as an RMS velocity, m/s (estimated, ≥ the true one)
   bool converged = false;
 };
