@@ -44,7 +44,11 @@ include(GNUInstallDirs)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 
-set(TOONFEM_WARNINGS -Wall -Wextra -Wpedantic $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized> -Wno-missing-field-initializers)
+# GCC 12 reports Eigen's AVX-512 packet stores into 3-vectors and libstdc++'s string copies as
+# out of bounds (-Warray-bounds, -Wstringop-overread, -Wrestrict: known false positives there); the
+# sanitize preset (clang, ASan + UBSan) checks the real bounds.
+set(TOONFEM_WARNINGS -Wall -Wextra -Wpedantic -Wno-missing-field-initializers
+    $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized -Wno-array-bounds -Wno-stringop-overread -Wno-restrict>)
 # The element kernels are vectorised across elements (Eigen packets); -march=native lets them use
 # the widest vectors of the build machine. Code built with and without it (the library and an
 # application, say) must agree on Eigen's ABI, so on every target that sees our headers the
@@ -93,6 +97,7 @@ add_library(toonfem_core
   src/solve/global_rotation_system.cpp
   src/solve/solvers.cpp
   src/collide/body_contact.cpp
+  src/collide/contact_solver.cpp
   src/collide/geometry.cpp
   src/collide/ground_plane.cpp
   src/collide/obstacle.cpp

@@ -18,6 +18,7 @@ set(toonfem_test_sources
   collide/test_sphere_tree.cpp
   collide/test_obstacles.cpp
   collide/test_body_contact.cpp
+  collide/test_contact_solver.cpp
 )
 # The sanitize preset builds and runs a subset (docs/robustness.md says which, and why).
 set(TOONFEM_TEST_SUBSET "" CACHE STRING "test files of toonfem_tests to build, as a list of paths below tests/ (empty: all)")

@@ -4,6 +4,7 @@
 
 #include "solve/global_rotation_system.hpp"
 #include "toonfem/control/deformation_control.hpp"
+#include "world/phase_timer.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -15,21 +16,6 @@
 #include <tuple>
 
 namespace toonfem {
-namespace {
-
-class PhaseTimer {
- public:
-  explicit PhaseTimer(double& out) : out_(out), start_(std::chrono::steady_clock::now()) {}
-  ~PhaseTimer() {
-    out_ += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_).count();
-  }
-
- private:
-  double& out_;
-  std::chrono::steady_clock::time_point start_;
-};
-
-}  // namespace
 
 Status validate(const WorldSettings& s) {
   if (!(s.time_step > 0) || !std::isfinite(s.time_step))
@@ -75,25 +61,12 @@ StepProfile StepProfile::scaled(double f) const {
 }
 
 World::World(WorldSettings settings, std::unique_ptr<Executor> executor)
-    : settings_(settings), executor_(executor ? std::move(executor) : make_serial_executor()) {}
+    : settings_(settings), executor_(executor ? std::move(executor) : make_serial_executor()), contact_(settings.body_contact) {}
 
 Body& World::add_body(std::string name, std::shared_ptr<const RestModel> rest, const SolverSettings& solver) {
   bodies_.push_back(std::make_unique<Body>(std::move(name), std::move(rest), solver));
   scratch_.emplace_back();
-  // Bodies sharing a rest model share one tree structure (each refits its own spheres).
-  const Body& body = *bodies_.back();
-  SphereTree tree;
-  for (std::size_t i = 0; i + 1 < bodies_.size(); ++i)
-    if (bodies_[i]->rest_ptr() == body.rest_ptr() && !trees_[i].empty()) {
-      tree = trees_[i];
-      break;
-    }
-  if (tree.empty()) {
-    auto built = SphereTree::build(body.rest().X, body.rest().mesh.boundary, settings_.sphere_tree);
-    if (built) tree = std::move(*built);
-  }
-  if (!tree.empty()) tree.refit(body.x);
-  trees_.push_back(std::move(tree));
+  contact_.add_body(*bodies_.back(), settings_.sphere_tree);
   return *bodies_.back();
 }
 
@@ -105,12 +78,7 @@ StepStatus World::step() {
   solves_.assign(nb, SolveReport{});
   failures_.assign(nb, std::string());
   const auto t0 = std::chrono::steady_clock::now();
-  pose_now_.resize(obstacles_.size());
-  pose_next_.resize(obstacles_.size());
-  for (std::size_t o = 0; o < obstacles_.size(); ++o) {
-    pose_now_[o] = obstacles_[o].pose_at(time_);
-    pose_next_[o] = obstacles_[o].pose_at(time_ + h);
-  }
+  contact_.begin_step(obstacles_, time_, h, steps_, executor_.get());
 
   {  // 1. external forces: gravity and user forces
     PhaseTimer timer(prof.external_ms);
@@ -136,7 +104,7 @@ StepStatus World::step() {
       // contact; one that persists — resting, jostling in a pile — does not squash again); squash
       // overrides stretch.
       std::vector<ContactEvent> mine;
-      for (const ContactEvent& ev : contacts_)
+      for (const ContactEvent& ev : contact_.events())
         if (ev.body == b && ev.stage == ContactStage::begin) mine.push_back(ev);
       if (update_squash(*body.squash_stretch, body.squash_timing, h, mine, body, body.squash_state, s.f_momentum))
         body.stretch_state.initialised = false;  // the stretch starts afresh from the outgoing velocity
@@ -152,6 +120,7 @@ StepStatus World::step() {
       Body& body = *bodies_[b];
       configure_solver(b);
       if (auto st = body.solver().prepare(h, body.fixed); !st) failures_[b] = st.error().reason;
+      contact_.body_step(b).skip = !failures_[b].empty();
     });
   }
   {  // 3. rotations (split: the start of its step at x(n), v(n))
@@ -191,55 +160,42 @@ StepStatus World::step() {
     executor_->parallel_for(nb, [&](Index b) {
       Body& body = *bodies_[b];
       Scratch& s = scratch_[b];
-      s.rhs = h * (s.f_in + s.f_ext + s.f_control + s.f_momentum);
-      for (Index i = 0; i < body.num_nodes(); ++i) node(s.rhs, i) += body.rest().mass[i] * node(body.v, i);
-      // Last step's contact impulses from other bodies enter this solve too: a box resting on
-      // another is then solved supported, as it will be once this step's contacts are found (phase
-      // 6 replaces them by this step's and re-solves; it drops them where the contact ended).
-      s.rhs_free = s.rhs;
-      s.warm_supported = add_last_contact_impulses(b, s.rhs);
+      ContactBodyStep& c = contact_.body_step(b);
+      c.rhs = h * (s.f_in + s.f_ext + s.f_control + s.f_momentum);
+      for (Index i = 0; i < body.num_nodes(); ++i) node(c.rhs, i) += body.rest().mass[i] * node(body.v, i);
       // Warm start: v(n) plus the external impulse, exact for uniform fields such as gravity.
-      s.v_new = body.v;
-      for (Index i = 0; i < body.num_nodes(); ++i) node(s.v_new, i) += (h / body.rest().mass[i]) * node(s.f_ext, i);
-      // Contacts predicted from the warm start enter this solve, so that usually one solve is all a
-      // step needs; phase 6 corrects the set.
-      find_contacts(b, h);
-      if (failures_[b].empty()) resolve_under_contacts(b);
+      c.v_new = body.v;
+      for (Index i = 0; i < body.num_nodes(); ++i) node(c.v_new, i) += (h / body.rest().mass[i]) * node(s.f_ext, i);
+      // Solved under the contacts this warm start predicts (and last step's body contact impulses).
+      contact_.first_solve(b);
       // A controlled body is prestressed, and the linearised step's h²K, which annihilates spins
       // of the rotated rest shape but not of the deformed one, spins a free controlled body up
       // (a stretched ball in flight gained angular momentum without bound). Momentum correction:
       // only external forces change its angular momentum (control forces' torque is removed).
       const bool controlled = std::any_of(body.control_strain.begin(), body.control_strain.end(),
                                           [](const Vec6& xi) { return !xi.isZero(0); });
-      if (controlled && s.hits.empty() && !body.has_pinned_nodes())
+      if (controlled && !contact_.touches_obstacle(b) && !body.has_pinned_nodes())
         detail::keep_angular_momentum_of_external_forces(body.rest().mass, body.rest().material.mass_damping, h, body.x,
-                                                         s.f_in, s.rhs, s.v_new);
+                                                         s.f_in, c.rhs, c.v_new);
     });
   }
   {  // 6. collision over the step: obstacle contacts become constraints of a re-solve (per body),
      //    then contacts between bodies get momentum-conserving impulses, then the events
     PhaseTimer timer(prof.collision_ms);
-    collision_parts_ = {};
-    {
-      PhaseTimer part(collision_parts_.response_ms);
-      executor_->parallel_for(nb, [&](Index b) { solve_obstacle_contacts(b, h); });
-    }
-    collide_bodies(h);
-    PhaseTimer part(collision_parts_.response_ms);
-    collect_events();
+    contact_.solve();
   }
   StepStatus status;
   {  // 7. integrate positions; a non-finite body is restored and reported
     PhaseTimer timer(prof.integrate_ms);
     executor_->parallel_for(nb, [&](Index b) {
       Body& body = *bodies_[b];
-      Scratch& s = scratch_[b];
-      body.x += h * s.v_new;
-      body.v = s.v_keep;
+      const ContactBodyStep& c = contact_.body_step(b);
+      body.x += h * c.v_new;
+      body.v = c.v_keep;
     });
     for (Index b = 0; b < nb; ++b) {
       Body& body = *bodies_[b];
-      const SolveReport& r = solves_[b];
+      const SolveReport& r = solves_[b] = contact_.body_step(b).report;
       const std::string bad = !failures_[b].empty() ? failures_[b] : state_problem(body);
       if (!bad.empty()) {
         body.x = scratch_[b].x_prev;
@@ -266,15 +222,12 @@ StepStatus World::step() {
   }
   {  // 6 (cont.). sphere trees refit to the new positions, for queries and the next step
     PhaseTimer timer(prof.collision_ms);
-    PhaseTimer part(collision_parts_.refit_ms);
-    executor_->parallel_for(nb, [&](Index b) {
-      if (!trees_[b].empty()) trees_[b].refit(bodies_[b]->x);
-    });
+    contact_.refit();
   }
-  prof.refit_ms = collision_parts_.refit_ms;
-  prof.broad_ms = collision_parts_.broad_ms;
-  prof.narrow_ms = collision_parts_.narrow_ms;
-  prof.response_ms = collision_parts_.response_ms;
+  prof.refit_ms = contact_.times().refit_ms;
+  prof.broad_ms = contact_.times().broad_ms;
+  prof.narrow_ms = contact_.times().narrow_ms;
+  prof.response_ms = contact_.times().response_ms;
   prof.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   profile_ = prof;
   time_ += h;
@@ -302,574 +255,23 @@ std::string World::state_problem(const Body& body) const {
   return {};
 }
 
-namespace {
-
-constexpr Real kSkin = 1e-4;  // m: contacts this close persist
-
-}  // namespace
-
-std::optional<ObstacleContact> World::node_contact(Index b, Index o, Index i, Real h, Real skin) const {
-  auto c = obstacle_contact(obstacles_[o], pose_now_[o], pose_next_[o], node(bodies_[b]->x, i), node(scratch_[b].v_new, i), h, skin);
-  if (c) c->node = i;
-  return c;
-}
-
-std::vector<Index> World::reachable_obstacles(Index b, Real h) const {
-  const Body& body = *bodies_[b];
-  const Scratch& s = scratch_[b];
-  Sphere reach{body.bounds().center(), 0.5 * body.bounds().sizes().norm()};
-  if (!trees_[b].empty()) reach = trees_[b].root();
-  Real vmax = 0;
-  for (Index i = 0; i < body.num_nodes(); ++i) vmax = std::max(vmax, Vec3(node(s.v_new, i)).norm());
-  reach.radius += 2 * h * vmax + kSkin;  // v_new changes during the step's re-solves: a margin
-  // The body's bounding sphere against the obstacle's exact distance, grown by how far the
-  // obstacle's surface can move within the step.
-  std::vector<Index> out;
-  for (Index o = 0; o < static_cast<Index>(obstacles_.size()); ++o) {
-    const Pose& now = pose_now_[o];
-    const Pose& next = pose_next_[o];
-    const Vec3 q = now.inverse(reach.center);
-    const Real turn = Eigen::AngleAxis<Real>(next.rotation * now.rotation.transpose()).angle();
-    const Real sweep = (next.position - now.position).norm() + turn * (q.norm() + reach.radius);
-    if (closest_surface_point(obstacles_[o].shape, q).distance <= reach.radius + sweep) out.push_back(o);
-  }
-  return out;
-}
-
-void World::find_contacts(Index b, Real h) {
-  Body& body = *bodies_[b];
-  Scratch& s = scratch_[b];
-  s.near = reachable_obstacles(b, h);
-  // Last step's contacts that still touch (within a contact skin) start the set too: a resting
-  // body then keeps one stable set and needs a single solve per step.
-  std::vector<Scratch::Hit> previous;
-  previous.swap(s.hits);
-  s.slot.assign(body.num_nodes(), -1);
-  s.released.assign(body.num_nodes(), 0);
-  for (const Scratch::Hit& old : previous) {
-    const Index i = old.contact.node;
-    if (body.fixed[i] || s.slot[i] >= 0) continue;
-    const Index o = old.obstacle;
-    const auto c = node_contact(b, o, i, h, kSkin);
-    if (!c) continue;
-    s.slot[i] = static_cast<Index>(s.hits.size());
-    Scratch::Hit hit = old;  // keeps its friction state: sticking stays, sliding keeps its impulse
-    hit.contact = *c;
-    if (!hit.sticking) hit.friction -= c->normal * c->normal.dot(hit.friction);  // tangential to the new normal
-    s.hits.push_back(hit);
-  }
-  add_new_contacts(b, h);
-}
-
-bool World::add_new_contacts(Index b, Real h) {
-  Body& body = *bodies_[b];
-  Scratch& s = scratch_[b];
-  if (s.near.empty()) return false;
-  bool added = false;
-  // One constraint per node: the obstacle it would go deepest into. Every node, not only the
-  // surface: a jelly body that cannot carry its weight flattens until interior nodes reach the ground.
-  for (Index o : s.near)
-    for (Index i = 0; i < body.num_nodes(); ++i) {
-      if (body.fixed[i] || s.released[i]) continue;
-      const auto c = node_contact(b, o, i, h);
-      if (!c) continue;
-      Index& k = s.slot[i];
-      if (k < 0) {
-        k = static_cast<Index>(s.hits.size());
-        s.hits.push_back(new_hit(*c, o));
-        added = true;
-      } else if (s.hits[k].obstacle != o && c->depth > s.hits[k].contact.depth) {
-        s.hits[k] = new_hit(*c, o);
-        added = true;
-      }
-    }
-  return added;
-}
-
-World::Scratch::Hit World::new_hit(const ObstacleContact& c, Index o) const {
-  Scratch::Hit hit{c, o};
-  hit.sticking = obstacles_[o].friction > 0;  // a new contact grips; the solve's impulse decides
-  return hit;
-}
-
-namespace {
-
-/// Two unit tangents completing n to a right-handed orthonormal frame.
-std::pair<Vec3, Vec3> tangents(const Vec3& n) {
-  const Vec3 a = std::abs(n.x()) < 0.57 ? Vec3::UnitX() : (std::abs(n.y()) < 0.57 ? Vec3::UnitY() : Vec3::UnitZ());
-  const Vec3 t1 = n.cross(a).normalized();
-  return {t1, n.cross(t1)};
-}
-
-}  // namespace
-
-VelocityConstraints World::contact_constraints(Index b) const {
-  const Scratch& s = scratch_[b];
-  VelocityConstraints c{bodies_[b]->fixed, {}};
-  for (const Scratch::Hit& hit : s.hits) {
-    const ObstacleContact& k = hit.contact;
-    c.normals.push_back({k.node, k.normal, k.landing});
-    if (!hit.sticking) continue;
-    const auto [t1, t2] = tangents(k.normal);
-    c.normals.push_back({k.node, t1, t1.dot(k.surface_velocity)});
-    c.normals.push_back({k.node, t2, t2.dot(k.surface_velocity)});
-  }
-  return c;
-}
-
-void World::resolve_under_contacts(Index b) {
-  Scratch& s = scratch_[b];
-  const VelocityConstraints c = contact_constraints(b);
-  // Sliding contacts push against their slip with μ λ (λ from the previous solve).
-  const bool sliding = std::any_of(s.hits.begin(), s.hits.end(), [](const Scratch::Hit& h) { return !h.friction.isZero(0); });
-  if (sliding) {
-    s.rhs_friction = s.rhs;
-    for (const Scratch::Hit& hit : s.hits)
-      if (!hit.sticking) node(s.rhs_friction, hit.contact.node) += hit.friction;
-  }
-  const SolveReport r = bodies_[b]->solver().solve(sliding ? s.rhs_friction : s.rhs, s.v_new, c, &s.solve_impulses);
-  // Each hit's impulses: G v = rhs + Σ λ n on its rows (λ > 0 along n pushes).
-  std::size_t row = 0;
-  for (Scratch::Hit& hit : s.hits) {
-    const auto impulse = [&](std::size_t k) { return k < s.solve_impulses.size() ? s.solve_impulses[k] : 0.0; };
-    hit.lambda = impulse(row++);
-    hit.tangential.setZero();
-    if (!hit.sticking) continue;
-    for (int j = 0; j < 2; ++j, ++row) hit.tangential += impulse(row) * c.normals[row].normal;
-  }
-  SolveReport& total = solves_[b];
-  total.iterations += r.iterations;
-  total.converged = total.converged && r.converged;
-  total.direct = total.direct || r.direct;
-  total.relative_residual = std::max(total.relative_residual, r.relative_residual);
-  total.factorizations += r.factorizations;
-  total.factor_ms += r.factor_ms;
-}
-
-void World::solve_obstacle_contacts(Index b, Real h) {
-  Body& body = *bodies_[b];
-  Scratch& s = scratch_[b];
-  auto& hits = s.hits;
-  auto& slot = s.slot;
-  s.landed.assign(body.num_nodes(), 0);
-  // Active set: a contact whose normal impulse pulls (adhesion) is released and not taken back
-  // within the step, which rules out cycling; every node the new solution drives into an obstacle
-  // is added; solve again while the set changes (a few passes at most).
-  // Friction joins the same passes: a sticking contact whose tangential impulse leaves the
-  // Coulomb cone |J_t| ≤ μ λ slides with μ λ against it; a sliding one whose slip the friction
-  // stopped or reversed sticks; a sliding one's impulse follows λ and the slip direction.
-  bool need_solve = add_new_contacts(b, h);
-  constexpr int kPasses = 6;
-  for (int pass = 0; pass < kPasses; ++pass) {
-    if (need_solve) {
-      resolve_under_contacts(b);
-      need_solve = false;
-      if (pass < kPasses - 1 && add_new_contacts(b, h)) {
-        need_solve = true;
-        continue;
-      }
-    }
-    if (hits.empty()) break;
-    const bool last = pass == kPasses - 1;
-    std::size_t kept = 0;
-    bool friction_changed = false;
-    for (std::size_t k = 0; k < hits.size(); ++k) {
-      Scratch::Hit hit = hits[k];
-      const Index i = hit.contact.node;
-      if (hit.lambda < 0 && !last) {
-        slot[i] = -1;
-        s.released[i] = 1;
-        continue;
-      }
-      if (!last) friction_changed |= update_friction(b, hit);
-      hits[kept] = hit;
-      slot[i] = static_cast<Index>(kept);
-      ++kept;
-    }
-    need_solve = kept < hits.size() || friction_changed;
-    hits.resize(kept);
-    if (!need_solve) break;
-  }
-  // Whatever the passes left crossing an obstacle lands on it (position correction, no bounce).
-  for (Index o : s.near)
-    for (Index i = 0; i < body.num_nodes(); ++i) {
-      if (body.fixed[i] || (slot[i] >= 0 && !s.released[i])) continue;
-      const auto c = node_contact(b, o, i, h);
-      if (!c) continue;
-      node(s.v_new, i) += (c->landing - c->normal.dot(node(s.v_new, i))) * c->normal;
-      s.landed[i] = 1;  // moved after the solve: no impulse of the solve to read
-      if (slot[i] < 0) {
-        slot[i] = static_cast<Index>(hits.size());
-        hits.push_back(new_hit(*c, o));
-      }
-    }
-}
-
-bool World::update_friction(Index b, Scratch::Hit& hit) const {
-  const Real mu = obstacles_[hit.obstacle].friction;
-  if (!(mu > 0)) return false;
-  const ObstacleContact& c = hit.contact;
-  const Real bound = mu * std::max<Real>(hit.lambda, 0);
-  if (hit.sticking) {
-    const Real jt = hit.tangential.norm();
-    if (jt <= bound * (1 + 1e-9)) return false;
-    hit.sticking = false;  // leaves the cone: slides, pushed back by μ λ along the grip
-    hit.friction = hit.tangential * (bound / jt);
-    return true;
-  }
-  const Vec3 u = Vec3(node(scratch_[b].v_new, c.node)) - c.surface_velocity;
-  const Vec3 ut = u - c.normal * c.normal.dot(u);
-  const Real ut_norm = ut.norm();
-  // The slip's scale below which it counts as stopped: what the friction impulse changes in it.
-  const Real stopped = 1e-6 + 1e-3 * bound / bodies_[b]->rest().mass[c.node];
-  if (ut_norm <= stopped || (!hit.friction.isZero(0) && ut.dot(hit.friction) > 0)) {
-    hit.sticking = true;  // the friction stopped the slip or overshot: it grips
-    hit.friction.setZero();
-    return true;
-  }
-  const Vec3 next = -bound * ut / ut_norm;
-  const bool changed = (next - hit.friction).norm() > 1e-3 * std::max(bound, hit.friction.norm()) + 1e-12;
-  hit.friction = next;
-  return changed;
-}
-
-void World::apply_obstacle_friction(Index b) {
-  // The solve included friction; what is left is the velocity kept for the next step: it leaves
-  // with the obstacle's normal velocity plus e times the approach (bounce).
-  Scratch& s = scratch_[b];
-  const auto& hits = s.hits;
-  s.v_keep = s.v_new;
-  s.impulse.assign(hits.size(), 0);
-  for (std::size_t k = 0; k < hits.size(); ++k) {
-    const ObstacleContact& c = hits[k].contact;
-    const Index i = c.node;
-    if (!s.landed[i]) s.impulse[k] = std::max<Real>(0, hits[k].lambda);
-    const Real e = obstacles_[hits[k].obstacle].restitution;
-    const Vec3 v = node(s.v_new, i);
-    node(s.v_keep, i) = v + (c.normal.dot(c.surface_velocity) + (c.approach > 0 ? e * c.approach : 0.0) - c.normal.dot(v)) * c.normal;
-  }
-}
-
-void World::collide_bodies(Real h) {
-  body_contacts_.clear();
-  if (num_bodies() < 2) warm_impulse_.clear();
-  const Index nb = num_bodies();
-  const auto finish_obstacles = [&] { executor_->parallel_for(nb, [&](Index b) { apply_obstacle_friction(b); }); };
-  if (!settings_.body_contact.enabled || nb < 2) {
-    PhaseTimer response(collision_parts_.response_ms);
-    drop_ended_support(std::vector<char>(nb, 0), h);
-    return finish_obstacles();
-  }
-  std::vector<Sphere> roots(nb);
-  std::vector<Real> margins(nb);
-  std::vector<ContactBody> view(nb);
-  auto refit = std::make_optional<PhaseTimer>(collision_parts_.refit_ms);
-  for (Index b = 0; b < nb; ++b) {
-    Body& body = *bodies_[b];
-    Scratch& s = scratch_[b];
-    view[b] = {&body.x, &s.v_new, &s.v_keep, &body.rest().mass, &body.fixed, &trees_[b]};
-    if (trees_[b].empty()) {
-      roots[b] = {Vec3::Zero(), -1e30};  // never overlaps
-      margins[b] = 0;
-      continue;
-    }
-    trees_[b].refit(body.x);
-    roots[b] = trees_[b].root();
-    Real vmax = 0;
-    for (Index i : trees_[b].vertices()) vmax = std::max(vmax, Vec3(node(s.v_new, i)).norm());
-    margins[b] = h * vmax + settings_.body_contact.skin;
-  }
-  refit.reset();
-  auto broad = std::make_optional<PhaseTimer>(collision_parts_.broad_ms);
-  const auto pairs = broad_phase(roots, margins);
-  broad.reset();
-  auto narrow = std::make_optional<PhaseTimer>(collision_parts_.narrow_ms);
-  std::vector<char> paired(nb, 0);
-  for (const auto& [a, b] : pairs) paired[a] = paired[b] = 1;
-  executor_->parallel_for(nb, [&](Index b) {
-    if (paired[b]) prepare_contact_body(view[b]);
-  });
-  // Narrow phase per pair in parallel (each writes its own list), response in pair order.
-  std::vector<std::vector<BodyContact>> found(pairs.size());
-  executor_->parallel_for(static_cast<Index>(pairs.size()), [&](Index k) {
-    const auto [a, b] = pairs[k];
-    find_body_contacts(a, view[a], margins[a], b, view[b], margins[b], h, settings_.body_contact, found[k]);
-  });
-  for (auto& f : found) body_contacts_.insert(body_contacts_.end(), f.begin(), f.end());
-  keep_deep_contacts(view);
-  narrow.reset();
-  PhaseTimer response(collision_parts_.response_ms);
-  if (body_contacts_.empty()) {
-    drop_ended_support(std::vector<char>(nb, 0), h);
-    return finish_obstacles();
-  }
-  auto& contacts = body_contacts_;
-  for (BodyContact& c : contacts) c.approach = -relative_normal_velocity(c, view);
-
-  // Contact impulses inside the implicit solves: equal and opposite impulses enter the two bodies'
-  // right-hand sides, so the whole of each body responds in this step (a node-only impulse stops
-  // the surface while the rest of a fast body flies on through it). Each contact's impulse starts
-  // from last step's (persisting contacts) and is corrected by the velocity it still lacks over
-  // its pair's compliance (relative normal velocity per unit impulse of every contact of the
-  // pair): first the rigid estimate N (1/M_a + 1/M_b), then the pair's measured response
-  // (a secant on the pair's collective mode), bounded by the rigid and the free-node values.
-  std::vector<char> involved(nb, 0);
-  for (const BodyContact& c : contacts) involved[c.body_a] = involved[c.body_b] = 1;
-  drop_ended_support(involved, h);
-  std::vector<Index> bodies;
-  for (Index b = 0; b < nb; ++b)
-    if (involved[b]) bodies.push_back(b);
-  const std::size_t nc = contacts.size();
-  struct PairState {
-    Real compliance = 0, rigid = 0, free_node = 0;
-    int contacts = 0;
-  };
-  std::map<std::pair<Index, Index>, PairState> pair_state;
-  const auto pair_of = [](const BodyContact& c) { return std::pair{std::min(c.body_a, c.body_b), std::max(c.body_a, c.body_b)}; };
-  const auto inverse_mass = [&](Index b) { return bodies_[b]->has_pinned_nodes() ? 0.0 : 1.0 / bodies_[b]->rest().total_mass; };
-  for (BodyContact& c : contacts) {
-    PairState& ps = pair_state[pair_of(c)];
-    ++ps.contacts;
-    ps.free_node += inverse_effective_mass(c, view);
-    const auto warm = warm_impulse_.find({c.body_a, c.node, c.body_b});
-    if (warm != warm_impulse_.end()) {
-      c.impulse = warm->second.first;
-      c.friction = warm->second.second - c.normal.dot(warm->second.second) * c.normal;  // tangential to today's normal
-    }
-  }
-  for (auto& [key, ps] : pair_state) {
-    ps.free_node /= ps.contacts;
-    ps.rigid = ps.contacts * (inverse_mass(key.first) + inverse_mass(key.second));
-    const auto last = pair_compliance_.find(key);
-    ps.compliance = last != pair_compliance_.end() ? last->second : ps.rigid;
-    ps.compliance = std::clamp(ps.compliance, std::min(ps.rigid, ps.free_node), ps.free_node);
-  }
-  std::vector<Real> need(nc), vn(nc), delta(nc);
-  const auto apply_impulses = [&] {
-    for (Index b : bodies) scratch_[b].rhs = scratch_[b].rhs_free;
-    for (const BodyContact& c : contacts) {
-      const Vec3 J = c.impulse * c.normal + c.friction;
-      node(scratch_[c.body_a].rhs, c.node) += J;
-      for (int j = 0; j < 3; ++j) node(scratch_[c.body_b].rhs, c.triangle[j]) -= c.weights[j] * J;
-    }
-    executor_->parallel_for(static_cast<Index>(bodies.size()), [&](Index k) { resolve_with_contact_impulses(bodies[k], h); });
-  };
-  const auto measure = [&] {
-    Real worst = 0;
-    for (std::size_t k = 0; k < nc; ++k) {
-      vn[k] = relative_normal_velocity(contacts[k], view);
-      need[k] = contact_target(contacts[k], h, settings_.body_contact) - vn[k];
-      if (need[k] > 0 || contacts[k].impulse > 0) worst = std::max(worst, std::abs(need[k]));
-    }
-    return worst;
-  };
-  if (std::any_of(contacts.begin(), contacts.end(), [](const BodyContact& c) { return c.impulse > 0; })) apply_impulses();
-  constexpr Real kTolerance = 1e-3;  // m/s of relative normal velocity
-  for (int round = 0; round < settings_.body_contact.solve_rounds && measure() > kTolerance; ++round) {
-    for (std::size_t k = 0; k < nc; ++k) {
-      const Real total = std::max<Real>(0, contacts[k].impulse + need[k] / pair_state[pair_of(contacts[k])].compliance);
-      delta[k] = total - contacts[k].impulse;
-      contacts[k].impulse = total;
-      // Coulomb friction inside the solves too: the tangential impulse that would stop the
-      // relative sliding, limited to the friction cone μ J.
-      BodyContact& c = contacts[k];
-      const Vec3 u = relative_velocity(c, view);
-      const Vec3 ut = u - c.normal.dot(u) * c.normal;
-      Vec3 jt = c.friction - ut / pair_state[pair_of(c)].compliance;
-      const Real limit = settings_.body_contact.friction * total;
-      if (jt.norm() > limit) jt *= limit / jt.norm();
-      c.friction = jt;
-    }
-    apply_impulses();
-    std::map<std::pair<Index, Index>, std::pair<Real, Real>> response;  // Σ Δvₙ, Σ ΔJ
-    for (std::size_t k = 0; k < nc; ++k) {
-      auto& r = response[pair_of(contacts[k])];
-      r.first += relative_normal_velocity(contacts[k], view) - vn[k];
-      r.second += delta[k];
-    }
-    for (auto& [key, r] : response) {
-      PairState& ps = pair_state[key];
-      if (std::abs(r.second) > 0 && r.first / r.second > 0)
-        ps.compliance = std::clamp(r.first / r.second, std::min(ps.rigid, ps.free_node), ps.free_node);
-    }
-  }
-  pair_compliance_.clear();
-  for (const auto& [key, ps] : pair_state) pair_compliance_[key] = ps.compliance;
-  finish_obstacles();
-  // What the solves left: node-level projected Gauss–Seidel from the impulses found (lands every
-  // node on its triangle), then friction, then obstacles the impulses pushed nodes into.
-  resolve_body_contacts(contacts, view, h, settings_.body_contact);
-  executor_->parallel_for(nb, [&](Index b) { land_on_obstacles(b, h); });
-  warm_impulse_.clear();
-  for (const BodyContact& c : contacts)
-    if (c.impulse > 0 || c.gap < 0) warm_impulse_[{c.body_a, c.node, c.body_b}] = {c.impulse, c.friction};
-}
-
-bool World::add_last_contact_impulses(Index b, VecX& rhs) const {
-  bool any = false;
-  for (const BodyContact& c : body_contacts_) {
-    if (c.impulse <= 0 || (c.body_a != b && c.body_b != b)) continue;
-    const Vec3 J = c.impulse * c.normal + c.friction;
-    if (c.body_a == b) node(rhs, c.node) += J;
-    if (c.body_b == b)
-      for (int j = 0; j < 3; ++j) node(rhs, c.triangle[j]) -= c.weights[j] * J;
-    any = true;
-  }
-  return any;
-}
-
-void World::drop_ended_support(const std::vector<char>& involved, Real h) {
-  std::vector<Index> ended;
-  for (Index b = 0; b < num_bodies(); ++b)
-    if (scratch_[b].warm_supported && !involved[b]) ended.push_back(b);
-  executor_->parallel_for(static_cast<Index>(ended.size()), [&](Index k) {
-    Scratch& s = scratch_[ended[k]];
-    s.rhs = s.rhs_free;
-    s.warm_supported = false;
-    resolve_with_contact_impulses(ended[k], h);
-  });
-}
-
-void World::keep_deep_contacts(const std::vector<ContactBody>& view) {
-  // A node that was in contact last step and is not found now may have been pushed deeper than the
-  // narrow phase looks behind a face (soft bodies in a pile, hard impacts): find it by the signed
-  // distance to the other body's surface and keep pushing it out.
-  std::set<std::tuple<Index, Index, Index>> found;
-  for (const BodyContact& c : body_contacts_) found.insert({c.body_a, c.node, c.body_b});
-  for (const auto& [key, impulse] : warm_impulse_) {
-    const auto [a, i, b] = key;
-    if (found.count(key) || a >= num_bodies() || b >= num_bodies() || trees_[b].empty() || !trees_[b].closed()) continue;
-    const VecX& xb = *view[b].x;
-    const Vec3 p = node(*view[a].x, i);
-    NearestTriangle nt;
-    const Real sd = trees_[b].signed_distance(xb, p, 2 * trees_[b].root().radius, &nt);
-    if (nt.triangle < 0 || sd >= settings_.body_contact.skin) continue;
-    const Tri& tri = trees_[b].triangles()[nt.triangle];
-    BodyContact c;
-    c.body_a = a;
-    c.node = i;
-    c.body_b = b;
-    c.triangle = tri;
-    c.weights = nt.weights;
-    c.normal = trees_[b].pseudo_normal(xb, nt.triangle, nt.feature);
-    c.gap = sd;
-    body_contacts_.push_back(c);
-  }
-}
-
-void World::resolve_with_contact_impulses(Index b, Real h) {
-  for (int pass = 0; pass < 2; ++pass) {
-    resolve_under_contacts(b);
-    if (!add_new_contacts(b, h)) break;
-  }
-}
-
-void World::land_on_obstacles(Index b, Real h) {
-  Body& body = *bodies_[b];
-  Scratch& s = scratch_[b];
-  for (Index o : s.near)
-    for (Index i = 0; i < body.num_nodes(); ++i) {
-      if (body.fixed[i]) continue;
-      const auto c = node_contact(b, o, i, h);
-      if (!c) continue;
-      const Real dv = c->landing - c->normal.dot(node(s.v_new, i));
-      node(s.v_new, i) += dv * c->normal;
-      node(s.v_keep, i) += std::max<Real>(0, c->normal.dot(c->surface_velocity) - c->normal.dot(node(s.v_keep, i))) * c->normal;
-    }
-}
-
-void World::collect_events() {
-  contacts_.clear();
-  for (Index b = 0; b < num_bodies(); ++b) {
-    const Scratch& s = scratch_[b];
-    std::vector<ContactEvent> events(obstacles_.size());
-    for (std::size_t k = 0; k < s.hits.size(); ++k) {
-      const ObstacleContact& c = s.hits[k].contact;
-      ContactEvent& ev = events[s.hits[k].obstacle];
-      ev.point += node(bodies_[b]->x, c.node);
-      ev.normal = ev.nodes == 0 ? c.normal : Vec3(ev.normal + c.normal);
-      ev.approach_speed = std::max(ev.approach_speed, c.approach);
-      ev.impulse += k < s.impulse.size() ? std::max<Real>(s.impulse[k], 0) : 0;
-      ev.max_penetration = std::max(ev.max_penetration, c.depth);
-      ++ev.nodes;
-    }
-    for (std::size_t o = 0; o < obstacles_.size(); ++o) {
-      ContactEvent& ev = events[o];
-      if (ev.nodes == 0) continue;
-      ev.body = b;
-      ev.obstacle = obstacles_[o].name;
-      ev.normal.normalize();
-      ev.point /= ev.nodes;
-      contacts_.push_back(ev);
-    }
-  }
-  // Body–body: both bodies get an event with the other as the obstacle.
-  std::map<std::pair<Index, Index>, ContactEvent> pair_events;
-  for (const BodyContact& c : body_contacts_) {
-    if (c.impulse <= 0) continue;  // a candidate that never pushed
-    const Index lo = std::min(c.body_a, c.body_b), hi = std::max(c.body_a, c.body_b);
-    // Normal towards the body `lo`.
-    const Vec3 n = c.body_a == lo ? c.normal : Vec3(-c.normal);
-    for (const auto& [self, other, sign] : {std::tuple{lo, hi, 1.0}, std::tuple{hi, lo, -1.0}}) {
-      ContactEvent& ev = pair_events[{self, other}];
-      ev.point += node(bodies_[c.body_a]->x, c.node);
-      ev.normal += sign * (c.impulse + 1e-9) * n;  // impulse-weighted: the middle of a patch carries it
-      ev.approach_speed = std::max(ev.approach_speed, c.approach);
-      ev.impulse += c.impulse;
-      ev.max_penetration = std::max(ev.max_penetration, std::max<Real>(0, -c.gap));
-      ++ev.nodes;
-    }
-  }
-  for (auto& [key, ev] : pair_events) {
-    ev.body = key.first;
-    ev.other_body = key.second;
-    ev.obstacle = bodies_[key.second]->name();
-    ev.normal = ev.normal.norm() > 0 ? Vec3(ev.normal.normalized()) : Vec3::UnitY();
-    ev.point /= ev.nodes;
-    contacts_.push_back(ev);
-  }
-  // Stages, with a little hysteresis: a contact lives while its pair touched within the last
-  // kContactMemory steps, so a contact that flickers for a step (a resting or jostling body) is
-  // one contact, not a string of new impacts: begin when it was not alive, end once it lapses.
-  constexpr long kContactMemory = 3;
-  for (ContactEvent& ev : contacts_) {
-    const auto key = std::pair{ev.body, ev.obstacle};
-    const auto it = touching_.find(key);
-    ev.stage = it != touching_.end() ? ContactStage::persist : ContactStage::begin;
-    touching_[key] = steps_;
-  }
-  for (auto it = touching_.begin(); it != touching_.end();) {
-    if (steps_ - it->second < kContactMemory) {
-      ++it;
-      continue;
-    }
-    ContactEvent ev;
-    ev.body = it->first.first;
-    ev.obstacle = it->first.second;
-    ev.stage = ContactStage::end;
-    ev.nodes = 0;
-    for (Index j = 0; j < num_bodies(); ++j)
-      if (bodies_[j]->name() == ev.obstacle && j != ev.body) ev.other_body = j;
-    contacts_.push_back(ev);
-    it = touching_.erase(it);
-  }
-}
-
 Real World::penetration(Index i) const {
   const Body& body = *bodies_[i];
   Real depth = 0;
   for (const Obstacle& o : obstacles_) depth = std::max(depth, obstacle_penetration(o, time_, body.x));
-  if (trees_[i].empty()) return depth;
-  const std::vector<Index>& surface = trees_[i].vertices();
-  const Sphere& ri = trees_[i].root();
+  const SphereTree& tree = contact_.tree(i);
+  if (tree.empty()) return depth;
+  const std::vector<Index>& surface = tree.vertices();
+  const Sphere& ri = tree.root();
   for (Index j = 0; j < num_bodies(); ++j) {
-    if (j == i || trees_[j].empty() || !trees_[j].closed()) continue;
-    const Sphere& rj = trees_[j].root();
+    const SphereTree& other = contact_.tree(j);
+    if (j == i || other.empty() || !other.closed()) continue;
+    const Sphere& rj = other.root();
     if ((ri.center - rj.center).norm() > ri.radius + rj.radius) continue;
     for (Index v : surface) {
       const Vec3 p = node(body.x, v);
       if ((p - rj.center).norm() > rj.radius) continue;
-      const Real sd = trees_[j].signed_distance(bodies_[j]->x, p, 2 * rj.radius);
+      const Real sd = other.signed_distance(bodies_[j]->x, p, 2 * rj.radius);
       depth = std::max(depth, -sd);
     }
   }

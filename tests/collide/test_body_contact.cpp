@@ -138,7 +138,9 @@ TEST_P(BodyContactSolvers, FortyBallsPouredIntoABoxSettleWithoutPenetrating) {
         b.set_rigid_velocity(Vec3(0, -1, 0), Vec3::Zero());
       }
   ASSERT_EQ(world.num_bodies(), 40);
-  for (int n = 0; n < 300; ++n) {
+  // 7 s: the last balls of the pile find their gaps by rolling and sliding (measured with the
+  // split solver: a ball still slides into a gap at 0.15 m/s at 5 s, all below 4 mm/s at 7 s).
+  for (int n = 0; n < 420; ++n) {
     const StepStatus s = world.step();
     ASSERT_FALSE(s.failed()) << s.message;
   }

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "toonfem/collide/body_contact.hpp"
+#include "toonfem/collide/contact_solver.hpp"
 #include "toonfem/collide/ground_plane.hpp"
 #include "toonfem/collide/obstacle.hpp"
 #include "toonfem/collide/sphere_tree.hpp"
@@ -101,7 +102,7 @@ class World {
   const std::vector<Obstacle>& obstacles() const { return obstacles_; }
   std::vector<Obstacle>& obstacles() { return obstacles_; }
   /// Body i's sphere tree, refit to its positions at the end of the last step (or when added).
-  const SphereTree& sphere_tree(Index i) const { return trees_[i]; }
+  const SphereTree& sphere_tree(Index i) const { return contact_.tree(i); }
 
   /// Advances every body by h = settings().time_step. A body whose state would become non-finite
   /// is restored to its state before the step and the status says which.
@@ -112,9 +113,9 @@ class World {
   /// Contact events of the last step: one per (body, obstacle) and per (body, other body) pair that
   /// touched (stage begin or persist), and one with stage end for each pair that stopped touching
   /// (a contact lives while its pair touched within the last 3 steps: one-step flicker is no new impact).
-  const std::vector<ContactEvent>& contacts() const { return contacts_; }
+  const std::vector<ContactEvent>& contacts() const { return contact_.events(); }
   /// The node-level body–body contacts of the last step, with their impulses.
-  const std::vector<BodyContact>& body_contacts() const { return body_contacts_; }
+  const std::vector<BodyContact>& body_contacts() const { return contact_.body_contacts(); }
   Real time() const { return time_; }
   long steps() const { return steps_; }
 
@@ -129,88 +130,23 @@ class World {
   std::unique_ptr<Executor> executor_;
   std::vector<std::unique_ptr<Body>> bodies_;
   std::vector<Obstacle> obstacles_;
-  std::vector<SphereTree> trees_;
-  std::vector<Pose> pose_now_, pose_next_;  // obstacles' poses at t and t + h of this step
+  ContactSolver contact_;  // phase 6, with the bodies' sphere trees and contact state
 
-  /// Starts body b's contact set: nodes whose motion over the step reaches an obstacle.
-  void find_contacts(Index b, Real h);
-  /// Adds the nodes v_new now drives into an obstacle (not released ones); true if any was added.
-  bool add_new_contacts(Index b, Real h);
-  /// Contact of body b's node i with obstacle o over the step at its current v_new (see obstacle_contact).
-  std::optional<ObstacleContact> node_contact(Index b, Index o, Index i, Real h, Real skin = -1) const;
-  /// Obstacles body b can reach in this step (bounding spheres of both, grown by their motion).
-  std::vector<Index> reachable_obstacles(Index b, Real h) const;
-  /// Contacts between bodies: broad, mid and narrow phase, momentum-conserving response.
-  void collide_bodies(Real h);
-  /// Adds last step's body contact impulses on body b to rhs (they are still in body_contacts_
-  /// during phase 5); true if there were any.
-  bool add_last_contact_impulses(Index b, VecX& rhs) const;
-  /// Bodies whose first solve had last step's contact impulses but that touch no body now: solved
-  /// again without them.
-  void drop_ended_support(const std::vector<char>& involved, Real h);
-  /// Adds the contacts of last step that went deeper than the narrow phase looks.
-  void keep_deep_contacts(const std::vector<ContactBody>& view);
-  /// Last resort after the body–body response: nodes it pushed into an obstacle land on it.
-  void land_on_obstacles(Index b, Real h);
-  /// Contact events from the hits and body contacts, with stages against last step's pairs.
-  void collect_events();
-  VelocityConstraints contact_constraints(Index b) const;
   /// Gives body b's solver the world's executor and progress callback (again when it was replaced).
   void configure_solver(Index b);
   /// Why body b's state cannot be kept (non-finite, out of bounds), or empty.
   std::string state_problem(const Body& body) const;
-  /// Solves body b again under its current obstacle contacts; the report adds to the step's.
-  void resolve_under_contacts(Index b);
-  /// Phase 6 for body b: corrects the obstacle contact set of the solve (adds crossings, releases
-  /// pulling contacts, re-solves); what it leaves crossing lands on the obstacle.
-  void solve_obstacle_contacts(Index b, Real h);
-  /// Re-solves body b with its rhs (which now holds body–body contact impulses) under its obstacle
-  /// contacts, adding obstacle contacts the new velocities reach.
-  void resolve_with_contact_impulses(Index b, Real h);
-  /// The velocity body b keeps for the next step (restitution at its obstacle contacts) and the
-  /// contacts' normal impulses; friction is in the solves.
-  void apply_obstacle_friction(Index b);
 
-  // Per-body scratch, reused between steps.
+  // Per-body scratch of the step's phases 1–5, reused between steps (the solve's rhs and
+  // velocities are in the contact solver's ContactBodyStep).
   struct Scratch {
-    VecX f_ext, f_control, f_momentum, f_in, rhs, v_new, v_keep, x_prev, v_prev;
-    VecX rhs_friction;            // rhs plus the sliding contacts' friction impulses
-    std::vector<Real> impulse;    // normal impulse of each hit, N·s
-    struct Hit {
-      ObstacleContact contact;
-      Index obstacle;
-      // Coulomb friction, implicit: a sticking contact is three velocity rows (normal and two
-      // tangents at the obstacle's surface velocity); a sliding one is the normal row plus a
-      // tangential impulse of magnitude μ λ in the solve's rhs, against the slip.
-      bool sticking = false;
-      Vec3 friction = Vec3::Zero();     // sliding: the tangential impulse in the rhs, N s
-      Real lambda = 0;                  // normal impulse of the last solve, N s (> 0 pushes)
-      Vec3 tangential = Vec3::Zero();   // sticking: tangential impulse of the last solve, N s
-    };
-    std::vector<Index> near;      // obstacles the body can reach this step
-    std::vector<Hit> hits;        // the contact constraints of this step
-    std::vector<Index> slot;      // per node: index into hits, or −1
-    std::vector<char> released;   // per node: released within this step
-    std::vector<char> landed;     // per node: landed on an obstacle after the solve
-    std::vector<Real> solve_impulses;  // of the last solve, per velocity row
-    VecX rhs_free;                // the rhs without body–body contact impulses
-    bool warm_supported = false;  // this step's first solve had last step's body contact impulses
+    VecX f_ext, f_control, f_momentum, f_in, x_prev, v_prev;
   };
   std::vector<Scratch> scratch_;
-  /// A contact found this step: it sticks where the obstacle has friction.
-  Scratch::Hit new_hit(const ObstacleContact& c, Index o) const;
-  /// One active-set update of a contact's friction from the last solve; true if it changed.
-  bool update_friction(Index b, Scratch::Hit& hit) const;
   std::vector<SolveReport> solves_;
   std::vector<std::string> failures_;               // per body: why its solver could not be prepared
   std::vector<const DeformableSolver*> configured_;  // per body: the solver configure_solver() set up
-  std::vector<ContactEvent> contacts_;
-  std::vector<BodyContact> body_contacts_;
-  std::map<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>> warm_impulse_;  // (body a, node, body b) → last step's normal and friction impulse
-  std::map<std::pair<Index, Index>, Real> pair_compliance_;       // body pair → last step's compliance
-  std::map<std::pair<Index, std::string>, long> touching_;  // live contacts: (body, obstacle/body name) → last step touched
   StepProfile profile_;
-  StepProfile collision_parts_;  // this step's refit/broad/narrow/response times
   Real time_ = 0;
   long steps_ = 0;
 };

@@ -1,0 +1,170 @@
+// The contact solver: what phase 6 of the step does (DESIGN §7), behind one interface, so the
+// world's step reads as the list of phases and contact handling can be tested (and replaced) alone.
+//
+// Contacts are constraints and impulses of the bodies' own implicit solves (docs/collision.md):
+//   - obstacles: a node whose motion over the step reaches an obstacle gets a velocity constraint
+//     (normal, and two tangents while it sticks: implicit Coulomb friction); an active set releases
+//     pulling contacts and adds crossings, re-solving while it changes;
+//   - bodies: node against triangle, both ways, found by sphere trees; equal and opposite impulses
+//     enter the two bodies' right-hand sides and the bodies are re-solved until the contacts' relative
+//     normal velocities reach their targets; a projected Gauss–Seidel pass lands what is left;
+//   - events: one per touching (body, obstacle) or (body, body) pair, with begin/persist/end stages.
+//
+// The world fills each body's ContactBodyStep (rhs, warm start) and calls first_solve() per body in
+// phase 5, solve() in phase 6 and refit() once positions have moved.
+#pragma once
+
+#include <map>
+#include <optional>
+#include <span>
+#include <string>
+#include <tuple>
+#include <vector>
+
+#include "toonfem/collide/body_contact.hpp"
+#include "toonfem/collide/contact_event.hpp"
+#include "toonfem/collide/obstacle.hpp"
+#include "toonfem/collide/sphere_tree.hpp"
+#include "toonfem/solve/constraints.hpp"
+#include "toonfem/solve/solver.hpp"
+#include "toonfem/world/body.hpp"
+
+namespace toonfem {
+
+class Executor;
+
+/// Wall times of the collision phase's parts, ms.
+struct ContactTimes {
+  double refit_ms = 0;     ///< sphere-tree refits
+  double broad_ms = 0;     ///< bounding spheres of bodies against each other
+  double narrow_ms = 0;    ///< sphere tree against sphere tree, node against triangles
+  double response_ms = 0;  ///< obstacle re-solves, body–body impulses, friction, events
+};
+
+/// One body's solve in a step, as the contact solver drives it.
+struct ContactBodyStep {
+  VecX rhs;             ///< in: M v(n) + h f of the step; contact impulses are added to it
+  VecX v_new;           ///< in: the warm start; out: the velocities the positions advance with
+  VecX v_keep;          ///< out: the velocities kept for the next step (restitution applied)
+  SolveReport report;   ///< the step's solves of this body, accumulated
+  bool skip = false;    ///< in: the body's solver could not be prepared, so it is not solved
+};
+
+class ContactSolver {
+ public:
+  explicit ContactSolver(BodyContactSettings settings = {}) : settings_(settings) {}
+  void set_settings(const BodyContactSettings& settings) { settings_ = settings; }
+  const BodyContactSettings& settings() const { return settings_; }
+
+  /// A new body; its sphere tree is shared with an earlier body of the same rest model. The body
+  /// must outlive the solver (the world owns both).
+  void add_body(Body& body, const SphereTreeSettings& tree_settings);
+  Index num_bodies() const { return static_cast<Index>(bodies_.size()); }
+  ContactBodyStep& body_step(Index b) { return scratch_[b]; }
+  const ContactBodyStep& body_step(Index b) const { return scratch_[b]; }
+  /// Body b's sphere tree, refit to its positions at the end of the last step (or when added).
+  const SphereTree& tree(Index b) const { return trees_[b]; }
+
+  /// Starts a step from time t over h: the obstacles' poses at t and t + h; reports cleared.
+  void begin_step(std::span<const Obstacle> obstacles, Real t, Real h, long step, Executor* executor);
+  /// Phase 5 for body b (bodies in parallel): last step's body-contact impulses join its rhs, the
+  /// obstacle contacts its warm start predicts become constraints, and it is solved under them.
+  void first_solve(Index b);
+  /// Whether body b has obstacle contacts in this step.
+  bool touches_obstacle(Index b) const { return !scratch_[b].hits.empty(); }
+  /// Phase 6: each body's obstacle contact set corrected and re-solved, contacts between bodies
+  /// resolved, friction and restitution applied (v_keep), and the step's events collected.
+  void solve();
+  /// The trees refit to the bodies' current positions (after the positions moved).
+  void refit();
+  const ContactTimes& times() const { return times_; }
+
+  /// Contact events of the last step (see World::contacts()).
+  const std::vector<ContactEvent>& events() const { return events_; }
+  /// The node-level body–body contacts of the last step, with their impulses.
+  const std::vector<BodyContact>& body_contacts() const { return body_contacts_; }
+
+ private:
+  struct Scratch : ContactBodyStep {
+    VecX rhs_free;                // the rhs without body–body contact impulses
+    VecX rhs_friction;            // rhs plus the sliding contacts' friction impulses
+    std::vector<Vec3> patch_friction;  // per obstacle: the friction impulse on its sliding contacts, N s
+    std::vector<Real> impulse;    // normal impulse of each hit, N·s
+    struct Hit {
+      ObstacleContact contact;
+      Index obstacle;
+      // Coulomb friction, implicit: a sticking contact is three velocity rows of the solves (normal
+      // and two tangents at the obstacle's surface velocity); a sliding one is the normal row and
+      // its share of its patch's friction impulse in the rhs (patch_friction).
+      bool sticking = false;
+      Real lambda = 0;                  // normal impulse of the last solve, N s (> 0 pushes)
+      Vec3 tangential = Vec3::Zero();   // sticking: tangential impulse of the last solve, N s
+    };
+    std::vector<Index> near;      // obstacles the body can reach this step
+    std::vector<Hit> hits;        // the contact constraints of this step
+    std::vector<Index> slot;      // per node: index into hits, or −1
+    std::vector<char> released;   // per node: released within this step
+    std::vector<char> landed;     // per node: landed on an obstacle after the solve
+    std::vector<Real> solve_impulses;  // of the last solve, per velocity row
+    bool warm_supported = false;  // this step's first solve had last step's body contact impulses
+  };
+
+  /// Starts body b's contact set: nodes whose motion over the step reaches an obstacle.
+  void find_contacts(Index b);
+  /// Adds the nodes v_new now drives into an obstacle (not released ones); true if any was added.
+  bool add_new_contacts(Index b);
+  /// Contact of body b's node i with obstacle o over the step at its current v_new.
+  std::optional<ObstacleContact> node_contact(Index b, Index o, Index i, Real skin = -1) const;
+  /// Obstacles body b can reach in this step (bounding spheres of both, grown by their motion).
+  std::vector<Index> reachable_obstacles(Index b) const;
+  /// A contact found this step: it sticks where the obstacle has friction.
+  Scratch::Hit new_hit(const ObstacleContact& c, Index o) const;
+  VelocityConstraints contact_constraints(Index b) const;
+  /// Solves body b again under its current obstacle contacts; the report adds to the step's.
+  void resolve_under_contacts(Index b);
+  /// Corrects body b's obstacle contact set (adds crossings, releases pulling contacts, updates
+  /// stick/slide, re-solves); what it leaves crossing lands on the obstacle.
+  void solve_obstacle_contacts(Index b);
+  /// A sticking contact whose last solve's tangential impulse left its cone slides; true if so.
+  bool update_friction(Scratch::Hit& hit) const;
+  /// Each patch's sliding friction from the last solve (μ Λ against the mean slip), or its grip
+  /// where the slip stopped; true if any changed.
+  bool update_patch_friction(Index b);
+  /// The velocity body b keeps for the next step (restitution at its obstacle contacts) and the
+  /// contacts' normal impulses; friction is in the solves.
+  void apply_obstacle_friction(Index b);
+  /// Contacts between bodies: broad, mid and narrow phase, momentum-conserving response.
+  void collide_bodies();
+  /// Adds last step's body contact impulses on body b to rhs; true if there were any.
+  bool add_last_contact_impulses(Index b, VecX& rhs) const;
+  /// Bodies whose first solve had last step's contact impulses but that touch no body now: solved
+  /// again without them.
+  void drop_ended_support(const std::vector<char>& involved);
+  /// Adds the contacts of last step that went deeper than the narrow phase looks.
+  void keep_deep_contacts(const std::vector<ContactBody>& view);
+  /// Re-solves body b with its rhs (which now holds body–body contact impulses) under its obstacle
+  /// contacts, adding obstacle contacts the new velocities reach.
+  void resolve_with_contact_impulses(Index b);
+  /// Last resort after the body–body response: nodes it pushed into an obstacle land on it.
+  void land_on_obstacles(Index b);
+  /// Contact events from the hits and body contacts, with stages against last step's pairs.
+  void collect_events();
+
+  BodyContactSettings settings_;
+  std::vector<Body*> bodies_;
+  std::vector<SphereTree> trees_;
+  std::vector<Scratch> scratch_;
+  std::span<const Obstacle> obstacles_;
+  std::vector<Pose> pose_now_, pose_next_;  // obstacles' poses at t and t + h of this step
+  Executor* executor_ = nullptr;
+  Real h_ = 0;
+  long step_ = 0;
+  ContactTimes times_;
+  std::vector<ContactEvent> events_;
+  std::vector<BodyContact> body_contacts_;
+  std::map<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>> warm_impulse_;  // (body a, node, body b) → last step's normal and friction impulse
+  std::map<std::pair<Index, Index>, Real> pair_compliance_;       // body pair → last step's compliance
+  std::map<std::pair<Index, std::string>, long> touching_;  // live contacts: (body, obstacle/body name) → last step touched
+};
+
+}  // namespace toonfem
