@@ -15,6 +15,7 @@ set(toonfem_test_sources
   control/test_deformation_control.cpp
   control/test_stretch.cpp
   control/test_squash.cpp
+  solve/test_inversion.cpp
   collide/test_sphere_tree.cpp
   collide/test_obstacles.cpp
   collide/test_body_contact.cpp

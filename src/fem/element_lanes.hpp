@@ -13,6 +13,7 @@
 
 #include <vector>
 
+#include "toonfem/math/rotation.hpp"
 #include "toonfem/math/types.hpp"
 
 namespace toonfem {
@@ -106,8 +107,9 @@ inline Mat3L rotation_matrix(const QuatL& q) {
 /// which holds near the maximum of any element not close to inverting, and Müller's step
 /// elsewhere. exp is taken as the normalised (1, θ/2) (the same rotation to second order). A lane
 /// whose update is below `tolerance` radians keeps its rotation (the deadband of
-/// RotationExtraction); stops when every lane has, or after max_iterations.
-inline void extract_rotation(const Mat3L& A, QuatL& q, int max_iterations, Real tolerance) {
+/// RotationExtraction); stops when every lane has, or after max_iterations. Inverted lanes are
+/// then corrected (correct_inverted_rotations).
+inline void extract_rotation_iterations(const Mat3L& A, QuatL& q, int max_iterations, Real tolerance) {
   const Real tol2 = tolerance * tolerance;
   for (int it = 0; it < max_iterations; ++it) {
     const Mat3L R = rotation_matrix(q);
@@ -144,6 +146,47 @@ inline void extract_rotation(const Mat3L& A, QuatL& q, int max_iterations, Real 
     // below the tolerance, so it need not be computed.
     if ((newton || !moving).all() && (moving.select(step2, Lane::Zero()) < tolerance).all()) break;
   }
+}
+
+inline Lane determinant(const Mat3L& A) {
+  return A(0, 0) * (A(1, 1) * A(2, 2) - A(1, 2) * A(2, 1)) - A(0, 1) * (A(1, 0) * A(2, 2) - A(1, 2) * A(2, 0)) +
+         A(0, 2) * (A(1, 0) * A(2, 1) - A(1, 1) * A(2, 0));
+}
+
+/// Inversion recovery (Irving, Teran, Fedkiw 2004, "Invertible finite elements"): a lane whose A
+/// is inverted or flat (det A ≤ 0), or whose warm-started rotation sits at a stationary point of
+/// tr(Rᵀ A) that is not its maximum (tr(Rᵀ A) ≤ 0: the fixed-point iteration has no gradient to
+/// leave a saddle by), gets the rotation of the SVD A = U Σ Vᵀ with U and V made proper by moving
+/// the reflection into the smallest singular value. Rᵀ A is then symmetric with its one negative
+/// eigenvalue along the direction that is least stretched, so the co-rotated stress compresses
+/// nothing else and pushes the element back through zero volume along the shortest way. (A warm
+/// start can leave an inverted element at a saddle whose "rest" is the inverted shape: a resting
+/// head-shaped body kept a tet at −0.21 of its volume.) Scalar SVDs, only for such lanes.
+inline void correct_inverted_rotations(const Mat3L& A, QuatL& q) {
+  const Lane det = determinant(A);
+  const Mat3L R = rotation_matrix(q);
+  Lane tr = Lane::Zero();  // tr(Rᵀ A)
+  for (int k = 0; k < 9; ++k) tr += R.m[k] * A.m[k];
+  const auto bad = (det <= 0) || (tr <= 0);
+  if (!bad.any()) return;
+  for (int l = 0; l < kLanes; ++l) {
+    if (!bad[l]) continue;
+    Mat3 a, Rl, S;
+    for (int k = 0; k < 9; ++k) a(k / 3, k % 3) = A.m[k][l];
+    polar_decomposition(a, Rl, S);  // the reflection in the smallest singular value
+    const Quat ql(Rl);
+    q.w[l] = ql.w();
+    q.x[l] = ql.x();
+    q.y[l] = ql.y();
+    q.z[l] = ql.z();
+  }
+}
+
+/// extract_rotation_iterations, then correct_inverted_rotations: the rotation of every element
+/// whatever its state, proper, and pushing inverted elements back to positive volume.
+inline void extract_rotation(const Mat3L& A, QuatL& q, int max_iterations, Real tolerance) {
+  extract_rotation_iterations(A, q, max_iterations, tolerance);
+  correct_inverted_rotations(A, q);
 }
 
 inline Mat3L transpose_times(const Mat3L& A, const Mat3L& B) {  // Aᵀ B

@@ -25,6 +25,14 @@ int extract_rotation(const Mat3& A, Quat& q, const RotationExtraction& settings)
     }
     q.normalize();
   }
+  // Inversion recovery (Irving et al. 2004): an inverted or flat A, or a warm start stuck at a
+  // stationary point that is not the maximum (tr(Rᵀ A) ≤ 0), takes the reflection-corrected SVD
+  // rotation, whose Rᵀ A has its negative eigenvalue along the least-stretched direction.
+  if (A.determinant() <= 0 || (q.toRotationMatrix().transpose() * A).trace() <= 0) {
+    Mat3 R, S;
+    polar_decomposition(A, R, S);
+    q = Quat(R);
+  }
   return it;
 }
 

@@ -22,7 +22,9 @@ struct RotationExtraction {
 };
 
 /// Updates q in place so that R(q) is the rotation closest to A (polar rotation where det A > 0).
-/// Returns the number of iterations taken.
+/// Where det A ≤ 0, or where the warm start sits at a stationary point that is not the maximum of
+/// tr(Rᵀ A), q becomes the reflection-corrected SVD rotation of polar_decomposition (inversion
+/// recovery, Irving et al. 2004). Returns the number of iterations taken.
 int extract_rotation(const Mat3& A, Quat& q, const RotationExtraction& settings = {});
 
 /// Polar decomposition A = R S, R a proper rotation, S symmetric, by SVD with the sign of the

@@ -1,0 +1,121 @@
+// Inversion recovery in every solver (issue 11; Irving, Teran, Fedkiw 2004): an element's rotation
+// is the reflection-corrected polar rotation when it is inverted, so its elastic force pushes it
+// back to positive volume. A ball crushed flat through itself (every tet inverted) recovers within
+// a second; bodies dropped with a time step of a whole second end with no inverted tet.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "test_util.hpp"
+#include "toonfem/io/mesh_io.hpp"
+
+namespace toonfem {
+namespace {
+
+Real max_volume_ratio(const Body& body) {
+  Real worst = -1e30;
+  for (Index e = 0; e < body.rest().num_tets(); ++e) {
+    const Tet& t = body.rest().mesh.tets[e];
+    worst = std::max(worst, signed_volume(node(body.x, t[0]), node(body.x, t[1]), node(body.x, t[2]), node(body.x, t[3])) /
+                                body.rest().volume[e]);
+  }
+  return worst;
+}
+
+class Inversion : public ::testing::TestWithParam<SolverKind> {};
+
+TEST_P(Inversion, ABallCrushedFlatThroughItselfRecoversToPositiveVolumeWithinOneSecond) {
+  World world(WorldSettings{.gravity = Vec3::Zero(), .time_step = 1.0 / 60});
+  Body& ball = world.add_body("ball", test::sphere_model(0.5, 720), SolverSettings{GetParam()});
+  ball.place(Mat3::Identity(), Vec3(0, 2, 0));
+  // Crushed to a tenth of its height and through itself: y → −0.1 y about the centre.
+  const Vec3 c = ball.center_of_mass();
+  for (Index i = 0; i < ball.num_nodes(); ++i) node(ball.x, i).y() = c.y() - 0.1 * (node(ball.x, i).y() - c.y());
+  ASSERT_LT(max_volume_ratio(ball), 0) << "every tet starts inverted";
+  Real recovered_at = -1;
+  for (int n = 1; n <= 60; ++n) {
+    EXPECT_FALSE(world.step().failed());
+    if (recovered_at < 0 && ball.min_volume_ratio() > 0) recovered_at = n * world.settings().time_step;
+  }
+  const Vec3 size = ball.bounds().sizes();
+  std::printf("%s: every tet positive after %.3f s; at 1 s smallest volume ratio %.3f, size %.3f %.3f %.3f\n",
+              std::string(to_string(GetParam())).c_str(), recovered_at, ball.min_volume_ratio(), size.x(), size.y(), size.z());
+  EXPECT_GT(recovered_at, 0) << "still inverted after 1 s";
+  EXPECT_GT(ball.min_volume_ratio(), 0);
+  EXPECT_TRUE(ball.finite());
+}
+
+/// A head-like body: an ellipsoid with a nose, about 1100 tets.
+std::shared_ptr<const RestModel> head_model(const Material& m) {
+  TetMesh mesh = make_sphere_mesh(0.5, 1100).value();
+  for (Index i = 0; i < mesh.num_nodes(); ++i) {
+    Vec3 p = mesh.nodes.col(i);
+    const Real d = (p - Vec3(0, 0, 0.5)).norm();
+    if (d < 0.2) p.z() += 0.15 * (1 - d / 0.2);  // the nose
+    mesh.nodes.col(i) = Vec3(0.85 * p.x(), 1.1 * p.y(), 0.95 * p.z());
+  }
+  return test::rest_model(std::move(mesh), m);
+}
+
+struct BodyCase {
+  const char* name;
+  SolverKind kind;
+};
+
+class InversionAtOneSecond : public ::testing::TestWithParam<BodyCase> {};
+
+TEST_P(InversionAtOneSecond, ABodyDroppedWithATimeStepOfOneSecondEndsWithNoInvertedTet) {
+  const auto [name, kind] = GetParam();
+  Material m;
+  m.young_modulus = 1e5;
+  std::shared_ptr<const RestModel> rest;
+  if (std::string(name) == "head") rest = head_model(m);
+  else if (std::string(name) == "ball") rest = test::sphere_model(0.5, 1000, m);
+  else {
+    TetMesh bunny = io::read_tet_mesh(std::string(TOONFEM_SOURCE_DIR) + "/scenes/meshes/bunny_1100.msh").value();
+    bunny.nodes *= 0.1;  // as scenes/bunny.json places it
+    rest = test::rest_model(std::move(bunny), m);
+  }
+  World world(WorldSettings{.time_step = 1.0});
+  GroundPlane ground;
+  ground.name = "ground";
+  world.add_plane(ground);
+  Body& body = world.add_body(name, rest, SolverSettings{kind});
+  body.place(Mat3::Identity(), Vec3::Zero());
+  const Real lowest = body.bounds().min().y();
+  body.place(Mat3::Identity(), Vec3(0, 0.8 - lowest, 0));  // its lowest point 0.8 m above the ground
+  body.set_rigid_velocity(Vec3::Zero(), Vec3(0, 2, 3));
+  Real worst = 1;
+  for (int n = 0; n < 10; ++n) {
+    EXPECT_FALSE(world.step().failed());
+    worst = std::min(worst, body.min_volume_ratio());
+  }
+  Index inverted = 0, flat = 0;
+  for (Index e = 0; e < body.rest().num_tets(); ++e) {
+    const Tet& t = body.rest().mesh.tets[e];
+    const Real V = signed_volume(node(body.x, t[0]), node(body.x, t[1]), node(body.x, t[2]), node(body.x, t[3]));
+    inverted += V < 0;
+    flat += V == 0;
+  }
+  std::printf("%s, %s, h = 1 s: smallest volume ratio %.3g at the end (worst %.3g during the run), %d inverted, %d flat tets, "
+              "lowest point %.3f m\n",
+              name, std::string(to_string(kind)).c_str(), body.min_volume_ratio(), worst, int(inverted), int(flat), body.bounds().min().y());
+  EXPECT_TRUE(body.finite());
+  EXPECT_EQ(inverted, 0) << "an inverted tet at the end";
+  EXPECT_GE(body.min_volume_ratio(), 0);
+}
+
+std::vector<BodyCase> body_cases() {
+  std::vector<BodyCase> c;
+  for (const char* b : {"head", "bunny", "ball"})
+    for (SolverKind k : test::kAllSolvers) c.push_back({b, k});
+  return c;
+}
+
+INSTANTIATE_TEST_SUITE_P(Solvers, Inversion, ::testing::ValuesIn(test::kAllSolvers),
+                         [](const auto& info) { return std::string(to_string(info.param)); });
+INSTANTIATE_TEST_SUITE_P(Bodies, InversionAtOneSecond, ::testing::ValuesIn(body_cases()),
+                         [](const auto& info) { return std::string(info.param.name) + "_" + std::string(to_string(info.param.kind)); });
+
+}  // namespace
+}  // namespace toonfem
