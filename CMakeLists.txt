@@ -101,6 +101,8 @@ add_library(toonfem_core
   src/control/deformation_control.cpp
   src/control/stretch.cpp
   src/control/squash.cpp
+  src/control/drag.cpp
+  src/world/energy_monitor.cpp
   src/world/body.cpp
   src/world/world.cpp
   src/parallel/executor.cpp

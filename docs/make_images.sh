@@ -23,6 +23,17 @@ still pile 75 pile
 still paddle 24 paddle
 still press 40 press
 for p in subtle classic rubbery jelly; do timelapse "preset_$p" 12 "preset_$p"; done
+# The rubbery preset dropped from 2.2 m with 1.8 m/s across: every bounce lower than the one before.
+python3 - "$out/rubbery_bounces.json" <<'PY'
+import json, sys
+s = json.load(open("scenes/preset_rubbery.json"))
+s.update(name="rubbery_bounces", duration=4.8, camera={"position": [0, 1.2, 9.0], "target": [0, 1.0, 0], "fov_deg": 40})
+s["bodies"][0].update(position=[-3.6, 2.2, 0], velocity=[1.8, 0, 0])
+s["output"] = {"video": False, "fps": 30, "width": 960, "height": 400}
+json.dump(s, open(sys.argv[1], "w"))
+PY
+"$toonfem" run "$out/rubbery_bounces.json" --out "$out/rubbery_bounces" --timelapse 17 -q
+cp "$out/rubbery_bounces/timelapse.png" "$img/rubbery_bounces.png"
 # The viewer, panels included (under Xvfb: no display needed).
 xvfb-run -a -s "-screen 0 1280x720x24" "$toonfem" view scenes/fig3.json --width 1280 --height 720 \
   --keys "pppppppppppppppppppp " --max-frames 40 --screenshot "$img/viewer.png" >/dev/null

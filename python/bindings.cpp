@@ -137,9 +137,7 @@ PYBIND11_MODULE(_toonfem, m) {
       .def("validate", [](const SquashStretchSettings& s) { value_or_throw(validate(s)); });
 
   py::class_<StepStatus>(m, "StepStatus")
-      .def_property_readonly("code", [](const StepStatus& s) {
-        return s.code == StepCode::ok ? "ok" : s.code == StepCode::not_converged ? "not_converged" : "non_finite";
-      })
+      .def_property_readonly("code", [](const StepStatus& s) { return std::string(to_string(s.code)); })
       .def_readonly("body", &StepStatus::body)
       .def_readonly("message", &StepStatus::message)
       .def_property_readonly("ok", &StepStatus::ok)

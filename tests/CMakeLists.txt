@@ -15,7 +15,10 @@ set(toonfem_test_sources
   control/test_deformation_control.cpp
   control/test_stretch.cpp
   control/test_squash.cpp
+  control/test_squash_energy.cpp
+  control/test_drag.cpp
   solve/test_inversion.cpp
+  scene/test_frame_times.cpp
   collide/test_sphere_tree.cpp
   collide/test_obstacles.cpp
   collide/test_body_contact.cpp

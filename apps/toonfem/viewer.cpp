@@ -1,7 +1,8 @@
 // toonfem view: the interactive viewer. One window (GLFW, OpenGL 3.3 core) drawn by the same
 // Renderer as headless runs, Dear ImGui panels on top.
 //
-//   mouse: left-drag a body to pull it (a spring to the cursor; let go to throw it), left-drag
+//   mouse: left-drag a body to pull it (an implicit spring to the cursor, a velocity constraint of
+//          the solve: stable at any stiffness; let go to throw it), left-drag
 //          the background to orbit, right-drag to pan, wheel to zoom
 //   keys:  space play/pause, s single step, r reload, q or Esc quit
 // The scene file is reloaded when it changes on disk. --keys feeds keys (one per frame) and
@@ -24,6 +25,7 @@
 #include "toonfem/render/renderer.hpp"
 #include "toonfem/render/scene_geometry.hpp"
 #include "toonfem/scene/scene.hpp"
+#include "toonfem/world/world.hpp"
 
 namespace toonfem::app {
 namespace {
@@ -68,7 +70,9 @@ struct Viewer {
   double last_x = 0, last_y = 0;
   int button = -1;
   int selected = 0;
+  int shown = -1;          // the body whose values the material field shows
   float young = 1e5f;
+  float drag_stiffness = 400;  // k / M of the drag, 1/s²
   std::string message;
   bool quit = false;
 
@@ -88,21 +92,22 @@ struct Viewer {
     stamp = std::filesystem::last_write_time(args.scene);
     steps = 0;
     selected = 0;
-    young = static_cast<float>(scene.bodies[0].material.young_modulus);
+    shown = -1;
     drag = {};
     return Ok{};
   }
 
   void step() {
     if (drag.body >= 0) {
-      Body& b = world->body(drag.body);
-      b.user_force.setZero();
-      // A critically damped spring per unit mass of the whole body, applied at the grabbed node.
-      const Real k = 400 * b.rest().total_mass, c = 2 * std::sqrt(k * b.rest().total_mass) * 0.2;
-      node(b.user_force, drag.node) = k * (drag.target - node(b.x, drag.node)) - c * node(b.v, drag.node);
+      // The grabbed node pulled by an implicit spring (control/drag.hpp), k = drag_stiffness × M.
+      NodeDrag d;
+      d.node = drag.node;
+      d.target = drag.target;
+      d.stiffness_per_mass = drag_stiffness;
+      world->body(drag.body).drag = d;
     }
     const StepStatus st = world->step();
-    if (st.failed()) message = st.message;
+    if (st.failed() || st.code == StepCode::energy_growth) message = std::string(to_string(st.code)) + ": " + st.message;
     // What the solvers could not do cleanly, shown until the next reload.
     if (st.code == StepCode::not_converged) ++unconverged_steps;
     direct_solves += world->last_profile().direct_solves;
@@ -163,7 +168,7 @@ struct Viewer {
   }
 
   void release() {
-    if (drag.body >= 0) world->body(drag.body).user_force.setZero();
+    if (drag.body >= 0) world->body(drag.body).drag.reset();
     drag = {};
   }
 
@@ -211,6 +216,10 @@ struct Viewer {
     if (world->num_bodies() > 0) {
       ImGui::SliderInt("body", &selected, 0, world->num_bodies() - 1);
       Body& body = world->body(selected);
+      if (shown != selected) {  // the fields show the selected body's values
+        shown = selected;
+        young = static_cast<float>(scene.bodies[selected].material.young_modulus);
+      }
       ImGui::Text("%s: %d nodes, %d tets", body.name().c_str(), body.num_nodes(), body.rest().num_tets());
       int kind = static_cast<int>(body.solver_settings().kind);
       if (ImGui::Combo("solver", &kind, "element (ERS)\0global (GRS)\0hybrid\0split\0")) {
@@ -222,6 +231,7 @@ struct Viewer {
           ImGui::IsItemDeactivatedAfterEdit()) {
       }
       if (ImGui::Button("apply material")) apply_material();
+      ImGui::SliderFloat("drag stiffness", &drag_stiffness, 1.0f, 1e6f, "%.3g /s^2", ImGuiSliderFlags_Logarithmic);
       if (styles[selected]) {
         SquashStretchSettings& s = *styles[selected];
         bool changed = false;
@@ -248,8 +258,9 @@ struct Viewer {
     ImGui::End();
   }
 
-  /// New material for the selected body: the world is rebuilt from the scene with it and every
-  /// body keeps its positions and velocities.
+  /// New material for the selected body: the world is rebuilt from the scene with it and carries
+  /// on where it was: the clock (kinematic obstacles do not jump back), every body's state, its
+  /// controllers' state and its drag (transfer_state).
   void apply_material() {
     Scene changed = scene;
     changed.bodies[selected].material.young_modulus = young;
@@ -258,11 +269,7 @@ struct Viewer {
       message = w.error().message();
       return;
     }
-    for (Index b = 0; b < world->num_bodies(); ++b) {
-      (*w)->body(b).x = world->body(b).x;
-      (*w)->body(b).v = world->body(b).v;
-      (*w)->body(b).squash_stretch = world->body(b).squash_stretch;
-    }
+    transfer_state(*world, **w);
     scene = std::move(changed);
     world = std::move(*w);
   }

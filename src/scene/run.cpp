@@ -2,6 +2,7 @@
 
 #include "toonfem/io/animation_export.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -38,6 +39,7 @@ std::string stats_json(const RunSummary& s) {
   j["solver"] = {{"mean_iterations", s.mean_iterations},
                  {"not_converged_steps", s.not_converged_steps},
                  {"direct_solves", s.direct_solves},
+                 {"energy_growth_steps", s.energy_growth_steps},
                  {"factorizations", s.factorizations}};
   j["warnings"] = s.warnings;
   j["bodies"] = json::array();
@@ -109,7 +111,39 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     ++summary.frames;
     return Ok{};
   };
-  const auto frame_due = [&] { return world.time() + 1e-9 >= static_cast<Real>(summary.frames) / scene.output.fps; };
+  // Exact frame times: frame k is the world at t = k / fps, interpolated linearly between the two
+  // steps around it (positions and velocities; obstacles at their pose of t). Taking the step
+  // before it instead made 24 fps from h = 1/60 judder (frames alternately 3 and 2 steps apart).
+  const auto frame_time = [&] { return static_cast<Real>(summary.frames) / scene.output.fps; };
+  std::vector<VecX> x_before(nb), v_before(nb);
+  const auto output_frames_since = [&](Real t0) -> Status {
+    const Real t1 = world.time();
+    while (frame_time() <= t1 + 1e-9 * std::max<Real>(1, t1)) {
+      const Real tk = frame_time();
+      const Real alpha = t1 > t0 ? std::clamp((tk - t0) / (t1 - t0), Real(0), Real(1)) : Real(1);
+      if (alpha >= 1) {
+        if (auto s = output_frame(); !s) return s;
+        continue;
+      }
+      std::vector<VecX> x_after(nb), v_after(nb);
+      for (Index b = 0; b < nb; ++b) {
+        Body& body = world.body(b);
+        x_after[b] = body.x;
+        v_after[b] = body.v;
+        body.x = x_before[b] + alpha * (x_after[b] - x_before[b]);
+        body.v = v_before[b] + alpha * (v_after[b] - v_before[b]);
+      }
+      world.set_time(tk);
+      const Status s = output_frame();
+      world.set_time(t1);
+      for (Index b = 0; b < nb; ++b) {
+        world.body(b).x = std::move(x_after[b]);
+        world.body(b).v = std::move(v_after[b]);
+      }
+      if (!s) return s;
+    }
+    return Ok{};
+  };
   if (frames_wanted)
     if (auto s = output_frame(); !s) return s.take_error();
 
@@ -117,12 +151,22 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   StepProfile sum;
   for (long step = 0; step < total_steps; ++step) {
     if (io::interrupted()) return io::interrupted_error();
+    const Real t_before = world.time();
+    if (frames_wanted)
+      for (Index b = 0; b < nb; ++b) {
+        x_before[b] = world.body(b).x;
+        v_before[b] = world.body(b).v;
+      }
     const StepStatus status = world.step();
-    if (frames_wanted && frame_due())
-      if (auto s = output_frame(); !s) return s.take_error();
+    if (frames_wanted)
+      if (auto s = output_frames_since(t_before); !s) return s.take_error();
     sum += world.last_profile();
     ++summary.steps;
     if (status.code == StepCode::not_converged) ++summary.not_converged_steps;
+    if (status.code == StepCode::energy_growth) {
+      if (summary.energy_growth_steps == 0) summary.energy_growth_message = status.message + " at t = " + std::to_string(world.time()) + " s";
+      ++summary.energy_growth_steps;
+    }
     summary.direct_solves += world.last_profile().direct_solves;
     summary.factorizations += world.last_profile().factorizations;
     for (Index b = 0; b < nb; ++b) {
@@ -151,6 +195,10 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     summary.warnings.push_back(std::to_string(summary.not_converged_steps) + " of " + std::to_string(summary.steps) +
                                " steps kept a solve that missed its tolerance (raise solver_settings.max_iterations, or "
                                "allow the direct fallback)");
+  if (summary.energy_growth_steps > 0)
+    summary.warnings.push_back("energy_growth: " + std::to_string(summary.energy_growth_steps) +
+                               " checks found a body whose energy grew without an external source (first: " +
+                               summary.energy_growth_message + ")");
   if (summary.direct_solves > 0)
     summary.warnings.push_back(std::to_string(summary.direct_solves) +
                                " solves did not converge by PCG within max_iterations and were solved directly (slow): "

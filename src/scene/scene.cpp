@@ -166,7 +166,7 @@ Result<Material> parse_material(ObjectReader r) {
   return m;
 }
 
-Result<SquashStretchSettings> parse_squash_stretch(ObjectReader r) {
+Result<SquashStretchSettings> parse_squash_stretch(ObjectReader r, SquashTiming& timing) {
   TRY(r.check_object());
   SquashStretchSettings s;
   if (r.has("preset")) {  // a named style; the other keys override its values
@@ -185,8 +185,13 @@ Result<SquashStretchSettings> parse_squash_stretch(ObjectReader r) {
   TRY(r.number("restitution", s.restitution));
   TRY(r.boolean("hold_spin", s.hold_spin));
   TRY(r.strings("squash_with", s.squash_with));
+  // The squash's phase durations (DESIGN §4), s.
+  TRY(r.number("compress_time", timing.compress));
+  TRY(r.number("hold_time", timing.hold));
+  TRY(r.number("release_time", timing.release));
   TRY(r.finish());
   if (auto v = validate(s); !v) return r.err(v.error().field, v.error().reason);
+  if (auto v = validate(timing); !v) return r.err(v.error().field, v.error().reason);
   return s;
 }
 
@@ -291,7 +296,7 @@ Result<BodySpec> parse_body(ObjectReader r, const std::string& base_dir) {
   }
   TRY(r.boolean("squashable", b.squashable));
   if (r.has("squash_stretch")) {
-    auto s = parse_squash_stretch(ObjectReader(r.raw("squash_stretch"), r.path("squash_stretch")));
+    auto s = parse_squash_stretch(ObjectReader(r.raw("squash_stretch"), r.path("squash_stretch")), b.squash_timing);
     if (!s) return s.take_error();
     b.squash_stretch = *s;
   }
@@ -739,6 +744,7 @@ Result<std::unique_ptr<World>> build_world(const Scene& scene, const Tetrahedral
     body.place(rotation_from_euler_deg(spec.rotation_deg), spec.position);
     body.set_rigid_velocity(spec.velocity, spec.angular_velocity);
     body.squash_stretch = spec.squash_stretch;
+    body.squash_timing = spec.squash_timing;
     if (spec.fixed) {
       Index count = 0;
       for (Index n = 0; n < body.num_nodes(); ++n) {
@@ -769,6 +775,35 @@ Result<std::unique_ptr<World>> build_world(const Scene& scene, const Tetrahedral
     }
   }
   return world;
+}
+
+void transfer_state(const World& from, World& to) {
+  to.set_time(from.time());
+  for (Index j = 0; j < to.num_bodies(); ++j) {
+    Body& b = to.body(j);
+    for (Index i = 0; i < from.num_bodies(); ++i) {
+      const Body& a = from.body(i);
+      if (a.name() != b.name() || a.num_nodes() != b.num_nodes()) continue;
+      b.x = a.x;
+      b.v = a.v;
+      b.user_force = a.user_force;
+      b.drag = a.drag;
+      b.control_strain = a.control_strain;
+      b.squash_stretch = a.squash_stretch;
+      b.squash_timing = a.squash_timing;
+      b.squash_state = a.squash_state;
+      b.stretch_state = a.stretch_state;
+      // Warm starts for the rotations: the body's shape-matching rotation.
+      const Vec3 c = b.center_of_mass();
+      Mat3 Apq = Mat3::Zero();
+      for (Index n = 0; n < b.num_nodes(); ++n)
+        Apq += b.rest().mass[n] * (node(b.x, n) - c) * (node(b.rest().X, n) - b.rest().rest_com).transpose();
+      Mat3 R, S;
+      polar_decomposition(Apq, R, S);
+      b.solver().reset_rotations(R);
+      break;
+    }
+  }
 }
 
 }  // namespace toonfem

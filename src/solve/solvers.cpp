@@ -186,8 +186,7 @@ class PcgSolver final : public DeformableSolver {
     f_in_ = f;
   }
 
-  using DeformableSolver::solve;
-  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
+  SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
     if (stale_) {  // once per step's rotations, not once per (re-)solve
       if (preconditioner_ == Preconditioner::block_jacobi) ers_.inverse_diagonal_blocks(mass_scale_, stiffness_scale_, block_inverse_);
       if (preconditioner_ == Preconditioner::rest_system) {
@@ -289,8 +288,7 @@ class GlobalRotationSolver final : public DeformableSolver {
     x_ = x;
     f_in_ = f;
   }
-  using DeformableSolver::solve;
-  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
+  SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
     SolveReport r;
     if (c.normals.empty()) {
       grs_.solve(rhs, v);
@@ -381,8 +379,7 @@ class SplitSolver final : public DeformableSolver {
     f_last_ = f0_;
     first_solve_ = true;
   }
-  using DeformableSolver::solve;
-  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
+  SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
     // The step solves R(v) = rhs + h (f(v) − f₀) − A v = 0 (split_system.hpp), f(v) the local step's
     // forces at x = xₙ + h v and f₀ those of the predictor. The first solve of a step starts with
     // the local–global pass v = A⁻¹ rhs, exact for every mode A captures. A resists bending too
@@ -533,6 +530,32 @@ class SplitSolver final : public DeformableSolver {
 };
 
 }  // namespace
+
+SolveReport DeformableSolver::solve(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) {
+  if (prescribed_.empty()) return solve_constrained(rhs, v, c, impulses);
+  // Prescribed node velocities (drags) as rows of the constraint set, in the directions the
+  // node's own rows (contacts) leave free: rows at a node stay orthonormal.
+  VelocityConstraints all = c;
+  const std::size_t rows = c.normals.size();
+  const Index n = rest_->num_nodes();
+  for (const PrescribedVelocity& p : prescribed_) {
+    if (p.node < 0 || p.node >= n || (!c.fixed_nodes.empty() && c.fixed_nodes[p.node])) continue;
+    std::vector<Vec3> basis;
+    for (const NormalConstraint& k : c.normals)
+      if (k.node == p.node) basis.push_back(k.normal);
+    for (int a = 0; a < 3 && basis.size() < 3; ++a) {
+      Vec3 e = Vec3::Unit(a);
+      for (const Vec3& b : basis) e -= b.dot(e) * b;
+      if (e.norm() < 0.3) continue;  // nearly along a row already there: the next axis is better conditioned
+      e.normalize();
+      basis.push_back(e);
+      all.normals.push_back({p.node, e, e.dot(p.velocity)});
+    }
+  }
+  SolveReport r = solve_constrained(rhs, v, all, impulses);
+  if (impulses && impulses->size() > rows) impulses->resize(rows);
+  return r;
+}
 
 std::unique_ptr<DeformableSolver> make_solver(std::shared_ptr<const RestModel> rest, const SolverSettings& s) {
   switch (s.kind) {

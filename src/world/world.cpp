@@ -3,6 +3,7 @@
 #include "toonfem/world/world.hpp"
 
 #include "solve/global_rotation_system.hpp"
+#include "world/energy_monitor.hpp"
 #include "toonfem/control/deformation_control.hpp"
 
 #include <algorithm>
@@ -30,6 +31,18 @@ class PhaseTimer {
 };
 
 }  // namespace
+
+const char* to_string(StepCode code) {
+  switch (code) {
+    case StepCode::ok: return "ok";
+    case StepCode::not_converged: return "not_converged";
+    case StepCode::non_finite: return "non_finite";
+    case StepCode::out_of_bounds: return "out_of_bounds";
+    case StepCode::solver_failed: return "solver_failed";
+    case StepCode::energy_growth: return "energy_growth";
+  }
+  return "?";
+}
 
 Status validate(const WorldSettings& s) {
   if (!(s.time_step > 0) || !std::isfinite(s.time_step))
@@ -121,6 +134,8 @@ StepStatus World::step() {
       s.v_prev = body.v;
       s.f_ext = body.user_force;
       for (Index i = 0; i < body.num_nodes(); ++i) node(s.f_ext, i) += body.rest().mass[i] * g;
+      // A drag: its implicit spring as the grabbed node's velocity in every solve of the step.
+      body.solver().set_prescribed_velocities(drag_constraints(body, h));
     });
   }
   {  // 2. control: the squash-and-stretch controller sets the control strain of bodies that have
@@ -133,12 +148,10 @@ StepStatus World::step() {
       s.f_momentum.setZero(body.x.size());
       if (!body.squash_stretch) return;
       // Last step's new contacts of this body are the squash's trigger (an impact begins a
-      // contact; one that persists — resting, jostling in a pile — does not squash again); squash
-      // overrides stretch.
-      std::vector<ContactEvent> mine;
-      for (const ContactEvent& ev : contacts_)
-        if (ev.body == b && ev.stage == ContactStage::begin) mine.push_back(ev);
-      if (update_squash(*body.squash_stretch, body.squash_timing, h, mine, body, body.squash_state, s.f_momentum))
+      // contact; one that persists — resting, jostling in a pile — does not squash again, but
+      // keeps its energy guard); squash overrides stretch.
+      const SquashInput in{h, g, squash_contacts(*this, b)};
+      if (update_squash(*body.squash_stretch, body.squash_timing, in, body, body.squash_state, s.f_momentum))
         body.stretch_state.initialised = false;  // the stretch starts afresh from the outgoing velocity
       else
         update_stretch(*body.squash_stretch, h, body, body.stretch_state);
@@ -279,6 +292,10 @@ StepStatus World::step() {
   profile_ = prof;
   time_ += h;
   ++steps_;
+  // Energy that grew without a source is reported (the step is kept).
+  if (!energy_monitor_) energy_monitor_ = std::make_shared<EnergyMonitor>();
+  if (status.ok())
+    if (auto grew = energy_monitor_->observe(*this)) status = *grew;
   return status;
 }
 

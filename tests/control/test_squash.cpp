@@ -66,7 +66,7 @@ Drop drop(SolverKind kind, bool squashable, bool hold_spin = true, Vec3 spin = V
     if (before == SquashPhase::free && !d.squashed) d.spin_before = spin_of(body);
     EXPECT_FALSE(world.step().failed());
     const SquashState& st = body.squash_state;
-    if (st.phase != SquashPhase::free) {
+    if (st.phase != SquashPhase::free && !released) {  // the first squash (the ball bounces again, lower)
       d.squashed = true;
       d.target = st.target;
       d.impact_speed = st.impact_speed;
@@ -74,9 +74,11 @@ Drop drop(SolverKind kind, bool squashable, bool hold_spin = true, Vec3 spin = V
       d.min_height_ratio = std::min(d.min_height_ratio, size.y() / rest_size.y());
       d.max_width_ratio = std::max(d.max_width_ratio, size.x() / rest_size.x());
     }
+    // The rebound is the centre's take-off speed: the largest upward velocity of the squash (once
+    // off the ground it decelerates under gravity; the release no longer holds it at e·vn).
+    if (st.phase != SquashPhase::free && !released) d.rebound = std::max(d.rebound, body.com_velocity().y());
     if (before == SquashPhase::release && st.phase == SquashPhase::free && !released) {
       released = true;
-      d.rebound = body.com_velocity().y();
       d.spin_after = spin_of(body);
     }
   }

@@ -20,7 +20,8 @@ struct RunOptions {
   /// Called every so often with (steps done, steps total); for progress bars.
   std::function<void(long, long)> progress;
   /// Called at every output frame (t = k / output.fps, k = 0, 1, …) with the world and k; the
-  /// renderer hooks in here (toonfem run renders video, PNG frames and the time-lapse still).
+  /// world is then at t (time(), positions and velocities interpolated linearly between the two
+  /// steps around t, obstacles at their pose of t); the renderer hooks in here (toonfem run renders video, PNG frames and the time-lapse still).
   /// An error stops the run and is returned.
   std::function<Status(const World&, long frame)> on_frame;
   /// Writes the exports the scene asks for (output.export) at every output frame.
@@ -56,6 +57,10 @@ struct RunSummary {
   long not_converged_steps = 0;        ///< steps with a solve that missed its tolerance and was kept
   long direct_solves = 0;              ///< solves PCG missed, redone by the direct fallback
   long factorizations = 0;             ///< sparse factorisations over the run
+  /// Energy checks (every 10 steps) that found a body whose energy grew without an external source
+  /// (StepCode::energy_growth), and the first one's message.
+  long energy_growth_steps = 0;
+  std::string energy_growth_message;
   /// Warnings for the summary (and stats.json): unconverged solves, direct fallbacks.
   std::vector<std::string> warnings;
   std::vector<BodyRunStats> bodies;

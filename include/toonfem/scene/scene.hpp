@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "toonfem/collide/ground_plane.hpp"
+#include "toonfem/control/squash.hpp"
 #include "toonfem/control/squash_stretch_settings.hpp"
 #include "toonfem/fem/material.hpp"
 #include "toonfem/mesh/surface_mesh.hpp"
@@ -45,6 +46,7 @@ struct BodySpec {
   SolverSettings solver;
   std::optional<FixedBox> fixed;
   std::optional<SquashStretchSettings> squash_stretch;
+  SquashTiming squash_timing;            ///< squash_stretch's compress_time, hold_time, release_time (s)
   bool squashable = false;  ///< every other squash-and-stretch body squashes on it
 };
 
@@ -119,5 +121,11 @@ Result<TetMesh> body_mesh(const BodySpec& spec, const Tetrahedralizer& tetrahedr
 /// velocities and fixed nodes set, obstacles added.
 Result<std::unique_ptr<World>> build_world(const Scene& scene, const Tetrahedralizer& tetrahedralize = {},
                                            std::unique_ptr<Executor> executor = nullptr);
+
+/// Carries a world's state over to one rebuilt from (a changed copy of) its scene: the clock, and
+/// for every body of the same name and node count its positions, velocities, user forces, drag,
+/// control strain and squash-and-stretch settings and state; element rotations are restarted from
+/// each body's shape-matching rotation. The viewer's "apply material" uses it.
+void transfer_state(const World& from, World& to);
 
 }  // namespace toonfem

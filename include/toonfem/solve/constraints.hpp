@@ -17,6 +17,12 @@ struct NormalConstraint {
   Real velocity = 0;            ///< prescribed n·v, m/s
 };
 
+/// A node's whole velocity prescribed (a drag), m/s.
+struct PrescribedVelocity {
+  Index node = -1;
+  Vec3 velocity = Vec3::Zero();
+};
+
 struct VelocityConstraints {
   std::vector<char> fixed_nodes;          ///< per node (may be empty: none fixed)
   std::vector<NormalConstraint> normals;  ///< rows at one node are orthonormal (at most three)

@@ -109,12 +109,18 @@ class DeformableSolver {
   /// fits the control strain: the world then adds no control forces, see handles_control()).
   virtual void internal_forces(const VecX& x, VecX& f) = 0;
   /// Phase 5: solves G v = rhs under the velocity constraints (pinned nodes, which must match those
-  /// given to prepare(), and contact normals); v holds a warm start on entry, v(n+1) on exit.
-  /// impulses (optional): the normal impulse λ (N·s, > 0 pushes) of each contact constraint.
-  virtual SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& constraints,
-                            std::vector<Real>* impulses = nullptr) = 0;
+  /// given to prepare(), and contact normals) and the prescribed velocities; v holds a warm start
+  /// on entry, v(n+1) on exit. impulses (optional): the normal impulse λ (N·s, > 0 pushes) of each
+  /// contact constraint.
+  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& constraints, std::vector<Real>* impulses = nullptr);
   /// Solve with only the pinned nodes of prepare().
   SolveReport solve(const VecX& rhs, VecX& v) { return solve(rhs, v, VelocityConstraints{pinned_, {}}); }
+
+  /// Node velocities every solve prescribes from now on (user drags, control/drag.hpp: an
+  /// implicit spring as a velocity constraint, stable for any stiffness and step), in the
+  /// directions a node's contact rows leave free; empty: none.
+  void set_prescribed_velocities(std::vector<PrescribedVelocity> prescribed) { prescribed_ = std::move(prescribed); }
+  const std::vector<PrescribedVelocity>& prescribed_velocities() const { return prescribed_; }
 
   /// The control strain (deformation_control.hpp) the next internal_forces() fits, for solvers that
   /// handle control inside their solve (null or empty: none).
@@ -134,6 +140,10 @@ class DeformableSolver {
 
  protected:
   explicit DeformableSolver(std::shared_ptr<const RestModel> rest) : rest_(std::move(rest)) {}
+  /// solve() with the prescribed velocities among the constraints.
+  virtual SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& constraints,
+                                        std::vector<Real>* impulses) = 0;
+  std::vector<PrescribedVelocity> prescribed_;
   std::shared_ptr<const RestModel> rest_;
   std::vector<char> pinned_;  ///< the fixed nodes given to prepare()
   Executor* ex_ = nullptr;

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <optional>
 
+#include "toonfem/control/drag.hpp"
 #include "toonfem/control/squash.hpp"
 #include "toonfem/control/squash_stretch_settings.hpp"
 #include "toonfem/control/stretch.hpp"
@@ -49,6 +50,9 @@ class Body {
   std::optional<SquashStretchSettings> squash_stretch;
   /// Render surface embedded in the tets (layer 3); null: the tet mesh's boundary is drawn.
   std::shared_ptr<const SurfaceEmbedding> render_surface;
+  /// A drag on one node (the viewer's mouse, scripts): an implicit spring imposed as a velocity
+  /// constraint of every solve (control/drag.hpp); empty: none.
+  std::optional<NodeDrag> drag;
   StretchState stretch_state;
   SquashTiming squash_timing;
   SquashState squash_state;

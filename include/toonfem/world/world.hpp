@@ -62,8 +62,12 @@ struct StepProfile {
 
 /// ok; not_converged: a solve missed its tolerance and had no fallback (the step is kept);
 /// non_finite, out_of_bounds (past max_coordinate or max_speed), solver_failed (a system could not
-/// be factored): the body was restored to its state before the step and the run should stop.
-enum class StepCode { ok, not_converged, non_finite, out_of_bounds, solver_failed };
+/// be factored): the body was restored to its state before the step and the run should stop;
+/// energy_growth: a body's energy grew without an external source (no drag, control, moving
+/// obstacle or other body touching it) over the last steps (world/energy_monitor.hpp): reported,
+/// the step is kept.
+enum class StepCode { ok, not_converged, non_finite, out_of_bounds, solver_failed, energy_growth };
+const char* to_string(StepCode code);
 
 struct StepStatus {
   StepCode code = StepCode::ok;
@@ -72,8 +76,10 @@ struct StepStatus {
   bool ok() const { return code == StepCode::ok; }
   /// A non-finite, out-of-bounds or unsolvable state is a failure; a solve that missed its
   /// tolerance is reported but the step kept.
-  bool failed() const { return code != StepCode::ok && code != StepCode::not_converged; }
+  bool failed() const { return code != StepCode::ok && code != StepCode::not_converged && code != StepCode::energy_growth; }
 };
+
+class EnergyMonitor;
 
 class World {
  public:
@@ -116,6 +122,10 @@ class World {
   /// The node-level body–body contacts of the last step, with their impulses.
   const std::vector<BodyContact>& body_contacts() const { return body_contacts_; }
   Real time() const { return time_; }
+  /// Sets the clock (kinematic obstacles move by it): a world rebuilt from its scene continues at
+  /// the time it was (the viewer's "apply material"); frames taken between two steps are drawn at
+  /// their own time (scene/run.hpp).
+  void set_time(Real t) { time_ = t; }
   long steps() const { return steps_; }
 
   /// Deepest penetration of body i's surface into any obstacle or other body at the positions of
@@ -209,6 +219,7 @@ class World {
   std::map<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>> warm_impulse_;  // (body a, node, body b) → last step's normal and friction impulse
   std::map<std::pair<Index, Index>, Real> pair_compliance_;       // body pair → last step's compliance
   std::map<std::pair<Index, std::string>, long> touching_;  // live contacts: (body, obstacle/body name) → last step touched
+  std::shared_ptr<EnergyMonitor> energy_monitor_;  // energy that grows without a source
   StepProfile profile_;
   StepProfile collision_parts_;  // this step's refit/broad/narrow/response times
   Real time_ = 0;

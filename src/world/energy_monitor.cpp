@@ -1,0 +1,68 @@
+#include "world/energy_monitor.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "toonfem/world/world.hpp"
+
+namespace toonfem {
+namespace {
+
+/// Whether anything besides gravity, static obstacles and the body's own elasticity acted on
+/// body b in the world's last step.
+bool fed(const World& world, Index b) {
+  const Body& body = world.body(b);
+  if (body.drag) return true;
+  if (std::any_of(body.control_strain.begin(), body.control_strain.end(), [](const Vec6& xi) { return !xi.isZero(0); }))
+    return true;
+  if (body.squash_state.phase != SquashPhase::free || body.squash_state.guard) return true;
+  for (const ContactEvent& ev : world.contacts()) {
+    if (ev.body != b && ev.other_body != b) continue;
+    if (ev.other_body >= 0) return true;
+    for (const Obstacle& o : world.obstacles())
+      if (o.name == ev.obstacle && o.motion.moving()) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+std::optional<StepStatus> EnergyMonitor::observe(const World& world) {
+  const Index nb = world.num_bodies();
+  watch_.resize(nb);
+  const Vec3 g = world.settings().gravity;
+  std::optional<StepStatus> out;
+  for (Index b = 0; b < nb; ++b) {
+    const Body& body = world.body(b);
+    Watch& w = watch_[b];
+    if (w.x_last.size() != body.x.size()) w = Watch{};
+    if (w.started) {
+      w.work += body.user_force.dot(body.x - w.x_last);
+      w.source = w.source || fed(world, b);
+      ++w.steps;
+    }
+    w.x_last = body.x;
+    if (w.started && w.steps < kWindow) continue;
+    const Real kinetic = body.kinetic_energy(), elastic = body.elastic_energy();
+    const Real E = kinetic + elastic + body.gravity_potential(g);
+    const Real scale = std::abs(kinetic) + std::abs(elastic) + body.rest().total_mass * g.norm() * body.bounds().sizes().norm();
+    if (w.started && !w.source && std::isfinite(E)) {
+      const Real growth = E - w.energy - w.work;
+      if (growth > kTolerance * std::max(scale, w.scale) + 1e-6 && !out) {
+        char text[160];
+        std::snprintf(text, sizeof text, "' gained %.3g J over the last %d steps without an external source", growth, w.steps);
+        out = StepStatus{StepCode::energy_growth, b, "body '" + body.name() + text};
+      }
+    }
+    w.started = true;
+    w.source = false;
+    w.energy = E;
+    w.scale = scale;
+    w.work = 0;
+    w.steps = 0;
+  }
+  return out;
+}
+
+}  // namespace toonfem
