@@ -9,6 +9,7 @@ set(toonfem_test_sources
   solve/test_convergence.cpp
   world/test_dynamics.cpp
   world/test_cantilever.cpp
+  world/test_energy_monitor.cpp
   io/test_mesh_io.cpp
   io/test_output_folder.cpp
   scene/test_scene.cpp

@@ -8,6 +8,8 @@
 
 #include "test_util.hpp"
 #include "toonfem/io/mesh_io.hpp"
+#include "toonfem/math/rotation.hpp"
+#include "toonfem/world/body.hpp"
 
 namespace toonfem {
 namespace {
@@ -24,25 +26,72 @@ Real max_volume_ratio(const Body& body) {
 
 class Inversion : public ::testing::TestWithParam<SolverKind> {};
 
+// One tet mirrored in x and flattened in z, F = diag(−1, 1, 0.3), its rotation warm-started at the
+// identity: a stationary point of tr(Rᵀ F) (a saddle, tr = 0.3) where the fixed-point iteration
+// has no gradient to leave by. With R = I the strain is diag(−2, 0, −0.7) and the force makes the
+// volume more negative; the reflection-corrected rotation (π about y, tr = 1.7) pushes it back.
+TEST_P(Inversion, AnInvertedTetAtASaddleOfItsRotationGetsTheReflectionCorrectedRotationAndAForceThatRestoresItsVolume) {
+  Matrix3X X(3, 4);
+  X << 0, 1, 0, 0.2,  //
+      0, 0, 1, 0.3,   //
+      0, 0, 0, 1;
+  auto rest = test::rest_model(make_tet_mesh(X, {Tet{0, 1, 2, 3}}));
+  Body body("tet", rest, SolverSettings{GetParam()});
+  const Mat3 F = Vec3(-1, 1, 0.3).asDiagonal();
+  for (Index i = 0; i < 4; ++i) node(body.x, i) = F * X.col(i);
+  ASSERT_TRUE(body.solver().prepare(1.0 / 60, body.fixed));
+  body.solver().reset_rotations(Mat3::Identity());
+  body.solver().update_rotations(body.x, body.v);
+  VecX f;
+  body.solver().internal_forces(body.x, f);  // (split: its local step, where its rotations are fitted)
+  // The rotation is the one of the polar decomposition with the reflection in the smallest
+  // singular value (for the global solver: of its shape-matching matrix, here F times an SPD one).
+  const Vec3 c = body.center_of_mass();
+  Mat3 A = Mat3::Zero();
+  for (Index i = 0; i < 4; ++i) A += rest->mass[i] * (node(body.x, i) - c) * (node(rest->X, i) - rest->rest_com).transpose();
+  const Mat3 target_of = GetParam() == SolverKind::global ? A : F;
+  Mat3 R_itf, S;
+  polar_decomposition(target_of, R_itf, S);
+  const Mat3 R = body.solver().element_rotation(0);
+  EXPECT_NEAR((R - R_itf).norm(), 0, 1e-6) << "R\n" << R << "\nexpected\n" << R_itf;
+  EXPECT_NEAR(R.determinant(), 1, 1e-12);
+  if (GetParam() == SolverKind::split) return;  // its internal_forces() are the local step's targets, not f
+  // dV/dt under the force: Σₐ ∂V/∂xₐ · fₐ > 0.
+  const auto p = [&](int a) { return Vec3(node(body.x, a)); };
+  const Vec3 g1 = (p(2) - p(0)).cross(p(3) - p(0)) / 6, g2 = (p(3) - p(0)).cross(p(1) - p(0)) / 6,
+             g3 = (p(1) - p(0)).cross(p(2) - p(0)) / 6;
+  const Real dV = g1.dot(Vec3(node(f, 1))) + g2.dot(Vec3(node(f, 2))) + g3.dot(Vec3(node(f, 3))) -
+                  (g1 + g2 + g3).dot(Vec3(node(f, 0)));
+  std::printf("%s: volume ratio %.2f, dV/dt per unit mobility under the elastic force %.3g\n",
+              std::string(to_string(GetParam())).c_str(), body.min_volume_ratio(), dV);
+  EXPECT_GT(dV, 0) << "the elastic force makes the inverted tet more inverted";
+}
+
 TEST_P(Inversion, ABallCrushedFlatThroughItselfRecoversToPositiveVolumeWithinOneSecond) {
-  World world(WorldSettings{.gravity = Vec3::Zero(), .time_step = 1.0 / 60});
-  Body& ball = world.add_body("ball", test::sphere_model(0.5, 720), SolverSettings{GetParam()});
-  ball.place(Mat3::Identity(), Vec3(0, 2, 0));
-  // Crushed to a tenth of its height and through itself: y → −0.1 y about the centre.
-  const Vec3 c = ball.center_of_mass();
-  for (Index i = 0; i < ball.num_nodes(); ++i) node(ball.x, i).y() = c.y() - 0.1 * (node(ball.x, i).y() - c.y());
-  ASSERT_LT(max_volume_ratio(ball), 0) << "every tet starts inverted";
-  Real recovered_at = -1;
-  for (int n = 1; n <= 60; ++n) {
-    EXPECT_FALSE(world.step().failed());
-    if (recovered_at < 0 && ball.min_volume_ratio() > 0) recovered_at = n * world.settings().time_step;
+  // Crushed to a tenth of its height and through itself (y → −0.1 y about the centre), and
+  // mirrored in x and flattened to 0.3 in z (every element at a saddle of its warm-started
+  // rotation, where the unrotated force first makes it more inverted).
+  for (const Vec3 crush : {Vec3(1, -0.1, 1), Vec3(-1, 1, 0.3)}) {
+    World world(WorldSettings{.gravity = Vec3::Zero(), .time_step = 1.0 / 60});
+    Body& ball = world.add_body("ball", test::sphere_model(0.5, 720), SolverSettings{GetParam()});
+    ball.place(Mat3::Identity(), Vec3(0, 2, 0));
+    const Vec3 c = ball.center_of_mass();
+    for (Index i = 0; i < ball.num_nodes(); ++i)
+      node(ball.x, i) = c + crush.asDiagonal() * Vec3(node(ball.x, i) - c);
+    ASSERT_LT(max_volume_ratio(ball), 0) << "every tet starts inverted";
+    Real recovered_at = -1;
+    for (int n = 1; n <= 60; ++n) {
+      EXPECT_FALSE(world.step().failed());
+      if (recovered_at < 0 && ball.min_volume_ratio() > 0) recovered_at = n * world.settings().time_step;
+    }
+    const Vec3 size = ball.bounds().sizes();
+    std::printf("%s, crushed by diag(%g, %g, %g): every tet positive after %.3f s; at 1 s smallest volume ratio %.3f, size %.3f %.3f %.3f\n",
+                std::string(to_string(GetParam())).c_str(), crush.x(), crush.y(), crush.z(), recovered_at, ball.min_volume_ratio(),
+                size.x(), size.y(), size.z());
+    EXPECT_GT(recovered_at, 0) << "still inverted after 1 s";
+    EXPECT_GT(ball.min_volume_ratio(), 0);
+    EXPECT_TRUE(ball.finite());
   }
-  const Vec3 size = ball.bounds().sizes();
-  std::printf("%s: every tet positive after %.3f s; at 1 s smallest volume ratio %.3f, size %.3f %.3f %.3f\n",
-              std::string(to_string(GetParam())).c_str(), recovered_at, ball.min_volume_ratio(), size.x(), size.y(), size.z());
-  EXPECT_GT(recovered_at, 0) << "still inverted after 1 s";
-  EXPECT_GT(ball.min_volume_ratio(), 0);
-  EXPECT_TRUE(ball.finite());
 }
 
 /// A head-like body: an ellipsoid with a nose, about 1100 tets.
