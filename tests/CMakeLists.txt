@@ -9,12 +9,17 @@ set(toonfem_test_sources
   solve/test_convergence.cpp
   world/test_dynamics.cpp
   world/test_cantilever.cpp
+  world/test_energy_monitor.cpp
   io/test_mesh_io.cpp
   io/test_output_folder.cpp
   scene/test_scene.cpp
   control/test_deformation_control.cpp
   control/test_stretch.cpp
   control/test_squash.cpp
+  control/test_squash_energy.cpp
+  control/test_drag.cpp
+  solve/test_inversion.cpp
+  scene/test_frame_times.cpp
   collide/test_sphere_tree.cpp
   collide/test_obstacles.cpp
   collide/test_body_contact.cpp

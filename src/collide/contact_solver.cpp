@@ -134,8 +134,9 @@ void ContactSolver::find_contacts(Index b) {
     const auto c = node_contact(b, o, i, kSkin);
     if (!c) continue;
     s.slot[i] = static_cast<Index>(s.hits.size());
-    Scratch::Hit hit = old;  // keeps its friction state: sticking or sliding
+    Scratch::Hit hit = old;  // keeps its friction state: sticking stays, sliding keeps its impulse
     hit.contact = *c;
+    if (!hit.sticking) hit.friction -= c->normal * c->normal.dot(hit.friction);  // tangential to the new normal
     s.hits.push_back(hit);
   }
   add_new_contacts(b);
@@ -200,19 +201,12 @@ VelocityConstraints ContactSolver::contact_constraints(Index b) const {
 void ContactSolver::resolve_under_contacts(Index b) {
   Scratch& s = scratch_[b];
   const VelocityConstraints c = contact_constraints(b);
-  // Sliding contacts: each patch's friction impulse (patch_friction, per obstacle) shared by its
-  // sliding nodes in proportion to their masses.
-  const bool sliding = std::any_of(s.patch_friction.begin(), s.patch_friction.end(), [](const Vec3& f) { return !f.isZero(0); });
+  // Sliding contacts push against their slip with μ λ (λ from the previous solve).
+  const bool sliding = std::any_of(s.hits.begin(), s.hits.end(), [](const Scratch::Hit& h) { return !h.friction.isZero(0); });
   if (sliding) {
-    const RestModel& rest = bodies_[b]->rest();
-    std::vector<Real> sliding_mass(s.patch_friction.size(), 0);
-    for (const Scratch::Hit& hit : s.hits)
-      if (!hit.sticking) sliding_mass[hit.obstacle] += rest.mass[hit.contact.node];
     s.rhs_friction = s.rhs;
     for (const Scratch::Hit& hit : s.hits)
-      if (!hit.sticking && sliding_mass[hit.obstacle] > 0)
-        node(s.rhs_friction, hit.contact.node) +=
-            (rest.mass[hit.contact.node] / sliding_mass[hit.obstacle]) * s.patch_friction[hit.obstacle];
+      if (!hit.sticking) node(s.rhs_friction, hit.contact.node) += hit.friction;
   }
   const SolveReport r = bodies_[b]->solver().solve(sliding ? s.rhs_friction : s.rhs, s.v_new, c, &s.solve_impulses);
   // Each hit's impulses: G v = rhs + Σ λ n on its rows (λ > 0 along n pushes).
@@ -242,15 +236,11 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
   // Active set: a contact whose normal impulse pulls (adhesion) is released and not taken back
   // within the step, which rules out cycling; every node the new solution drives into an obstacle
   // is added; solve again while the set changes (a few passes at most).
-  // Friction joins the same passes: a sticking contact (its tangential velocity held at the
-  // obstacle's) whose tangential impulse leaves the Coulomb cone |J_t| ≤ μ λ slides. The sliding
-  // contacts of a patch (one obstacle) push against the patch's mean slip with μ Λ, Λ their total
-  // normal impulse: per node, λ swings from solve to solve as the friction tilts the body, and
-  // friction following it did not settle (a sliding box braked at twice μ g); the patch total is
-  // the body's weight share and settles in a pass or two. A patch whose slip stops or reverses grips.
-  s.patch_friction.resize(obstacles_.size(), Vec3::Zero());
+  // Friction joins the same passes: a sticking contact whose tangential impulse leaves the
+  // Coulomb cone |J_t| ≤ μ λ slides with μ λ against it; a sliding one whose slip the friction
+  // stopped or reversed sticks; a sliding one's impulse follows λ and the slip direction.
   bool need_solve = add_new_contacts(b);
-  constexpr int kPasses = 8;
+  constexpr int kPasses = 6;
   for (int pass = 0; pass < kPasses; ++pass) {
     if (need_solve) {
       resolve_under_contacts(b);
@@ -261,25 +251,18 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
       }
     }
     if (hits.empty()) break;
-    if (pass == kPasses - 1) break;
-    // Friction first: a solve made with the wrong grip (a body set sliding while its contacts still
-    // stick) pulls at contacts that will push once it slides, so releases wait for settled friction.
-    bool friction_changed = false;
-    for (Scratch::Hit& hit : hits) friction_changed |= update_friction(hit);
-    friction_changed |= update_patch_friction(b);
-    if (friction_changed) {
-      need_solve = true;
-      continue;
-    }
+    const bool last = pass == kPasses - 1;
     std::size_t kept = 0;
+    bool friction_changed = false;
     for (std::size_t k = 0; k < hits.size(); ++k) {
-      const Scratch::Hit& hit = hits[k];
+      Scratch::Hit hit = hits[k];
       const Index i = hit.contact.node;
-      if (hit.lambda < 0) {
+      if (hit.lambda < 0 && !last) {
         slot[i] = -1;
         s.released[i] = 1;
         continue;
       }
+      if (!last) friction_changed |= update_friction(b, hit);
       hits[kept] = hit;
       slot[i] = static_cast<Index>(kept);
       ++kept;
@@ -287,30 +270,6 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
     need_solve = kept < hits.size() || friction_changed;
     hits.resize(kept);
     if (!need_solve) break;
-  }
-  // Passes that ran out leave the last solve's grip: a sticking contact outside its cone slides,
-  // and the body is solved once more without its tangent rows.
-  // Likewise contacts still pulling (adhesion) are released.
-  {
-    bool changed = false;
-    std::size_t kept = 0;
-    for (std::size_t k = 0; k < hits.size(); ++k) {
-      Scratch::Hit hit = hits[k];
-      const Index i = hit.contact.node;
-      if (hit.lambda < 0) {
-        slot[i] = -1;
-        s.released[i] = 1;
-        changed = true;
-        continue;
-      }
-      const Real bound = obstacles_[hit.obstacle].friction * hit.lambda;
-      if (hit.sticking && hit.tangential.norm() > bound * (1 + 1e-6)) hit.sticking = false, changed = true;
-      hits[kept] = hit;
-      slot[i] = static_cast<Index>(kept);
-      ++kept;
-    }
-    hits.resize(kept);
-    if (changed) resolve_under_contacts(b);
   }
   // Whatever the passes left crossing an obstacle lands on it (position correction, no bounce).
   for (Index o : s.near)
@@ -327,57 +286,36 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
     }
 }
 
-bool ContactSolver::update_friction(Scratch::Hit& hit) const {
+bool ContactSolver::update_friction(Index b, Scratch::Hit& hit) const {
   const Real mu = obstacles_[hit.obstacle].friction;
-  if (!hit.sticking || !(mu > 0)) return false;
-  if (hit.tangential.norm() <= mu * std::max<Real>(hit.lambda, 0) * (1 + 1e-9)) return false;
-  hit.sticking = false;  // leaves the cone: slides
-  return true;
-}
-
-bool ContactSolver::update_patch_friction(Index b) {
-  Scratch& s = scratch_[b];
-  const RestModel& rest = bodies_[b]->rest();
-  bool changed = false;
-  for (std::size_t o = 0; o < s.patch_friction.size(); ++o) {
-    Vec3& F = s.patch_friction[o];
-    const Real mu = obstacles_[o].friction;
-    Real normal = 0, mass = 0;
-    Vec3 slip = Vec3::Zero();
-    for (const Scratch::Hit& hit : s.hits) {
-      if (hit.sticking || hit.obstacle != static_cast<Index>(o)) continue;
-      const ObstacleContact& c = hit.contact;
-      const Real m = rest.mass[c.node];
-      const Vec3 u = Vec3(node(s.v_new, c.node)) - c.surface_velocity;
-      slip += m * (u - c.normal * c.normal.dot(u));
-      normal += std::max<Real>(hit.lambda, 0);
-      mass += m;
-    }
-    if (!(mu > 0) || mass == 0) {
-      changed |= !F.isZero(0);
-      F.setZero();
-      continue;
-    }
-    slip /= mass;
-    const Real bound = mu * normal;
-    // The slip below which it counts as stopped: a thousandth of what the friction changes in it.
-    const Real stopped = 1e-6 + 1e-3 * bound / mass;
-    if (slip.norm() <= stopped || (!F.isZero(0) && slip.dot(F) > 0)) {
-      for (Scratch::Hit& hit : s.hits)
-        if (hit.obstacle == static_cast<Index>(o)) hit.sticking = true;  // stopped or overshot: it grips
-      F.setZero();
-      changed = true;
-      continue;
-    }
-    const Vec3 next = -bound * slip.normalized();
-    changed |= (next - F).norm() > 1e-3 * std::max(bound, F.norm()) + 1e-12;
-    F = next;
+  if (!(mu > 0)) return false;
+  const ObstacleContact& c = hit.contact;
+  const Real bound = mu * std::max<Real>(hit.lambda, 0);
+  if (hit.sticking) {
+    const Real jt = hit.tangential.norm();
+    if (jt <= bound * (1 + 1e-9)) return false;
+    hit.sticking = false;  // leaves the cone: slides, pushed back by μ λ along the grip
+    hit.friction = hit.tangential * (bound / jt);
+    return true;
   }
+  const Vec3 u = Vec3(node(scratch_[b].v_new, c.node)) - c.surface_velocity;
+  const Vec3 ut = u - c.normal * c.normal.dot(u);
+  const Real ut_norm = ut.norm();
+  // The slip's scale below which it counts as stopped: what the friction impulse changes in it.
+  const Real stopped = 1e-6 + 1e-3 * bound / bodies_[b]->rest().mass[c.node];
+  if (ut_norm <= stopped || (!hit.friction.isZero(0) && ut.dot(hit.friction) > 0)) {
+    hit.sticking = true;  // the friction stopped the slip or overshot: it grips
+    hit.friction.setZero();
+    return true;
+  }
+  const Vec3 next = -bound * ut / ut_norm;
+  const bool changed = (next - hit.friction).norm() > 1e-3 * std::max(bound, hit.friction.norm()) + 1e-12;
+  hit.friction = next;
   return changed;
 }
 
 void ContactSolver::apply_obstacle_friction(Index b) {
-  // Friction was in the solves; what is left is the velocity kept for the next step: it leaves
+  // The solve included friction; what is left is the velocity kept for the next step: it leaves
   // with the obstacle's normal velocity plus e times the approach (bounce).
   Scratch& s = scratch_[b];
   const auto& hits = s.hits;
@@ -391,10 +329,6 @@ void ContactSolver::apply_obstacle_friction(Index b) {
     const Vec3 v = node(s.v_new, i);
     node(s.v_keep, i) = v + (c.normal.dot(c.surface_velocity) + (c.approach > 0 ? e * c.approach : 0.0) - c.normal.dot(v)) * c.normal;
   }
-  // A patch that no longer has sliding contacts carries no friction into the next step.
-  for (std::size_t o = 0; o < s.patch_friction.size(); ++o)
-    if (std::none_of(hits.begin(), hits.end(), [&](const Scratch::Hit& h) { return !h.sticking && h.obstacle == static_cast<Index>(o); }))
-      s.patch_friction[o].setZero();
 }
 
 void ContactSolver::collide_bodies() {

@@ -88,15 +88,15 @@ class ContactSolver {
   struct Scratch : ContactBodyStep {
     VecX rhs_free;                // the rhs without body–body contact impulses
     VecX rhs_friction;            // rhs plus the sliding contacts' friction impulses
-    std::vector<Vec3> patch_friction;  // per obstacle: the friction impulse on its sliding contacts, N s
     std::vector<Real> impulse;    // normal impulse of each hit, N·s
     struct Hit {
       ObstacleContact contact;
       Index obstacle;
-      // Coulomb friction, implicit: a sticking contact is three velocity rows of the solves (normal
-      // and two tangents at the obstacle's surface velocity); a sliding one is the normal row and
-      // its share of its patch's friction impulse in the rhs (patch_friction).
+      // Coulomb friction, implicit: a sticking contact is three velocity rows (normal and two
+      // tangents at the obstacle's surface velocity); a sliding one is the normal row plus a
+      // tangential impulse of magnitude μ λ in the solve's rhs, against the slip.
       bool sticking = false;
+      Vec3 friction = Vec3::Zero();     // sliding: the tangential impulse in the rhs, N s
       Real lambda = 0;                  // normal impulse of the last solve, N s (> 0 pushes)
       Vec3 tangential = Vec3::Zero();   // sticking: tangential impulse of the last solve, N s
     };
@@ -125,11 +125,8 @@ class ContactSolver {
   /// Corrects body b's obstacle contact set (adds crossings, releases pulling contacts, updates
   /// stick/slide, re-solves); what it leaves crossing lands on the obstacle.
   void solve_obstacle_contacts(Index b);
-  /// A sticking contact whose last solve's tangential impulse left its cone slides; true if so.
-  bool update_friction(Scratch::Hit& hit) const;
-  /// Each patch's sliding friction from the last solve (μ Λ against the mean slip), or its grip
-  /// where the slip stopped; true if any changed.
-  bool update_patch_friction(Index b);
+  /// One active-set update of a contact's friction from the last solve; true if it changed.
+  bool update_friction(Index b, Scratch::Hit& hit) const;
   /// The velocity body b keeps for the next step (restitution at its obstacle contacts) and the
   /// contacts' normal impulses; friction is in the solves.
   void apply_obstacle_friction(Index b);
