@@ -92,10 +92,18 @@ Armadillo armadillo(const std::string& mesh_path, Real mass_damping) {
   return a;
 }
 
+/// The folder of the peer's binary (its meshes/ are there, and it runs there).
+std::string peer_dir(const std::string& peer) {
+  const std::size_t slash = peer.rfind('/');
+  return slash == std::string::npos ? "." : peer.substr(0, slash);
+}
+
 /// The peer's ms/step from its harness's line "fastcorot: ... X ms/step ...", NaN if it cannot run.
 double peer_ms(const std::string& peer, const std::string& mesh_base, int steps, int threads) {
-  const std::string cmd = "cd \"" + peer.substr(0, peer.rfind('/')) + "\" && OMP_NUM_THREADS=" + std::to_string(threads) + " \"" +
-                          peer + "\" \"" + mesh_base + "\" " + std::to_string(steps) + " 0.1 811 0.02 180 2>/dev/null";
+  // Run from the peer's folder (its harness writes anchored.txt there), by the binary's own name.
+  const std::string dir = peer_dir(peer), exe = peer.substr(peer.rfind('/') + 1);
+  const std::string cmd = "cd \"" + dir + "\" && OMP_NUM_THREADS=" + std::to_string(threads) + " ./\"" + exe + "\" \"" +
+                          mesh_base + "\" " + std::to_string(steps) + " 0.1 811 0.02 180 2>/dev/null";
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) return std::nan("");
   char line[512];
@@ -112,9 +120,8 @@ double peer_ms(const std::string& peer, const std::string& mesh_base, int steps,
 }
 
 void peer_table(const std::string& peer) {
-  const std::string dir = peer.substr(0, peer.rfind('/'));
-  const std::string base = dir + "/meshes/armadillo_4k";
-  const Armadillo a = armadillo(base + ".node", 0);
+  const Armadillo a = armadillo(peer_dir(peer) + "/meshes/armadillo_4k.node", 0);
+  const std::string base = "meshes/armadillo_4k";  // relative to the peer's folder, where it runs
   constexpr int kSteps = 300;
   std::printf("\n1. FastCorotatedFEM's armadillo (%d nodes, %d tets, pinned at one hand, swinging), E = 1e6, nu = 0.33, "
               "h = 10 ms, no damping, %d steps, ms/step\n", a.rest->num_nodes(), a.rest->num_tets(), kSteps);
@@ -174,8 +181,7 @@ void statics_row(const char* what, const std::shared_ptr<const RestModel>& rest,
 void statics_table(const std::string& peer) {
   std::printf("\n2. static deflection at default settings against the converged element solver (PCG to 1e-9)\n");
   if (!peer.empty()) {
-    const std::string dir = peer.substr(0, peer.rfind('/'));
-    const Armadillo a = armadillo(dir + "/meshes/armadillo_4k.node", 10);  // damped to rest
+    const Armadillo a = armadillo(peer_dir(peer) + "/meshes/armadillo_4k.node", 10);  // damped to rest
     std::vector<Index> all(a.rest->num_nodes());
     for (Index i = 0; i < a.rest->num_nodes(); ++i) all[i] = i;
     statics_row("armadillo hanging (a=10)", a.rest, a.fixed, all, 0.01, 300, 0);
@@ -200,17 +206,19 @@ void statics_table(const std::string& peer) {
 // ---- 3. the first step of a large body -----------------------------------------------------------
 
 void first_step_table() {
-  auto mesh = make_box_mesh(Vec3(2, 0.5, 0.5), 150000);
-  auto rest = RestModel::create(mesh.value(), Material{1e6, 0.3, 1000, 0, 0.01}).value();
+  const TetMesh mesh = make_box_mesh(Vec3(2, 0.5, 0.5), 150000).value();
   std::printf("\n3. the first step of a %d-tet box (%d nodes) falling freely, factorisations included, 1 thread:\n",
-              rest->num_tets(), rest->num_nodes());
+              mesh.num_tets(), mesh.num_nodes());
   for (SolverKind kind : kSolvers) {
+    // A rest model of its own for each solver: factorisations are shared per rest model, and a
+    // later solver would otherwise reuse what an earlier one factored.
+    auto rest = RestModel::create(mesh, Material{1e6, 0.3, 1000, 0, 0.01}).value();
     World world(WorldSettings{Vec3(0, -9.81, 0), 1.0 / 60}, make_serial_executor());
     world.add_body("box", rest, SolverSettings{kind});
     const auto t0 = std::chrono::steady_clock::now();
     world.step();
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::printf("   %-8s %6.2f s (factor %.2f s)\n", std::string(to_string(kind)).c_str(), s, world.last_profile().factor_ms / 1000);
+    std::printf("   %-8s %6.2f s (%ld factorisations)\n", std::string(to_string(kind)).c_str(), s, world.last_profile().factorizations);
   }
   std::printf("   target: under 10 s with every solver\n");
 }
@@ -219,12 +227,17 @@ void first_step_table() {
 
 int main(int argc, char** argv) {
   const std::string peer = argc > 1 ? argv[1] : "";
-  if (peer.empty())
-    std::printf("1. skipped: no FastCorotatedFEM build (bench/run.sh builds one from ../shared/peers/fastcorot or "
-                "TOONFEM_FASTCOROT_DIR)\n");
-  else
-    peer_table(peer);
-  statics_table(peer);
-  first_step_table();
+  // TOONFEM_BENCH_SECTIONS=13 runs sections 1 and 3 only (default: all).
+  const char* env = std::getenv("TOONFEM_BENCH_SECTIONS");
+  const std::string sections = env && *env ? env : "123";
+  if (sections.find('1') != std::string::npos) {
+    if (peer.empty())
+      std::printf("1. skipped: no FastCorotatedFEM build (bench/run.sh builds one from ../shared/peers/fastcorot or "
+                  "TOONFEM_FASTCOROT_DIR)\n");
+    else
+      peer_table(peer);
+  }
+  if (sections.find('2') != std::string::npos) statics_table(peer);
+  if (sections.find('3') != std::string::npos) first_step_table();
   return 0;
 }
