@@ -184,7 +184,7 @@ BulletPeerOutput run_peer(const Peer& peer, const BenchMesh& m, int steps) {
 
 void print_table() {
   // The paper's Table 1 (ms per step, 3.73 GHz 2006 PC) for the rows of the same size.
-  const std::map<std::string, std::pair<double, double>> paper = {{"sphere", {0.20, 1.50}}, {"bunny_1", {2.10, 24.97}}};
+  const std::map<std::string, std::pair<double, double>> paper = {{"sphere_9", {0.20, 1.50}}, {"sphere_1", {0.20, 1.50}}, {"bunny_1", {2.10, 24.97}}};  // the paper's 107-tet sphere and 1100-tet head
   const std::vector<Peer> peers = load_peers();
   std::printf("\nms per step, single-threaded, h = 1/60 s, E = 1e5 Pa, nu = 0.3, rho = 1000, beta = 0.01; a drop on the ground, "
               "%d warm-up and %d measured steps\n", kWarmup, kMeasured);
@@ -225,7 +225,7 @@ void print_table() {
     std::printf("%-12s %6d | %8.3f %8.3f %8.3f %8.3f\n", m.name.c_str(), m.rest->num_tets(), ms[0], ms[1], ms[2], ms[3]);
   }
   // The paper's "stretch force computation" column: the control phase of a stretched body in flight.
-  const std::map<std::string, std::pair<double, double>> paper_stretch = {{"sphere", {0.06, 0.08}}, {"bunny_1", {1.06, 1.24}}};
+  const std::map<std::string, std::pair<double, double>> paper_stretch = {{"sphere_9", {0.06, 0.08}}, {"sphere_1", {0.06, 0.08}}, {"bunny_1", {1.06, 1.24}}};
   std::printf("\nstretch force computation (the control phase, ms per step; a body flying stretched, no gravity):\n");
   std::printf("%-12s %6s | %8s %8s %8s %8s | %s\n", "mesh", "tets", "element", "global", "hybrid", "split", "paper GRS / ERS stretch");
   for (const BenchMesh& m : meshes()) {
