@@ -2,10 +2,7 @@
 #include "toonfem/collide/contact_solver.hpp"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <map>
 #include <optional>
 #include <set>

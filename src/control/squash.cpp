@@ -40,17 +40,27 @@ Real squash_factor(const SquashStretchSettings& p, Real vn) {
   return (v * p.min_squash * p.squash_rate + 1) / (v * p.squash_rate + 1);
 }
 
+namespace {
+
+/// What the squash reads of a contact event (the surface velocity is the caller's to add).
+SquashContact squash_contact(const ContactEvent& ev) {
+  SquashContact k;
+  k.with = ev.obstacle;
+  k.normal = ev.normal;
+  k.weight = ev.impulse;
+  k.begins = ev.stage == ContactStage::begin;
+  k.obstacle = ev.other_body < 0;
+  return k;
+}
+
+}  // namespace
+
 std::vector<SquashContact> squash_contacts(const World& world, Index b) {
   std::vector<SquashContact> out;
   const Real h = world.settings().time_step, t = world.time();
   for (const ContactEvent& ev : world.contacts()) {
     if (ev.body != b || ev.stage == ContactStage::end) continue;
-    SquashContact k;
-    k.with = ev.obstacle;
-    k.normal = ev.normal;
-    k.weight = ev.impulse;
-    k.begins = ev.stage == ContactStage::begin;
-    k.obstacle = ev.other_body < 0;
+    SquashContact k = squash_contact(ev);
     if (!k.obstacle) {
       k.surface_velocity = world.body(ev.other_body).com_velocity();
     } else {
@@ -239,16 +249,8 @@ bool update_squash(const SquashStretchSettings& p, const SquashTiming& timing, R
                    Body& body, SquashState& st, VecX& f) {
   SquashInput in;
   in.h = h;
-  for (const ContactEvent& ev : events) {
-    if (ev.stage == ContactStage::end) continue;
-    SquashContact k;
-    k.with = ev.obstacle;
-    k.normal = ev.normal;
-    k.weight = ev.impulse;
-    k.begins = ev.stage == ContactStage::begin;
-    k.obstacle = ev.other_body < 0;
-    in.contacts.push_back(std::move(k));
-  }
+  for (const ContactEvent& ev : events)
+    if (ev.stage != ContactStage::end) in.contacts.push_back(squash_contact(ev));
   return update_squash(p, timing, in, body, st, f);
 }
 

@@ -11,6 +11,7 @@
 // any thread count.
 #pragma once
 
+#include <algorithm>
 #include <vector>
 
 #include "toonfem/math/rotation.hpp"
@@ -96,6 +97,31 @@ inline Mat3L rotation_matrix(const QuatL& q) {
   R(1, 0) = 2 * (xy + wz);     R(1, 1) = 1 - 2 * (xx + zz); R(1, 2) = 2 * (yz - wx);
   R(2, 0) = 2 * (xz - wy);     R(2, 1) = 2 * (yz + wx);     R(2, 2) = 1 - 2 * (xx + yy);
   return R;
+}
+
+
+/// q in every lane.
+inline QuatL quat_lanes(const Quat& q) {
+  QuatL l;
+  l.w = q.w();
+  l.x = q.x();
+  l.y = q.y();
+  l.z = q.z();
+  return l;
+}
+
+/// Element e's rotation out of per-block lanes.
+inline Mat3 lane_matrix(const std::vector<Mat3L>& R, Index e) {
+  const Index b = e / kLanes, l = e % kLanes;
+  Mat3 out;
+  for (int k = 0; k < 9; ++k) out(k / 3, k % 3) = R[b].m[k][l];
+  return out;
+}
+
+/// Every element's rotation (quaternion and matrix) set to R.
+inline void reset_lane_rotations(std::vector<QuatL>& q, std::vector<Mat3L>& matrices, const Mat3& R) {
+  std::fill(q.begin(), q.end(), quat_lanes(Quat(R)));
+  for (std::size_t b = 0; b < q.size(); ++b) matrices[b] = rotation_matrix(q[b]);
 }
 
 /// The rotation R maximising tr(Rᵀ A) (the polar rotation where det A > 0; a proper rotation

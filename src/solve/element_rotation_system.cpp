@@ -8,20 +8,11 @@ namespace {
 constexpr Index kBlockGrain = 32;   // element blocks (of kLanes elements) per chunk
 constexpr Index kNodeGrain = 1024;  // nodes per chunk
 
-QuatL quat_lanes(const Quat& q) {
-  QuatL l;
-  l.w = q.w();
-  l.x = q.x();
-  l.y = q.y();
-  l.z = q.z();
-  return l;
-}
-
 }  // namespace
 
 ElementRotationSystem::ElementRotationSystem(const RestModel& rest)
-    : rest_(rest), lanes_(*rest.lanes), q_(lanes_.num_blocks, quat_lanes(Quat::Identity())), R_(lanes_.num_blocks) {
-  for (Index b = 0; b < lanes_.num_blocks; ++b) R_[b] = rotation_matrix(q_[b]);
+    : rest_(rest), lanes_(*rest.lanes), q_(lanes_.num_blocks), R_(lanes_.num_blocks) {
+  reset_lane_rotations(q_, R_, Mat3::Identity());
 }
 
 void ElementRotationSystem::update_rotations(const VecX& x, const RotationExtraction& s) {
@@ -35,24 +26,13 @@ void ElementRotationSystem::update_rotations(const VecX& x, const RotationExtrac
   });
 }
 
-void ElementRotationSystem::internal_forces(const VecX& x, VecX& f) {
-  corners_.resize(static_cast<std::size_t>(12 * kLanes) * lanes_.num_blocks);
-  const Real mu = rest_.mu, lambda = rest_.lambda;
-  for_chunks(ex_, lanes_.num_blocks, kBlockGrain, [&](Index begin, Index end, Index) {
-    Vec3L P[4];
-    for (Index b = begin; b < end; ++b) {
-      gather_corners(lanes_, b, x.data(), P);
-      const Mat3L sigma = isotropic_stress(transpose_times(R_[b], deformation_gradient(lanes_, b, P)), mu, lambda, 1.0);
-      write_corner_forces(lanes_, b, times(R_[b], sigma), -1.0, corners_.data());  // (3) f = −V Re σ gₐ
-    }
-  });
-  f.resize(x.size());
-  for_chunks(ex_, rest_.num_nodes(), kNodeGrain,
-             [&](Index begin, Index end, Index) { gather_corner_values(lanes_, corners_.data(), begin, end, f.data(), false); });
-}
+namespace {
 
-void apply_corotated_system(const RestModel& rest, const std::vector<Mat3L>& R, Real mass_scale, Real stiffness_scale,
-                            const VecX& in, VecX& out, std::vector<Real>& corners, Executor* ex) {
+/// out = mass_scale M in + scale Σₑ Re σ(Reᵀ ∇in) gₐ per node: with identity = 1 and in the positions,
+/// σ is the stress of the co-rotated strain Reᵀ F − I (the elastic forces for scale −1); with
+/// identity = 0 and in a velocity or displacement, the stiffness Re Ke Reᵀ applied to it.
+void corotated_pass(const RestModel& rest, const std::vector<Mat3L>& R, Real identity, Real mass_scale, Real scale, const VecX& in,
+                    VecX& out, std::vector<Real>& corners, Executor* ex) {
   const ElementLanes& lanes = *rest.lanes;
   corners.resize(static_cast<std::size_t>(12 * kLanes) * lanes.num_blocks);
   const Real mu = rest.mu, lambda = rest.lambda;
@@ -60,9 +40,8 @@ void apply_corotated_system(const RestModel& rest, const std::vector<Mat3L>& R, 
     Vec3L P[4];
     for (Index b = begin; b < end; ++b) {
       gather_corners(lanes, b, in.data(), P);
-      // Re Ke Reᵀ p: the stress of the un-rotated displacement gradient Reᵀ ∇p, rotated back.
-      const Mat3L sigma = isotropic_stress(transpose_times(R[b], deformation_gradient(lanes, b, P)), mu, lambda, 0.0);
-      write_corner_forces(lanes, b, times(R[b], sigma), stiffness_scale, corners.data());
+      const Mat3L sigma = isotropic_stress(transpose_times(R[b], deformation_gradient(lanes, b, P)), mu, lambda, identity);
+      write_corner_forces(lanes, b, times(R[b], sigma), scale, corners.data());
     }
   });
   out.resize(in.size());
@@ -71,6 +50,17 @@ void apply_corotated_system(const RestModel& rest, const std::vector<Mat3L>& R, 
     if (mass_scale != 0)
       for (Index i = begin; i < end; ++i) out.segment<3>(3 * i) += (mass_scale * rest.mass[i]) * in.segment<3>(3 * i);
   });
+}
+
+}  // namespace
+
+void ElementRotationSystem::internal_forces(const VecX& x, VecX& f) {
+  corotated_pass(rest_, R_, 1.0, 0.0, -1.0, x, f, corners_, ex_);  // (3) f = −V Re σ gₐ
+}
+
+void apply_corotated_system(const RestModel& rest, const std::vector<Mat3L>& R, Real mass_scale, Real stiffness_scale,
+                            const VecX& in, VecX& out, std::vector<Real>& corners, Executor* ex) {
+  corotated_pass(rest, R, 0.0, mass_scale, stiffness_scale, in, out, corners, ex);
 }
 
 void ElementRotationSystem::apply_stiffness(const VecX& in, VecX& out) const {
@@ -166,17 +156,9 @@ SparseMatrix ElementRotationSystem::assemble(Real mass_scale, Real stiffness_sca
   return G;
 }
 
-Mat3 ElementRotationSystem::rotation(Index e) const {
-  const Index b = e / kLanes, l = e % kLanes;
-  Mat3 R;
-  for (int k = 0; k < 9; ++k) R(k / 3, k % 3) = R_[b].m[k][l];
-  return R;
-}
+Mat3 ElementRotationSystem::rotation(Index e) const { return lane_matrix(R_, e); }
 
-void ElementRotationSystem::reset_rotations(const Mat3& R) {
-  std::fill(q_.begin(), q_.end(), quat_lanes(Quat(R)));
-  for (Index b = 0; b < lanes_.num_blocks; ++b) R_[b] = rotation_matrix(q_[b]);
-}
+void ElementRotationSystem::reset_rotations(const Mat3& R) { reset_lane_rotations(q_, R_, R); }
 
 Real corotated_energy(const RestModel& rest, const std::vector<QuatL>& warm, const VecX& x, const RotationExtraction& s,
                       Executor* ex) {

@@ -49,13 +49,9 @@ GlobalRotationSystem::GlobalRotationSystem(const RestModel& rest) : rest_(rest),
 
 Result<bool> GlobalRotationSystem::prepare(Real h, const std::vector<char>& fixed_nodes, const FactorOptions& options) {
   const Material& mat = rest_.material;
-  FactorKey key{FactorKey::System::rest_stiffness, 1 + h * mat.mass_damping, h * mat.stiffness_damping + h * h, fixed_nodes};
-  if (std::find(key.pinned.begin(), key.pinned.end(), 1) == key.pinned.end()) key.pinned.clear();
-  if (factor_ && !(key < key_) && !(key_ < key)) return false;
-  auto f = rest_.shared->factor(rest_, key, options);
-  if (!f) return f.take_error();
-  factor_ = *f;
-  key_ = std::move(key);
+  const FactorKey key{FactorKey::System::rest_stiffness, 1 + h * mat.mass_damping, h * mat.stiffness_damping + h * h, fixed_nodes};
+  auto changed = hold_factor(rest_, key, options, factor_, key_);
+  if (!changed || !*changed) return changed;
   fixed_ = fixed_nodes;
   free_ = key_.pinned.empty();
   mass_scale_ = key_.mass_scale;

@@ -144,4 +144,15 @@ int SharedSolverData::factorizations() const {
   return built_;
 }
 
+Result<bool> hold_factor(const RestModel& rest, FactorKey key, const FactorOptions& options, SharedFactor& held,
+                         FactorKey& held_key) {
+  if (std::find(key.pinned.begin(), key.pinned.end(), 1) == key.pinned.end()) key.pinned.clear();
+  if (held && !(key < held_key) && !(held_key < key)) return false;
+  auto f = rest.shared->factor(rest, key, options);
+  if (!f) return f.take_error();
+  held = *f;
+  held_key = std::move(key);
+  return true;
+}
+
 }  // namespace toonfem::detail

@@ -27,28 +27,19 @@ Mat3L control_target(const std::vector<Vec6>& control, const ElementLanes& L, In
 
 }  // namespace
 
-SplitSystem::SplitSystem(const RestModel& rest) : rest_(rest), lanes_(*rest.lanes) {
-  QuatL id;
-  id.w = 1;
-  id.x = id.y = id.z = 0;
-  q_.assign(lanes_.num_blocks, id);
-  R_.resize(lanes_.num_blocks);
-  Fn_.resize(lanes_.num_blocks);
-  for (Index b = 0; b < lanes_.num_blocks; ++b) R_[b] = rotation_matrix(q_[b]);
+SplitSystem::SplitSystem(const RestModel& rest)
+    : rest_(rest), lanes_(*rest.lanes), q_(lanes_.num_blocks), R_(lanes_.num_blocks), Fn_(lanes_.num_blocks) {
+  reset_lane_rotations(q_, R_, Mat3::Identity());
 }
 
 Result<bool> SplitSystem::prepare(Real h, const std::vector<char>& fixed_nodes, const FactorOptions& options) {
   const Material& mat = rest_.material;
   w_ = 2 * rest_.mu + 3 * rest_.lambda;  // the least weight that majorises the co-rotated stiffness (less explodes)
-  FactorKey key{FactorKey::System::laplacian, 1 + h * mat.mass_damping, (h * h + h * mat.stiffness_damping) * w_, fixed_nodes};
-  if (std::find(key.pinned.begin(), key.pinned.end(), 1) == key.pinned.end()) key.pinned.clear();
   h_ = h;
   beta_ = mat.stiffness_damping;
-  if (factor_ && !(key < key_) && !(key_ < key)) return false;
-  auto f = rest_.shared->factor(rest_, key, options);
-  if (!f) return f.take_error();
-  factor_ = *f;
-  key_ = std::move(key);
+  const FactorKey key{FactorKey::System::laplacian, 1 + h * mat.mass_damping, (h * h + h * mat.stiffness_damping) * w_, fixed_nodes};
+  auto changed = hold_factor(rest_, key, options, factor_, key_);
+  if (!changed || !*changed) return changed;
   fixed_ = fixed_nodes;
   free_ = key_.pinned.empty();
   contacts_.reset();
@@ -137,22 +128,8 @@ void SplitSystem::apply(const VecX& in, VecX& out) const {
   for (Index i = 0; i < rest_.num_nodes(); ++i) Y.col(i) += key_.mass_scale * rest_.mass[i] * X.col(i);
 }
 
-Mat3 SplitSystem::rotation(Index e) const {
-  const Index b = e / kLanes, l = e % kLanes;
-  Mat3 R;
-  for (int k = 0; k < 9; ++k) R(k / 3, k % 3) = R_[b].m[k][l];
-  return R;
-}
+Mat3 SplitSystem::rotation(Index e) const { return lane_matrix(R_, e); }
 
-void SplitSystem::reset_rotations(const Mat3& R) {
-  const Quat q(R);
-  for (QuatL& l : q_) {
-    l.w = q.w();
-    l.x = q.x();
-    l.y = q.y();
-    l.z = q.z();
-  }
-  for (Index b = 0; b < lanes_.num_blocks; ++b) R_[b] = rotation_matrix(q_[b]);
-}
+void SplitSystem::reset_rotations(const Mat3& R) { reset_lane_rotations(q_, R_, R); }
 
 }  // namespace toonfem::detail

@@ -10,11 +10,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
-#include <map>
-#include <optional>
-#include <set>
-#include <tuple>
 
 namespace toonfem {
 

@@ -3,9 +3,7 @@
 // stepped in parallel through the Executor; the step never throws, it returns a StepStatus.
 #pragma once
 
-#include <map>
 #include <memory>
-#include <tuple>
 #include <string>
 #include <vector>
 
