@@ -31,10 +31,13 @@ void ContactSolver::add_body(Body& body, const SphereTreeSettings& tree_settings
   trees_.push_back(std::move(tree));
 }
 
-void ContactSolver::begin_step(std::span<const Obstacle> obstacles, Real t, Real h, long step, Executor* executor) {
+void ContactSolver::begin_step(std::span<const Obstacle> obstacles, Real t, Real h, long step, Executor* executor,
+                               std::span<const char> active_flags) {
   obstacles_ = obstacles;
+  active_.assign(active_flags.begin(), active_flags.end());
+  body_steps_.resize(bodies_.size(), 0);
   h_ = h;
-  step_ = step;
+  (void)step;  // stages count each body's own steps (body_steps_): a sub-stepped island takes more
   executor_ = executor;
   times_ = {};
   pose_now_.resize(obstacles_.size());
@@ -43,9 +46,11 @@ void ContactSolver::begin_step(std::span<const Obstacle> obstacles, Real t, Real
     pose_now_[o] = obstacles_[o].pose_at(t);
     pose_next_[o] = obstacles_[o].pose_at(t + h);
   }
-  for (Scratch& s : scratch_) {
-    s.report = SolveReport{};
-    s.skip = false;
+  for (Index b = 0; b < num_bodies(); ++b) {
+    if (!active(b)) continue;
+    scratch_[b].report = SolveReport{};
+    scratch_[b].skip = false;
+    ++body_steps_[b];
   }
 }
 
@@ -66,9 +71,11 @@ void ContactSolver::solve() {
   const Index nb = num_bodies();
   {
     PhaseTimer part(times_.response_ms);
-    executor_->parallel_for(nb, [&](Index b) { solve_obstacle_contacts(b); });
+    executor_->parallel_for(nb, [&](Index b) {
+      if (active(b)) solve_obstacle_contacts(b);
+    });
   }
-  collide_bodies();
+  collide_active_bodies();
   PhaseTimer part(times_.response_ms);
   collect_events();
 }
@@ -76,7 +83,7 @@ void ContactSolver::solve() {
 void ContactSolver::refit() {
   PhaseTimer part(times_.refit_ms);
   executor_->parallel_for(num_bodies(), [&](Index b) {
-    if (!trees_[b].empty()) trees_[b].refit(bodies_[b]->x);
+    if (!trees_[b].empty() && active(b)) trees_[b].refit(bodies_[b]->x);
   });
 }
 
@@ -88,7 +95,12 @@ constexpr Real kSkin = 1e-4;  // m: contacts this close persist
 
 std::optional<ObstacleContact> ContactSolver::node_contact(Index b, Index o, Index i, Real skin) const {
   auto c = obstacle_contact(obstacles_[o], pose_now_[o], pose_next_[o], node(bodies_[b]->x, i), node(scratch_[b].v_new, i), h_, skin);
-  if (c) c->node = i;
+  if (!c) return c;
+  c->node = i;
+  // A node that starts the step inside the obstacle leaves it at a bounded speed, as penetrated
+  // nodes between bodies do (a body started deep in the ground is not shot out).
+  const Real surface = c->normal.dot(c->surface_velocity);
+  c->landing = surface + std::min(c->landing - surface, settings_.max_separation_speed);
   return c;
 }
 
@@ -328,11 +340,36 @@ void ContactSolver::apply_obstacle_friction(Index b) {
   }
 }
 
+void ContactSolver::collide_active_bodies() {
+  if (active_.empty()) return collide_bodies();
+  // Contacts and warm starts of the bodies that sit this step out stay as their last step left them.
+  const auto idle = [&](Index a, Index b) { return !active(a) || !active(b); };
+  std::vector<BodyContact> kept;
+  for (const BodyContact& c : body_contacts_)
+    if (idle(c.body_a, c.body_b)) kept.push_back(c);
+  std::erase_if(body_contacts_, [&](const BodyContact& c) { return idle(c.body_a, c.body_b); });
+  std::map<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>> kept_warm;
+  for (const auto& [key, w] : warm_impulse_)
+    if (idle(std::get<0>(key), std::get<2>(key))) kept_warm.emplace(key, w);
+  std::erase_if(warm_impulse_, [&](const auto& e) { return idle(std::get<0>(e.first), std::get<2>(e.first)); });
+  std::map<std::pair<Index, Index>, Real> kept_compliance;
+  for (const auto& [key, w] : pair_compliance_)
+    if (idle(key.first, key.second)) kept_compliance.emplace(key, w);
+  collide_bodies();
+  body_contacts_.insert(body_contacts_.end(), kept.begin(), kept.end());
+  warm_impulse_.merge(kept_warm);
+  pair_compliance_.merge(kept_compliance);
+}
+
 void ContactSolver::collide_bodies() {
   body_contacts_.clear();
   if (num_bodies() < 2) warm_impulse_.clear();
   const Index nb = num_bodies();
-  const auto finish_obstacles = [&] { executor_->parallel_for(nb, [&](Index b) { apply_obstacle_friction(b); }); };
+  const auto finish_obstacles = [&] {
+    executor_->parallel_for(nb, [&](Index b) {
+      if (active(b)) apply_obstacle_friction(b);
+    });
+  };
   if (!settings_.enabled || nb < 2) {
     PhaseTimer response(times_.response_ms);
     drop_ended_support(std::vector<char>(nb, 0));
@@ -346,7 +383,7 @@ void ContactSolver::collide_bodies() {
     Body& body = *bodies_[b];
     Scratch& s = scratch_[b];
     view[b] = {&body.x, &s.v_new, &s.v_keep, &body.rest().mass, &body.fixed, &trees_[b]};
-    if (trees_[b].empty()) {
+    if (trees_[b].empty() || !active(b)) {
       roots[b] = {Vec3::Zero(), -1e30};  // never overlaps
       margins[b] = 0;
       continue;
@@ -477,7 +514,9 @@ void ContactSolver::collide_bodies() {
   // What the solves left: node-level projected Gauss–Seidel from the impulses found (lands every
   // node on its triangle), then friction, then obstacles the impulses pushed nodes into.
   resolve_body_contacts(contacts, view, h_, settings_);
-  executor_->parallel_for(nb, [&](Index b) { land_on_obstacles(b); });
+  executor_->parallel_for(nb, [&](Index b) {
+    if (active(b)) land_on_obstacles(b);
+  });
   warm_impulse_.clear();
   for (const BodyContact& c : contacts)
     if (c.impulse > 0 || c.gap < 0) warm_impulse_[{c.body_a, c.node, c.body_b}] = {c.impulse, c.friction};
@@ -499,7 +538,7 @@ bool ContactSolver::add_last_contact_impulses(Index b, VecX& rhs) const {
 void ContactSolver::drop_ended_support(const std::vector<char>& involved) {
   std::vector<Index> ended;
   for (Index b = 0; b < num_bodies(); ++b)
-    if (scratch_[b].warm_supported && !involved[b]) ended.push_back(b);
+    if (scratch_[b].warm_supported && !involved[b] && active(b)) ended.push_back(b);
   executor_->parallel_for(static_cast<Index>(ended.size()), [&](Index k) {
     Scratch& s = scratch_[ended[k]];
     s.rhs = s.rhs_free;
@@ -516,7 +555,9 @@ void ContactSolver::keep_deep_contacts(const std::vector<ContactBody>& view) {
   for (const BodyContact& c : body_contacts_) found.insert({c.body_a, c.node, c.body_b});
   for (const auto& [key, impulse] : warm_impulse_) {
     const auto [a, i, b] = key;
-    if (found.count(key) || a >= num_bodies() || b >= num_bodies() || trees_[b].empty() || !trees_[b].closed()) continue;
+    if (found.count(key) || a >= num_bodies() || b >= num_bodies() || !active(a) || !active(b) || trees_[b].empty() ||
+        !trees_[b].closed())
+      continue;
     const VecX& xb = *view[b].x;
     const Vec3 p = node(*view[a].x, i);
     NearestTriangle nt;
@@ -557,8 +598,10 @@ void ContactSolver::land_on_obstacles(Index b) {
 }
 
 void ContactSolver::collect_events() {
-  events_.clear();
+  std::erase_if(events_, [&](const ContactEvent& ev) { return active(ev.body); });
+  const std::size_t first_new = events_.size();
   for (Index b = 0; b < num_bodies(); ++b) {
+    if (!active(b)) continue;
     const Scratch& s = scratch_[b];
     std::vector<ContactEvent> events(obstacles_.size());
     for (std::size_t k = 0; k < s.hits.size(); ++k) {
@@ -584,7 +627,7 @@ void ContactSolver::collect_events() {
   // Body–body: both bodies get an event with the other as the obstacle.
   std::map<std::pair<Index, Index>, ContactEvent> pair_events;
   for (const BodyContact& c : body_contacts_) {
-    if (c.impulse <= 0) continue;  // a candidate that never pushed
+    if (c.impulse <= 0 || !active(c.body_a) || !active(c.body_b)) continue;  // a candidate that never pushed; kept ones
     const Index lo = std::min(c.body_a, c.body_b), hi = std::max(c.body_a, c.body_b);
     // Normal towards the body `lo`.
     const Vec3 n = c.body_a == lo ? c.normal : Vec3(-c.normal);
@@ -610,14 +653,16 @@ void ContactSolver::collect_events() {
   // kContactMemory steps, so a contact that flickers for a step (a resting or jostling body) is
   // one contact, not a string of new impacts: begin when it was not alive, end once it lapses.
   constexpr long kContactMemory = 3;
-  for (ContactEvent& ev : events_) {
+  for (std::size_t k = first_new; k < events_.size(); ++k) {
+    ContactEvent& ev = events_[k];
     const auto key = std::pair{ev.body, ev.obstacle};
     const auto it = touching_.find(key);
     ev.stage = it != touching_.end() ? ContactStage::persist : ContactStage::begin;
-    touching_[key] = step_;
+    touching_[key] = body_steps_[ev.body];
   }
   for (auto it = touching_.begin(); it != touching_.end();) {
-    if (step_ - it->second < kContactMemory) {
+    const Index body = it->first.first;
+    if (!active(body) || body_steps_[body] - it->second < kContactMemory) {
       ++it;
       continue;
     }

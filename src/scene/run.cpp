@@ -40,6 +40,8 @@ std::string stats_json(const RunSummary& s) {
                  {"not_converged_steps", s.not_converged_steps},
                  {"direct_solves", s.direct_solves},
                  {"energy_growth_steps", s.energy_growth_steps},
+                 {"substepped_steps", s.substepped_steps},
+                 {"max_substeps", s.max_substeps},
                  {"factorizations", s.factorizations}};
   j["warnings"] = s.warnings;
   j["bodies"] = json::array();
@@ -94,6 +96,16 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     st.tets = world.body(b).rest().num_tets();
     st.worst_volume_ratio = world.body(b).min_volume_ratio();
     st.worst_penetration = world.penetration(b);
+  }
+  // Bodies the scene starts inside each other or inside obstacles: named, and pushed apart at a
+  // bounded speed by the contact solver (body_contact.max_separation_speed).
+  for (const World::Overlap& o : world.overlaps(1e-3)) {
+    std::ostringstream w;
+    w.precision(3);
+    w << "body '" << world.body(o.body).name() << "' starts " << o.depth << " m inside "
+      << (o.other_body >= 0 ? "body '" : "obstacle '") << o.other << "'; it is pushed out at up to "
+      << scene.world.body_contact.max_separation_speed << " m/s (body_contact.max_separation_speed)";
+    summary.warnings.push_back(w.str());
   }
 
   std::unique_ptr<io::AnimationExporter> exporter;
@@ -169,6 +181,8 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     }
     summary.direct_solves += world.last_profile().direct_solves;
     summary.factorizations += world.last_profile().factorizations;
+    if (world.last_profile().substeps > 1) ++summary.substepped_steps;
+    summary.max_substeps = std::max(summary.max_substeps, world.last_profile().substeps);
     for (Index b = 0; b < nb; ++b) {
       const Body& body = world.body(b);
       BodyRunStats& st = summary.bodies[b];

@@ -422,6 +422,17 @@ Status parse_body_contact(ObjectReader r, BodyContactSettings& c) {
   return Ok{};
 }
 
+Status parse_substeps(ObjectReader r, SubstepSettings& c) {
+  TRY(r.check_object());
+  Index max_substeps = c.max_substeps;
+  TRY(r.integer("max_substeps", max_substeps));
+  c.max_substeps = static_cast<int>(std::clamp<Index>(max_substeps, -1, 1 << 20));
+  TRY(r.number("motion_fraction", c.motion_fraction));
+  TRY(r.finish());
+  if (auto s = validate(c); !s) return r.err(s.error().field, s.error().reason);
+  return Ok{};
+}
+
 Status parse_sphere_tree(ObjectReader r, SphereTreeSettings& t) {
   TRY(r.check_object());
   std::string method(to_string(t.method));
@@ -622,6 +633,9 @@ Result<Scene> parse_scene(const std::string& text, const std::string& name, cons
   if (auto s = r.bounded_vec3("gravity", scene.world.gravity, kMaxAcceleration, "m/s²"); !s) return in_file(s.take_error());
   if (r.has("body_contact"))
     if (auto s = parse_body_contact(ObjectReader(r.raw("body_contact"), "body_contact"), scene.world.body_contact); !s)
+      return in_file(s.take_error());
+  if (r.has("substeps"))
+    if (auto s = parse_substeps(ObjectReader(r.raw("substeps"), "substeps"), scene.world.substeps); !s)
       return in_file(s.take_error());
   if (r.has("sphere_tree"))
     if (auto s = parse_sphere_tree(ObjectReader(r.raw("sphere_tree"), "sphere_tree"), scene.world.sphere_tree); !s)

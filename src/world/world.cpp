@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <numbers>
 
 namespace toonfem {
 
@@ -34,6 +35,15 @@ Status validate(const WorldSettings& s) {
   if (!(s.max_speed > 0) || !std::isfinite(s.max_speed)) return Error{"must be a positive speed in m/s", "", 0, "max_speed"};
   if (auto st = validate(s.body_contact); !st) return st.take_error().at_field("body_contact");
   if (auto st = validate(s.sphere_tree); !st) return st.take_error().at_field("sphere_tree");
+  if (auto st = validate(s.substeps); !st) return st.take_error().at_field("substeps");
+  return Ok{};
+}
+
+Status validate(const SubstepSettings& s) {
+  if (s.max_substeps < 1 || s.max_substeps > 1024)
+    return Error{"must be a whole number from 1 (never sub-step) to 1024", "", 0, "max_substeps"};
+  if (!(s.motion_fraction > 0 && s.motion_fraction <= 1))
+    return Error{"must be in (0, 1]: the closing motion per sub-step, in radii of the smaller body", "", 0, "motion_fraction"};
   return Ok{};
 }
 
@@ -55,6 +65,8 @@ StepProfile& StepProfile::operator+=(const StepProfile& o) {
   direct_solves += o.direct_solves;
   unconverged_solves += o.unconverged_solves;
   factorizations += o.factorizations;
+  substeps = std::max(substeps, o.substeps);
+  substepped_bodies += o.substepped_bodies;
   worst_residual = std::max(worst_residual, o.worst_residual);
   return *this;
 }
@@ -80,17 +92,125 @@ Body& World::add_body(std::string name, std::shared_ptr<const RestModel> rest, c
 
 StepStatus World::step() {
   const Real h = settings_.time_step;
-  const Vec3 g = settings_.gravity;
   const Index nb = num_bodies();
   StepProfile prof;
+  StepStatus status;
   solves_.assign(nb, SolveReport{});
   failures_.assign(nb, std::string());
   const auto t0 = std::chrono::steady_clock::now();
-  contact_.begin_step(obstacles_, time_, h, steps_, executor_.get());
+  const std::vector<int> k = plan_substeps();
+  const int most = k.empty() ? 1 : *std::max_element(k.begin(), k.end());
+  if (most <= 1) {
+    advance({}, h, prof, status);
+  } else {
+    // The bodies that need no sub-steps make one step; each island that does makes its own, at
+    // its own time (no contact joins an island to the rest of the world within this step).
+    const Real start = time_;
+    std::vector<char> active(nb);
+    for (Index b = 0; b < nb; ++b) active[b] = k[b] == 1;
+    if (std::find(active.begin(), active.end(), 1) != active.end()) advance(active, h, prof, status);
+    std::vector<int> counts(k.begin(), k.end());
+    std::sort(counts.begin(), counts.end());
+    counts.erase(std::unique(counts.begin(), counts.end()), counts.end());
+    for (int n : counts) {
+      if (n == 1) continue;
+      for (Index b = 0; b < nb; ++b) active[b] = k[b] == n;
+      for (int j = 0; j < n && !status.failed(); ++j) {
+        time_ = start + h * j / n;
+        advance(active, h / n, prof, status);
+      }
+    }
+    time_ = start;
+    prof.substeps = most;
+    prof.substepped_bodies = std::count_if(k.begin(), k.end(), [](int n) { return n > 1; });
+  }
+  prof.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  profile_ = prof;
+  time_ += h;
+  ++steps_;
+  // Energy that grew without a source is reported (the step is kept).
+  if (!energy_monitor_) energy_monitor_ = std::make_shared<EnergyMonitor>();
+  if (status.ok())
+    if (auto grew = energy_monitor_->observe(*this)) status = *grew;
+  return status;
+}
+
+std::vector<int> World::plan_substeps() const {
+  const Index nb = num_bodies();
+  std::vector<int> k(nb, 1);
+  const SubstepSettings& ss = settings_.substeps;
+  if (ss.max_substeps <= 1 || nb < 2 || !settings_.body_contact.enabled) return k;
+  const Real h = settings_.time_step;
+  std::vector<Sphere> roots(nb);
+  std::vector<Real> margins(nb);
+  std::vector<Vec3> com_velocity(nb);
+  std::vector<Real> spread(nb, 0);  // fastest surface node relative to the centre of mass, m/s
+  std::vector<Real> size(nb, 0);    // radius of the sphere of the body's rest volume, m
+  for (Index b = 0; b < nb; ++b) {
+    const SphereTree& tree = contact_.tree(b);
+    const Body& body = *bodies_[b];
+    if (tree.empty()) {
+      roots[b] = {Vec3::Zero(), -1e30};  // never meets another body
+      continue;
+    }
+    // At the body's current positions (its tree is refit at the end of a step, not when placed).
+    const auto box = body.bounds();
+    roots[b] = {box.center(), 0.5 * box.sizes().norm()};
+    size[b] = std::min(roots[b].radius, std::cbrt(3 * body.rest().total_mass / (4 * std::numbers::pi * body.rest().material.density)));
+    com_velocity[b] = body.com_velocity();
+    Real vmax = 0;
+    for (Index i : tree.vertices()) {
+      vmax = std::max(vmax, Vec3(node(body.v, i)).squaredNorm());
+      spread[b] = std::max(spread[b], (Vec3(node(body.v, i)) - com_velocity[b]).norm());
+    }
+    // Twice the motion, as the contact solver grows the reach of obstacles: the step's solve can
+    // speed a body up (gravity, contacts), and an island must hold every pair the step finds.
+    margins[b] = 2 * h * std::sqrt(vmax) + settings_.gravity.norm() * h * h + settings_.body_contact.skin;
+  }
+  // Islands (union–find over the pairs that can meet), each with the sub-steps its fastest pair needs.
+  std::vector<Index> parent(nb);
+  for (Index b = 0; b < nb; ++b) parent[b] = b;
+  const auto find = [&](Index b) {
+    while (parent[b] != b) b = parent[b] = parent[parent[b]];
+    return b;
+  };
+  std::vector<int> need(nb, 1);
+  for (const auto& [a, b] : broad_phase(roots, margins)) {
+    const Vec3 d = roots[b].center - roots[a].center;
+    const Vec3 dv = com_velocity[b] - com_velocity[a];
+    // The centres' approach plus how fast each surface moves against its centre: in an impact the
+    // centres slow down while the far sides still fly on, and the surfaces keep closing.
+    const Real closing = (d.norm() > 0 ? std::max<Real>(0, -dv.dot(d) / d.norm()) : 0) + spread[a] + spread[b];
+    const Real radius = std::min(size[a], size[b]);
+    const auto wave_speed = [&](Index i) {
+      const Material& m = bodies_[i]->rest().material;
+      return std::sqrt(m.young_modulus / m.density);
+    };
+    const Real motion = h * closing;
+    int n = 1;
+    const Real gap = d.norm() - roots[a].radius - roots[b].radius;  // bounding spheres: at most
+    if (radius > 0 && gap < motion && (motion > radius || closing > std::min(wave_speed(a), wave_speed(b))))
+      n = static_cast<int>(std::min<Real>(ss.max_substeps, std::ceil(motion / (ss.motion_fraction * radius))));
+    const Index ra = find(a), rb = find(b);
+    parent[ra] = rb;
+    need[rb] = std::max({need[rb], need[ra], n});
+  }
+  for (Index b = 0; b < nb; ++b) k[b] = std::max(1, need[find(b)]);
+  return k;
+}
+
+void World::advance(std::span<const char> active, Real h, StepProfile& prof, StepStatus& status) {
+  const Vec3 g = settings_.gravity;
+  const Index nb = num_bodies();
+  const auto on = [&](Index b) { return active.empty() || active[b] != 0; };
+  for (Index b = 0; b < nb; ++b)
+    if (on(b)) failures_[b].clear();
+  contact_.begin_step(obstacles_, time_, h, steps_, executor_.get(), active);
 
   {  // 1. external forces: gravity and user forces
     PhaseTimer timer(prof.external_ms);
     executor_->parallel_for(nb, [&](Index b) {
+      if (!on(b)) return;
       Body& body = *bodies_[b];
       Scratch& s = scratch_[b];
       s.x_prev = body.x;
@@ -105,6 +225,7 @@ StepStatus World::step() {
      //    settings (others keep the user's); the control forces follow the rotations, after phase 3
     PhaseTimer timer(prof.control_ms);
     executor_->parallel_for(nb, [&](Index b) {
+      if (!on(b)) return;
       Body& body = *bodies_[b];
       Scratch& s = scratch_[b];
       s.f_control.setZero(body.x.size());
@@ -125,6 +246,7 @@ StepStatus World::step() {
     PhaseTimer timer(prof.factor_ms);
     configured_.resize(bodies_.size(), nullptr);
     executor_->parallel_for(nb, [&](Index b) {
+      if (!on(b)) return;
       Body& body = *bodies_[b];
       configure_solver(b);
       if (auto st = body.solver().prepare(h, body.fixed); !st) failures_[b] = st.error().reason;
@@ -134,6 +256,7 @@ StepStatus World::step() {
   {  // 3. rotations (split: the start of its step at x(n), v(n))
     PhaseTimer timer(prof.rotations_ms);
     executor_->parallel_for(nb, [&](Index b) {
+      if (!on(b)) return;
       if (!failures_[b].empty()) return;
       bodies_[b]->solver().update_rotations(bodies_[b]->x, bodies_[b]->v);
     });
@@ -145,6 +268,7 @@ StepStatus World::step() {
      //    local step instead (the target R (I + ε_c)).
     PhaseTimer timer(prof.control_ms);
     executor_->parallel_for(nb, [&](Index b) {
+      if (!on(b)) return;
       Body& body = *bodies_[b];
       if (body.solver().handles_control()) {
         body.solver().set_control_strain(&body.control_strain);
@@ -159,6 +283,7 @@ StepStatus World::step() {
   {  // 4. internal forces and rotated stiffness
     PhaseTimer timer(prof.forces_ms);
     executor_->parallel_for(nb, [&](Index b) {
+      if (!on(b)) return;
       if (failures_[b].empty()) bodies_[b]->solver().internal_forces(bodies_[b]->x, scratch_[b].f_in);
       else scratch_[b].f_in.setZero(bodies_[b]->x.size());
     });
@@ -166,6 +291,7 @@ StepStatus World::step() {
   {  // 5. implicit solve: (M + hD + h²K) v(n+1) = M v(n) + h (f_in + f_ext + f_c)      (5)(6)
     PhaseTimer timer(prof.solve_ms);
     executor_->parallel_for(nb, [&](Index b) {
+      if (!on(b)) return;
       Body& body = *bodies_[b];
       Scratch& s = scratch_[b];
       ContactBodyStep& c = contact_.body_step(b);
@@ -192,16 +318,17 @@ StepStatus World::step() {
     PhaseTimer timer(prof.collision_ms);
     contact_.solve();
   }
-  StepStatus status;
   {  // 7. integrate positions; a non-finite body is restored and reported
     PhaseTimer timer(prof.integrate_ms);
     executor_->parallel_for(nb, [&](Index b) {
+      if (!on(b)) return;
       Body& body = *bodies_[b];
       const ContactBodyStep& c = contact_.body_step(b);
       body.x += h * c.v_new;
       body.v = c.v_keep;
     });
     for (Index b = 0; b < nb; ++b) {
+      if (!on(b)) continue;
       Body& body = *bodies_[b];
       const SolveReport& r = solves_[b] = contact_.body_step(b).report;
       const std::string bad = !failures_[b].empty() ? failures_[b] : state_problem(body);
@@ -232,19 +359,10 @@ StepStatus World::step() {
     PhaseTimer timer(prof.collision_ms);
     contact_.refit();
   }
-  prof.refit_ms = contact_.times().refit_ms;
-  prof.broad_ms = contact_.times().broad_ms;
-  prof.narrow_ms = contact_.times().narrow_ms;
-  prof.response_ms = contact_.times().response_ms;
-  prof.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  profile_ = prof;
-  time_ += h;
-  ++steps_;
-  // Energy that grew without a source is reported (the step is kept).
-  if (!energy_monitor_) energy_monitor_ = std::make_shared<EnergyMonitor>();
-  if (status.ok())
-    if (auto grew = energy_monitor_->observe(*this)) status = *grew;
-  return status;
+  prof.refit_ms += contact_.times().refit_ms;
+  prof.broad_ms += contact_.times().broad_ms;
+  prof.narrow_ms += contact_.times().narrow_ms;
+  prof.response_ms += contact_.times().response_ms;
 }
 
 void World::configure_solver(Index b) {
@@ -271,23 +389,43 @@ Real World::penetration(Index i) const {
   const Body& body = *bodies_[i];
   Real depth = 0;
   for (const Obstacle& o : obstacles_) depth = std::max(depth, obstacle_penetration(o, time_, body.x));
+  for (Index j = 0; j < num_bodies(); ++j)
+    if (j != i) depth = std::max(depth, body_penetration(i, j));
+  return depth;
+}
+
+Real World::body_penetration(Index i, Index j) const {
   const SphereTree& tree = contact_.tree(i);
-  if (tree.empty()) return depth;
-  const std::vector<Index>& surface = tree.vertices();
-  const Sphere& ri = tree.root();
-  for (Index j = 0; j < num_bodies(); ++j) {
-    const SphereTree& other = contact_.tree(j);
-    if (j == i || other.empty() || !other.closed()) continue;
-    const Sphere& rj = other.root();
-    if ((ri.center - rj.center).norm() > ri.radius + rj.radius) continue;
-    for (Index v : surface) {
-      const Vec3 p = node(body.x, v);
-      if ((p - rj.center).norm() > rj.radius) continue;
-      const Real sd = other.signed_distance(bodies_[j]->x, p, 2 * rj.radius);
-      depth = std::max(depth, -sd);
-    }
+  const SphereTree& other = contact_.tree(j);
+  if (tree.empty() || other.empty() || !other.closed()) return 0;
+  // Bounding spheres at the current positions (the trees are refit at the end of a step, not when
+  // a body is placed).
+  const auto sphere = [&](Index b) {
+    const auto box = bodies_[b]->bounds();
+    return Sphere{box.center(), 0.5 * box.sizes().norm()};
+  };
+  const Sphere ri = sphere(i), rj = sphere(j);
+  if ((ri.center - rj.center).norm() > ri.radius + rj.radius) return 0;
+  const VecX& x = bodies_[i]->x;
+  Real depth = 0;
+  for (Index v : tree.vertices()) {
+    const Vec3 p = node(x, v);
+    if ((p - rj.center).norm() > rj.radius) continue;
+    depth = std::max(depth, -other.signed_distance(bodies_[j]->x, p, 2 * rj.radius));
   }
   return depth;
+}
+
+std::vector<World::Overlap> World::overlaps(Real tolerance) const {
+  std::vector<Overlap> out;
+  for (Index i = 0; i < num_bodies(); ++i) {
+    for (const Obstacle& o : obstacles_)
+      if (const Real d = obstacle_penetration(o, time_, bodies_[i]->x); d > tolerance) out.push_back({i, -1, o.name, d});
+    for (Index j = i + 1; j < num_bodies(); ++j)
+      if (const Real d = std::max(body_penetration(i, j), body_penetration(j, i)); d > tolerance)
+        out.push_back({i, j, bodies_[j]->name(), d});
+  }
+  return out;
 }
 
 Real World::total_energy() const {

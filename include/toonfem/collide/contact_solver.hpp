@@ -65,8 +65,14 @@ class ContactSolver {
   /// Body b's sphere tree, refit to its positions at the end of the last step (or when added).
   const SphereTree& tree(Index b) const { return trees_[b]; }
 
-  /// Starts a step from time t over h: the obstacles' poses at t and t + h; reports cleared.
-  void begin_step(std::span<const Obstacle> obstacles, Real t, Real h, long step, Executor* executor);
+  /// Starts a step from time t over h: the obstacles' poses at t and t + h; reports cleared. With
+  /// `active` (one flag per body), only the flagged bodies take part: the others keep their
+  /// contacts, events and warm starts from their own last step (the world sub-steps an island of
+  /// fast bodies while the rest of it makes one step; no contact joins the two groups).
+  void begin_step(std::span<const Obstacle> obstacles, Real t, Real h, long step, Executor* executor,
+                  std::span<const char> active = {});
+  /// Whether body b takes part in the current step.
+  bool active(Index b) const { return active_.empty() || active_[b] != 0; }
   /// Phase 5 for body b (bodies in parallel): last step's body-contact impulses join its rhs, the
   /// obstacle contacts its warm start predicts become constraints, and it is solved under them.
   void first_solve(Index b);
@@ -132,6 +138,8 @@ class ContactSolver {
   void apply_obstacle_friction(Index b);
   /// Contacts between bodies: broad, mid and narrow phase, momentum-conserving response.
   void collide_bodies();
+  /// collide_bodies() for the active bodies; the body contacts of inactive ones are kept aside.
+  void collide_active_bodies();
   /// Adds last step's body contact impulses on body b to rhs; true if there were any.
   bool add_last_contact_impulses(Index b, VecX& rhs) const;
   /// Bodies whose first solve had last step's contact impulses but that touch no body now: solved
@@ -151,17 +159,18 @@ class ContactSolver {
   std::vector<Body*> bodies_;
   std::vector<SphereTree> trees_;
   std::vector<Scratch> scratch_;
+  std::vector<char> active_;       // per body: takes part in this step (empty: all do)
+  std::vector<long> body_steps_;   // per body: steps it took part in (contact stages count these)
   std::span<const Obstacle> obstacles_;
   std::vector<Pose> pose_now_, pose_next_;  // obstacles' poses at t and t + h of this step
   Executor* executor_ = nullptr;
   Real h_ = 0;
-  long step_ = 0;
   ContactTimes times_;
   std::vector<ContactEvent> events_;
   std::vector<BodyContact> body_contacts_;
   std::map<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>> warm_impulse_;  // (body a, node, body b) → last step's normal and friction impulse
   std::map<std::pair<Index, Index>, Real> pair_compliance_;       // body pair → last step's compliance
-  std::map<std::pair<Index, std::string>, long> touching_;  // live contacts: (body, obstacle/body name) → last step touched
+  std::map<std::pair<Index, std::string>, long> touching_;  // live contacts: (body, obstacle/body name) → the body's step it last touched
 };
 
 }  // namespace toonfem

@@ -60,6 +60,8 @@ struct RunSummary {
   /// Energy checks (every 10 steps) that found a body whose energy grew without an external source
   /// (StepCode::energy_growth), and the first one's message.
   long energy_growth_steps = 0;
+  long substepped_steps = 0;           ///< steps in which an island of fast-colliding bodies was sub-stepped
+  int max_substeps = 1;                ///< the most sub-steps any island made in one step
   std::string energy_growth_message;
   /// Warnings for the summary (and stats.json): unconverged solves, direct fallbacks.
   std::vector<std::string> warnings;

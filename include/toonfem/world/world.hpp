@@ -4,6 +4,7 @@
 #pragma once
 
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -17,11 +18,24 @@
 
 namespace toonfem {
 
+/// Adaptive sub-steps for fast impacts between bodies (docs/collision.md). Before a step the world
+/// groups bodies into islands (bodies whose bounding spheres, grown by their motion, can meet within
+/// the step). An island with a pair that closes faster than its elastic wave speed, or by more than
+/// the smaller body's radius within the step, makes k steps of h/k, k = ⌈closing motion /
+/// (motion_fraction · radius)⌉ ≤ max_substeps; the rest of the world makes one step of h.
+struct SubstepSettings {
+  int max_substeps = 32;       ///< 1: never sub-step
+  Real motion_fraction = 0.4;  ///< closing motion per sub-step, in radii of the smaller body (0, 1]
+};
+
+Status validate(const SubstepSettings& settings);
+
 struct WorldSettings {
   Vec3 gravity = Vec3(0, -9.81, 0);  ///< m/s²
   Real time_step = 1.0 / 60.0;       ///< h, s (> 0)
   BodyContactSettings body_contact;  ///< deformable–deformable contact
   SphereTreeSettings sphere_tree;    ///< how each body's sphere tree is built
+  SubstepSettings substeps;          ///< sub-steps for islands of fast-colliding bodies
   /// A body with a node farther than this from the origin has left the world: the step fails
   /// (status out_of_bounds) instead of simulating it into overflow, m.
   Real max_coordinate = 1e6;
@@ -54,6 +68,8 @@ struct StepProfile {
   long direct_solves = 0;   ///< solves PCG did not converge on, redone by the direct fallback
   long unconverged_solves = 0;  ///< solves that missed their tolerance and were kept as they were
   long factorizations = 0;  ///< factorisations done
+  int substeps = 1;         ///< the most steps an island of bodies made within this step (max, not summed)
+  long substepped_bodies = 0;  ///< bodies that were sub-stepped
 
   StepProfile& operator+=(const StepProfile& o);
   StepProfile scaled(double factor) const;
@@ -130,6 +146,17 @@ class World {
   /// Deepest penetration of body i's surface into any obstacle or other body at the positions of
   /// the last step's end (or when added), m.
   Real penetration(Index i) const;
+  /// A body overlapping an obstacle or another body (other_body ≥ 0) by `depth` m at the current
+  /// positions (positions before any step: the scene starts them overlapping).
+  struct Overlap {
+    Index body = -1;
+    Index other_body = -1;
+    std::string other;  ///< the obstacle's or other body's name
+    Real depth = 0;     ///< m
+  };
+  /// Every overlap deeper than `tolerance`, m; each pair of bodies once. The contact solver pushes
+  /// overlapping nodes apart at up to body_contact.max_separation_speed.
+  std::vector<Overlap> overlaps(Real tolerance) const;
   /// Total energy: kinetic + elastic + gravitational potential, J.
   Real total_energy() const;
 
@@ -142,8 +169,14 @@ class World {
 
   /// Gives body b's solver the world's executor and progress callback (again when it was replaced).
   void configure_solver(Index b);
+  /// Phases 1–7 of DESIGN §7 for the bodies flagged in `active` (all if empty), over h from time_.
+  void advance(std::span<const char> active, Real h, StepProfile& prof, StepStatus& status);
+  /// Per body: how many steps of h/k it makes in this step (1 for most; SubstepSettings).
+  std::vector<int> plan_substeps() const;
   /// Why body b's state cannot be kept (non-finite, out of bounds), or empty.
   std::string state_problem(const Body& body) const;
+  /// Deepest node of body i's surface inside body j's closed surface, m (0 if none or j is open).
+  Real body_penetration(Index i, Index j) const;
 
   // Per-body scratch of the step's phases 1–5, reused between steps (the solve's rhs and
   // velocities are in the contact solver's ContactBodyStep).
