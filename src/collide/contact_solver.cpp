@@ -80,6 +80,11 @@ void ContactSolver::solve() {
   collect_events();
 }
 
+void ContactSolver::refit_all() {
+  for (Index b = 0; b < num_bodies(); ++b)
+    if (!trees_[b].empty()) trees_[b].refit(bodies_[b]->x);
+}
+
 void ContactSolver::refit() {
   PhaseTimer part(times_.refit_ms);
   executor_->parallel_for(num_bodies(), [&](Index b) {
@@ -412,6 +417,7 @@ void ContactSolver::collide_bodies() {
   });
   for (auto& f : found) body_contacts_.insert(body_contacts_.end(), f.begin(), f.end());
   keep_deep_contacts(view);
+  orient_deep_contacts();
   narrow.reset();
   PhaseTimer response(times_.response_ms);
   if (body_contacts_.empty()) {
@@ -574,6 +580,19 @@ void ContactSolver::keep_deep_contacts(const std::vector<ContactBody>& view) {
     c.gap = sd;
     body_contacts_.push_back(c);
   }
+}
+
+void ContactSolver::orient_deep_contacts() {
+  for (const DeepPair& p : deep_pairs_)
+    for (BodyContact& c : body_contacts_) {
+      // The normal points out of body_b, towards body_a's node.
+      Real sign = 0;
+      if (c.body_a == p.a && c.body_b == p.b) sign = -1;
+      if (c.body_a == p.b && c.body_b == p.a) sign = 1;
+      if (sign == 0) continue;
+      c.normal = sign * p.n;
+      c.gap = std::min(c.gap, -settings_.max_separation_speed * h_);  // leaves at the bounded speed
+    }
 }
 
 void ContactSolver::resolve_with_contact_impulses(Index b) {

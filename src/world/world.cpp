@@ -10,7 +10,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <map>
 #include <numbers>
+#include <set>
 
 namespace toonfem {
 
@@ -98,7 +100,10 @@ StepStatus World::step() {
   solves_.assign(nb, SolveReport{});
   failures_.assign(nb, std::string());
   const auto t0 = std::chrono::steady_clock::now();
-  const std::vector<int> k = plan_substeps();
+  if (steps_ == 0) contact_.refit_all();  // bodies placed after they were added
+  merged_events_ = false;  // the squash of this step reads the last (sub-)step's events
+  separate_deep_overlaps();
+  const std::vector<int> k = last_substeps_ = plan_substeps();
   const int most = k.empty() ? 1 : *std::max_element(k.begin(), k.end());
   if (most <= 1) {
     advance({}, h, prof, status);
@@ -109,6 +114,7 @@ StepStatus World::step() {
     std::vector<char> active(nb);
     for (Index b = 0; b < nb; ++b) active[b] = k[b] == 1;
     if (std::find(active.begin(), active.end(), 1) != active.end()) advance(active, h, prof, status);
+    std::vector<ContactEvent> island_events;
     std::vector<int> counts(k.begin(), k.end());
     std::sort(counts.begin(), counts.end());
     counts.erase(std::unique(counts.begin(), counts.end()), counts.end());
@@ -118,9 +124,12 @@ StepStatus World::step() {
       for (int j = 0; j < n && !status.failed(); ++j) {
         time_ = start + h * j / n;
         advance(active, h / n, prof, status);
+        for (const ContactEvent& ev : contact_.events())
+          if (k[ev.body] == n) island_events.push_back(ev);
       }
     }
     time_ = start;
+    merge_events(k, island_events);
     prof.substeps = most;
     prof.substepped_bodies = std::count_if(k.begin(), k.end(), [](int n) { return n > 1; });
   }
@@ -133,6 +142,44 @@ StepStatus World::step() {
   if (status.ok())
     if (auto grew = energy_monitor_->observe(*this)) status = *grew;
   return status;
+}
+
+void World::merge_events(const std::vector<int>& substeps, const std::vector<ContactEvent>& island_events) {
+  step_events_.clear();
+  for (const ContactEvent& ev : contact_.events())
+    if (substeps[ev.body] == 1) step_events_.push_back(ev);
+  // Per (body, other), in order of first appearance over the sub-steps.
+  std::vector<std::pair<Index, std::string>> order;
+  std::map<std::pair<Index, std::string>, std::vector<const ContactEvent*>> seen;
+  for (const ContactEvent& ev : island_events) {
+    auto& list = seen[{ev.body, ev.obstacle}];
+    if (list.empty()) order.emplace_back(ev.body, ev.obstacle);
+    list.push_back(&ev);
+  }
+  for (const auto& key : order) {
+    const auto& list = seen[key];
+    const ContactEvent* touching = nullptr;  // the last event with contact
+    ContactEvent sum;
+    bool began = false;
+    for (const ContactEvent* ev : list) {
+      began |= ev->stage == ContactStage::begin;
+      if (ev->stage == ContactStage::end) continue;
+      touching = ev;
+      sum.impulse += ev->impulse;
+      sum.approach_speed = std::max(sum.approach_speed, ev->approach_speed);
+      sum.max_penetration = std::max(sum.max_penetration, ev->max_penetration);
+    }
+    if (touching) {
+      ContactEvent ev = *touching;
+      ev.impulse = sum.impulse;
+      ev.approach_speed = sum.approach_speed;
+      ev.max_penetration = sum.max_penetration;
+      if (began) ev.stage = ContactStage::begin;
+      step_events_.push_back(ev);
+    }
+    if (list.back()->stage == ContactStage::end) step_events_.push_back(*list.back());
+  }
+  merged_events_ = true;
 }
 
 std::vector<int> World::plan_substeps() const {
@@ -178,9 +225,12 @@ std::vector<int> World::plan_substeps() const {
   for (const auto& [a, b] : broad_phase(roots, margins)) {
     const Vec3 d = roots[b].center - roots[a].center;
     const Vec3 dv = com_velocity[b] - com_velocity[a];
-    // The centres' approach plus how fast each surface moves against its centre: in an impact the
-    // centres slow down while the far sides still fly on, and the surfaces keep closing.
-    const Real closing = (d.norm() > 0 ? std::max<Real>(0, -dv.dot(d) / d.norm()) : 0) + spread[a] + spread[b];
+    // An impact starts sub-steps when the centres approach fast; it keeps them while the surfaces
+    // close fast: the centres slow down while the far sides still fly on. (Jostling in a pile, fast
+    // surface motion with the centres at rest, starts none.)
+    const Real centres = d.norm() > 0 ? std::max<Real>(0, -dv.dot(d) / d.norm()) : 0;
+    const bool impact = last_substeps_.size() == static_cast<std::size_t>(nb) && (last_substeps_[a] > 1 || last_substeps_[b] > 1);
+    const Real closing = centres + (impact ? spread[a] + spread[b] : 0);
     const Real radius = std::min(size[a], size[b]);
     const auto wave_speed = [&](Index i) {
       const Material& m = bodies_[i]->rest().material;
@@ -197,6 +247,45 @@ std::vector<int> World::plan_substeps() const {
   }
   for (Index b = 0; b < nb; ++b) k[b] = std::max(1, need[find(b)]);
   return k;
+}
+
+void World::separate_deep_overlaps() {
+  const Index nb = num_bodies();
+  if (nb < 2 || !settings_.body_contact.enabled) return contact_.set_deep_pairs({});
+  std::vector<Sphere> spheres(nb);
+  std::vector<Vec3> com(nb);
+  for (Index b = 0; b < nb; ++b) {
+    const auto box = bodies_[b]->bounds();
+    spheres[b] = contact_.tree(b).empty() ? Sphere{Vec3::Zero(), -1e30} : Sphere{box.center(), 0.5 * box.sizes().norm()};
+    com[b] = bodies_[b]->center_of_mass();
+  }
+  // A pair becomes deep when a's centre of mass is inside b's closed surface by more than a quarter
+  // of b's size (the radius of the sphere of its volume), and stays deep until the centre is out: a
+  // centre near b's surface is a pile's ordinary deep contact, which the node contacts resolve, and
+  // pairwise separation along centre lines would accelerate a column of such contacts without bound.
+  const auto inside = [&](Index a, Index b, Real depth) {
+    const SphereTree& tree = contact_.tree(b);
+    if (tree.empty() || !tree.closed() || (com[a] - spheres[b].center).norm() > spheres[b].radius) return false;
+    const Body& B = *bodies_[b];
+    const Real size = std::cbrt(3 * B.rest().total_mass / (4 * std::numbers::pi * B.rest().material.density));
+    return tree.signed_distance(B.x, com[a], 2 * spheres[b].radius) < -depth * size;
+  };
+  // Coincident centres: a direction across gravity (sideways, not into the ground), fixed.
+  const Vec3 g = settings_.gravity;
+  Vec3 across = g.cross(Vec3::UnitZ());
+  if (across.norm() < 1e-9 * std::max<Real>(1, g.norm())) across = Vec3::UnitX();
+  across.normalize();
+  std::vector<ContactSolver::DeepPair> deep;
+  std::set<std::pair<Index, Index>> still;
+  for (const auto& [a, b] : broad_phase(spheres, std::vector<Real>(nb, 0))) {
+    const Real depth = deep_pairs_.count({a, b}) ? 0 : 0.25;
+    if (!inside(a, b, depth) && !inside(b, a, depth)) continue;
+    still.insert({a, b});
+    const Vec3 d = com[b] - com[a];
+    deep.push_back({a, b, d.norm() > 1e-6 * spheres[a].radius ? Vec3(d.normalized()) : across});
+  }
+  contact_.set_deep_pairs(std::move(deep));
+  deep_pairs_ = std::move(still);
 }
 
 void World::advance(std::span<const char> active, Real h, StepProfile& prof, StepStatus& status) {
@@ -394,7 +483,7 @@ Real World::penetration(Index i) const {
   return depth;
 }
 
-Real World::body_penetration(Index i, Index j) const {
+Real World::body_penetration(Index i, Index j, bool all_nodes) const {
   const SphereTree& tree = contact_.tree(i);
   const SphereTree& other = contact_.tree(j);
   if (tree.empty() || other.empty() || !other.closed()) return 0;
@@ -408,21 +497,26 @@ Real World::body_penetration(Index i, Index j) const {
   if ((ri.center - rj.center).norm() > ri.radius + rj.radius) return 0;
   const VecX& x = bodies_[i]->x;
   Real depth = 0;
-  for (Index v : tree.vertices()) {
+  const auto test = [&](Index v) {
     const Vec3 p = node(x, v);
-    if ((p - rj.center).norm() > rj.radius) continue;
+    if ((p - rj.center).norm() > rj.radius) return;
     depth = std::max(depth, -other.signed_distance(bodies_[j]->x, p, 2 * rj.radius));
-  }
+  };
+  if (all_nodes)
+    for (Index v = 0; v < bodies_[i]->num_nodes(); ++v) test(v);
+  else
+    for (Index v : tree.vertices()) test(v);
   return depth;
 }
 
-std::vector<World::Overlap> World::overlaps(Real tolerance) const {
+std::vector<World::Overlap> World::overlaps(Real tolerance) {
+  contact_.refit_all();
   std::vector<Overlap> out;
   for (Index i = 0; i < num_bodies(); ++i) {
     for (const Obstacle& o : obstacles_)
       if (const Real d = obstacle_penetration(o, time_, bodies_[i]->x); d > tolerance) out.push_back({i, -1, o.name, d});
     for (Index j = i + 1; j < num_bodies(); ++j)
-      if (const Real d = std::max(body_penetration(i, j), body_penetration(j, i)); d > tolerance)
+      if (const Real d = std::max(body_penetration(i, j, true), body_penetration(j, i, true)); d > tolerance)
         out.push_back({i, j, bodies_[j]->name(), d});
   }
   return out;

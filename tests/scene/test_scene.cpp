@@ -150,6 +150,21 @@ TEST(Scene, BadObstaclesAreErrorsNamingTheField) {
   j = base();
   j["body_contact"] = {{"friction", -1}};
   EXPECT_EQ(parse_error(j.dump()).field, "body_contact.friction");
+  j = base();
+  j["substeps"] = {{"max_substeps", 0}};
+  EXPECT_EQ(parse_error(j.dump()).field, "substeps.max_substeps");
+  j = base();
+  j["substeps"] = {{"motion_fraction", 1.5}};
+  EXPECT_EQ(parse_error(j.dump()).field, "substeps.motion_fraction");
+  j = base();
+  j["substeps"] = {{"max_steps", 4}};
+  EXPECT_EQ(parse_error(j.dump()).field, "substeps.max_steps");
+  j = base();
+  j["substeps"] = {{"max_substeps", 8}, {"motion_fraction", 0.5}};
+  auto scene = parse_scene(j.dump(), "substeps.json", ".");
+  ASSERT_TRUE(scene.ok()) << scene.error().message();
+  EXPECT_EQ(scene->world.substeps.max_substeps, 8);
+  EXPECT_DOUBLE_EQ(scene->world.substeps.motion_fraction, 0.5);
 }
 
 TEST(Scene, SquashStretchPresetsAreValidAndOverridable) {

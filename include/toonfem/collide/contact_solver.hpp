@@ -71,6 +71,14 @@ class ContactSolver {
   /// fast bodies while the rest of it makes one step; no contact joins the two groups).
   void begin_step(std::span<const Obstacle> obstacles, Real t, Real h, long step, Executor* executor,
                   std::span<const char> active = {});
+  /// Bodies a and b deep in each other, to be separated along n (unit, from a towards b): their
+  /// contacts push along the line of the centres, not out of the nearest face (often the far one),
+  /// at body_contact.max_separation_speed. Set before each step; empty: none.
+  struct DeepPair {
+    Index a = -1, b = -1;
+    Vec3 n = Vec3::UnitX();
+  };
+  void set_deep_pairs(std::vector<DeepPair> pairs) { deep_pairs_ = std::move(pairs); }
   /// Whether body b takes part in the current step.
   bool active(Index b) const { return active_.empty() || active_[b] != 0; }
   /// Phase 5 for body b (bodies in parallel): last step's body-contact impulses join its rhs, the
@@ -81,8 +89,10 @@ class ContactSolver {
   /// Phase 6: each body's obstacle contact set corrected and re-solved, contacts between bodies
   /// resolved, friction and restitution applied (v_keep), and the step's events collected.
   void solve();
-  /// The trees refit to the bodies' current positions (after the positions moved).
+  /// The trees of this step's bodies refit to their current positions (after the positions moved).
   void refit();
+  /// Every body's tree refit to its current positions (bodies placed or moved by hand).
+  void refit_all();
   const ContactTimes& times() const { return times_; }
 
   /// Contact events of the last step (see World::contacts()).
@@ -145,6 +155,8 @@ class ContactSolver {
   /// Bodies whose first solve had last step's contact impulses but that touch no body now: solved
   /// again without them.
   void drop_ended_support(const std::vector<char>& involved);
+  /// Contacts of deep pairs point along the line of the pair's centres and ask for separation.
+  void orient_deep_contacts();
   /// Adds the contacts of last step that went deeper than the narrow phase looks.
   void keep_deep_contacts(const std::vector<ContactBody>& view);
   /// Re-solves body b with its rhs (which now holds body–body contact impulses) under its obstacle
@@ -159,6 +171,7 @@ class ContactSolver {
   std::vector<Body*> bodies_;
   std::vector<SphereTree> trees_;
   std::vector<Scratch> scratch_;
+  std::vector<DeepPair> deep_pairs_;
   std::vector<char> active_;       // per body: takes part in this step (empty: all do)
   std::vector<long> body_steps_;   // per body: steps it took part in (contact stages count these)
   std::span<const Obstacle> obstacles_;

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <memory>
+#include <set>
 #include <span>
 #include <string>
 #include <vector>
@@ -133,7 +134,9 @@ class World {
   /// Contact events of the last step: one per (body, obstacle) and per (body, other body) pair that
   /// touched (stage begin or persist), and one with stage end for each pair that stopped touching
   /// (a contact lives while its pair touched within the last 3 steps: one-step flicker is no new impact).
-  const std::vector<ContactEvent>& contacts() const { return contact_.events(); }
+  /// A sub-stepped body's events sum its sub-steps: impulses added, the deepest penetration and
+  /// fastest approach kept, `begin` if the contact began in any of them.
+  const std::vector<ContactEvent>& contacts() const { return merged_events_ ? step_events_ : contact_.events(); }
   /// The node-level body–body contacts of the last step, with their impulses.
   const std::vector<BodyContact>& body_contacts() const { return contact_.body_contacts(); }
   Real time() const { return time_; }
@@ -156,7 +159,8 @@ class World {
   };
   /// Every overlap deeper than `tolerance`, m; each pair of bodies once. The contact solver pushes
   /// overlapping nodes apart at up to body_contact.max_separation_speed.
-  std::vector<Overlap> overlaps(Real tolerance) const;
+  /// Refits the sphere trees to the current positions first (bodies placed after add_body()).
+  std::vector<Overlap> overlaps(Real tolerance);
   /// Total energy: kinetic + elastic + gravitational potential, J.
   Real total_energy() const;
 
@@ -173,10 +177,17 @@ class World {
   void advance(std::span<const char> active, Real h, StepProfile& prof, StepStatus& status);
   /// Per body: how many steps of h/k it makes in this step (1 for most; SubstepSettings).
   std::vector<int> plan_substeps() const;
+  /// Pairs of bodies deep in each other (the centre of mass of one inside the other: started
+  /// overlapping, or coincident), which node contacts cannot untangle (a node is pushed out of the
+  /// nearest face, often the far one): the contact solver separates them along the line of their
+  /// centres (ContactSolver::set_deep_pairs).
+  void separate_deep_overlaps();
   /// Why body b's state cannot be kept (non-finite, out of bounds), or empty.
   std::string state_problem(const Body& body) const;
-  /// Deepest node of body i's surface inside body j's closed surface, m (0 if none or j is open).
-  Real body_penetration(Index i, Index j) const;
+  /// Deepest node of body i's surface (every node with all_nodes: bodies started on top of each
+  /// other have their surfaces on each other's) inside body j's closed surface, m (0 if none or j
+  /// is open).
+  Real body_penetration(Index i, Index j, bool all_nodes = false) const;
 
   // Per-body scratch of the step's phases 1–5, reused between steps (the solve's rhs and
   // velocities are in the contact solver's ContactBodyStep).
@@ -187,6 +198,12 @@ class World {
   std::vector<SolveReport> solves_;
   std::vector<std::string> failures_;               // per body: why its solver could not be prepared
   std::vector<const DeformableSolver*> configured_;  // per body: the solver configure_solver() set up
+  std::set<std::pair<Index, Index>> deep_pairs_;   // pairs being separated (separate_deep_overlaps)
+  std::vector<int> last_substeps_;                  // per body: the sub-steps of its last step
+  std::vector<ContactEvent> step_events_;           // the step's events when an island was sub-stepped
+  bool merged_events_ = false;
+  /// step_events_ from the events of the bodies that made one step and those of each sub-step.
+  void merge_events(const std::vector<int>& substeps, const std::vector<ContactEvent>& island_events);
   std::shared_ptr<EnergyMonitor> energy_monitor_;  // energy that grows without a source
   StepProfile profile_;
   Real time_ = 0;
