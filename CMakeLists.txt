@@ -147,6 +147,7 @@ add_library(toonfem_io
   src/io/gltf_export.cpp
   src/io/vtu_export.cpp
   src/scene/appearance.cpp
+  src/scene/render_style.cpp
 )
 add_library(toonfem::io ALIAS toonfem_io)
 set_target_properties(toonfem_io PROPERTIES EXPORT_NAME io OUTPUT_NAME toonfem_io)

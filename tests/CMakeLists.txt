@@ -62,7 +62,7 @@ add_test(NAME example.hello_world COMMAND toonfem_hello_world)
 # The renderer, the render surfaces and the exports.
 if(TOONFEM_BUILD_RENDER)
   find_package(TinyGLTF REQUIRED)
-  add_executable(toonfem_render_tests test_main.cpp render/test_render.cpp)
+  add_executable(toonfem_render_tests test_main.cpp render/test_render.cpp render/test_style.cpp)
   target_link_libraries(toonfem_render_tests PRIVATE toonfem::core toonfem::io toonfem::render GTest::gtest)
   target_include_directories(toonfem_render_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_definitions(toonfem_render_tests PRIVATE TOONFEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TINYGLTF_IMPLEMENTATION TINYGLTF_NO_STB_IMAGE

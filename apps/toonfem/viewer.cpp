@@ -75,6 +75,7 @@ struct Viewer {
   float drag_stiffness = 400;  // k / M of the drag, 1/s²
   std::string message;
   bool quit = false;
+  RenderStyle style;           // output.style, changed live by the panel (style_panel)
 
   Status load(bool keep_camera) {
     auto s = load_scene(args.scene);
@@ -89,6 +90,7 @@ struct Viewer {
     if (!squash_on)
       for (Index b = 0; b < world->num_bodies(); ++b) world->body(b).squash_stretch.reset();
     if (!keep_camera) orbit = OrbitCamera::from(scene.camera);
+    style = scene.output.style;
     stamp = std::filesystem::last_write_time(args.scene);
     steps = 0;
     selected = 0;
@@ -253,9 +255,30 @@ struct Viewer {
         ImGui::TextDisabled("no squash_stretch on this body");
       }
     }
+    style_panel();
     if (!message.empty()) ImGui::TextColored(ImVec4(1, 0.3f, 0.3f, 1), "%s", message.c_str());
     ImGui::TextDisabled("drag a body to pull it; space play, s step, r reload, q quit");
     ImGui::End();
+  }
+
+  /// output.style live: smear and speed lines on/off and their settings (over the scene's frame
+  /// interval, 1 / output.fps), within the ranges the scene file allows.
+  void style_panel() {
+    if (!ImGui::CollapsingHeader("smears and speed lines")) return;
+    SmearStyle& m = style.smear;
+    SpeedLineStyle& l = style.speed_lines;
+    float amount = float(m.amount), min_speed = float(l.min_speed), length = float(l.length), width = float(l.width),
+          opacity = float(l.opacity);
+    ImGui::Checkbox("smear", &m.enabled);
+    ImGui::SliderFloat("smear amount", &amount, 0.0f, 4.0f, "%.2f frames", ImGuiSliderFlags_AlwaysClamp);
+    ImGui::Checkbox("speed lines", &l.enabled);
+    ImGui::SliderFloat("line min speed", &min_speed, 0.0f, 30.0f, "%.1f m/s", ImGuiSliderFlags_AlwaysClamp);
+    ImGui::SliderInt("line count", &l.count, 1, 16, "%d", ImGuiSliderFlags_AlwaysClamp);
+    ImGui::SliderFloat("line length", &length, 0.01f, 1.0f, "%.2f s", ImGuiSliderFlags_AlwaysClamp);
+    ImGui::SliderFloat("line width", &width, 0.5f, 12.0f, "%.1f px", ImGuiSliderFlags_AlwaysClamp);
+    ImGui::SliderFloat("line opacity", &opacity, 0.05f, 1.0f, "%.2f", ImGuiSliderFlags_AlwaysClamp);
+    ImGui::ColorEdit3("line colour", l.color.data());
+    m.amount = amount, l.min_speed = min_speed, l.length = length, l.width = width, l.opacity = opacity;
   }
 
   /// New material for the selected body: the world is rebuilt from the scene with it and carries
@@ -381,7 +404,7 @@ int view_command(const ViewArgs& args) {
     }
     glfwGetFramebufferSize(window, &fb_w, &fb_h);
     if (fb_w > 0 && fb_h > 0 && (fb_w != (*renderer)->width() || fb_h != (*renderer)->height())) (*renderer)->resize(fb_w, fb_h);
-    render::Frame frame = render::world_frame(*v.world, v.orbit.camera());
+    render::Frame frame = render::world_frame(*v.world, v.orbit.camera(), v.style, 1.0 / v.scene.output.fps);
     (*renderer)->render(frame);
     (*renderer)->blit_to(0, fb_w, fb_h);
     glBindFramebuffer(GL_FRAMEBUFFER, 0);

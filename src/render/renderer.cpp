@@ -1,6 +1,7 @@
 // The cartoon renderer: background gradient, checkered ground, planar shadows (stencilled so
 // overlapping shadows do not darken twice), banded "toon" shading with a rim light and a
 // highlight, and outlines drawn as inverted hulls (back faces pushed out along the normals).
+// Speed lines (scene/render_style.hpp) are tapered strips facing the camera, blended last.
 #define GL_GLEXT_PROTOTYPES 1
 #include <GL/gl.h>
 #include <GL/glext.h>
@@ -161,6 +162,7 @@ struct Renderer::Gl {
   GLuint resolve_fbo = 0, resolve_color = 0;
   GLuint empty_vao = 0;
   GLuint ground_vao = 0, ground_buffers[2] = {0, 0};
+  GLuint lines_vao = 0, lines_buffer = 0;
   struct Slot {
     GLuint vao = 0, positions = 0, normals = 0, indices = 0;
   };
@@ -198,6 +200,8 @@ Renderer::~Renderer() {
   glDeleteVertexArrays(1, &gl_->empty_vao);
   glDeleteVertexArrays(1, &gl_->ground_vao);
   glDeleteBuffers(2, gl_->ground_buffers);
+  glDeleteVertexArrays(1, &gl_->lines_vao);
+  glDeleteBuffers(1, &gl_->lines_buffer);
   glDeleteProgram(gl_->mesh_program);
   glDeleteProgram(gl_->background_program);
 }
@@ -370,7 +374,53 @@ void Renderer::render(const Frame& frame) {
   }
   glDisable(GL_BLEND);
   glDisable(GL_CULL_FACE);
+  draw_speed_lines(frame, eye, view_proj);
   glBindVertexArray(0);
+}
+
+void Renderer::draw_speed_lines(const Frame& frame, const Vec3f& eye, const Mat4f& view_proj) {
+  if (frame.speed_lines.empty()) return;
+  Gl& g = *gl_;
+  // A line is a strip of 4 vertices facing the eye: its half width at a point p is width/2 pixels
+  // at p's distance, (width/2) · 2 tan(fov/2) |p − eye| / image height metres.
+  const float per_pixel = 2 * std::tan(static_cast<float>(frame.camera.fov_deg * M_PI / 360)) / height_;
+  std::vector<float> strips;
+  strips.reserve(12 * frame.speed_lines.size());
+  for (const SpeedLine& l : frame.speed_lines) {
+    const Vec3f head = l.head.cast<float>(), tail = l.tail.cast<float>();
+    Vec3f side = (tail - head).cross(eye - head);
+    if (side.norm() > 0) side.normalize();
+    const float head_half = 0.5f * l.width * per_pixel * (head - eye).norm();
+    const float tail_half = 0.25f * 0.5f * l.width * per_pixel * (tail - eye).norm();
+    for (const Vec3f& p : {Vec3f(head + head_half * side), Vec3f(head - head_half * side), Vec3f(tail + tail_half * side),
+                           Vec3f(tail - tail_half * side)})
+      strips.insert(strips.end(), {p.x(), p.y(), p.z()});
+  }
+  if (!g.lines_vao) {
+    glGenVertexArrays(1, &g.lines_vao);
+    glGenBuffers(1, &g.lines_buffer);
+  }
+  glBindVertexArray(g.lines_vao);
+  glBindBuffer(GL_ARRAY_BUFFER, g.lines_buffer);
+  glBufferData(GL_ARRAY_BUFFER, strips.size() * sizeof(float), strips.data(), GL_STREAM_DRAW);
+  glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 0, nullptr);
+  glEnableVertexAttribArray(0);
+  glUseProgram(g.mesh_program);
+  glUniformMatrix4fv(g.u("view_proj"), 1, GL_FALSE, view_proj.data());
+  const Mat4f identity = Mat4f::Identity();
+  glUniformMatrix4fv(g.u("model"), 1, GL_FALSE, identity.data());
+  glUniform1f(g.u("outline"), 0);
+  glUniform1i(g.u("mode"), 1);
+  glEnable(GL_BLEND);
+  glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+  glDepthMask(GL_FALSE);
+  for (std::size_t i = 0; i < frame.speed_lines.size(); ++i) {
+    glUniform3fv(g.u("color"), 1, frame.speed_lines[i].color.data());
+    glUniform1f(g.u("opacity"), frame.speed_lines[i].opacity);
+    glDrawArrays(GL_TRIANGLE_STRIP, static_cast<GLint>(4 * i), 4);
+  }
+  glDepthMask(GL_TRUE);
+  glDisable(GL_BLEND);
 }
 
 Image Renderer::read_pixels() {

@@ -17,6 +17,7 @@ RunOutputSpec run_output_spec(const Scene& scene) {
   s.height = scene.output.height;
   s.fps = scene.output.fps;
   s.camera = Camera{scene.camera.position, scene.camera.target, scene.camera.fov_deg};
+  s.style = scene.output.style;
   return s;
 }
 
@@ -51,15 +52,14 @@ Status RunOutput::on_frame(const World& world, long k) {
   if (spec_.timelapse >= 2) {
     // Moments evenly spread over the run: frames round(j (F − 1) / (n − 1)).
     for (int j = 0; j < spec_.timelapse; ++j)
-      if (std::lround(static_cast<double>(j) * (total_frames_ - 1) / (spec_.timelapse - 1)) == k)
-        for (Index b = 0; b < world.num_bodies(); ++b) {
-          DrawMesh m = body_mesh(world.body(b), world.body(b).x);
-          m.color = palette_color(b);
-          ghosts_.push_back(std::move(m));
-        }
+      if (std::lround(static_cast<double>(j) * (total_frames_ - 1) / (spec_.timelapse - 1)) == k) {
+        const Frame moment = world_frame(world, spec_.camera, spec_.style, 1.0 / spec_.fps);
+        ghosts_.insert(ghosts_.end(), moment.meshes.begin(), moment.meshes.begin() + world.num_bodies());
+        ghost_lines_.insert(ghost_lines_.end(), moment.speed_lines.begin(), moment.speed_lines.end());
+      }
   }
   if (!spec_.video && !spec_.frames) return Ok{};
-  renderer_->render(world_frame(world, spec_.camera));
+  renderer_->render(world_frame(world, spec_.camera, spec_.style, 1.0 / spec_.fps));
   const Image image = renderer_->read_pixels();
   if (video_)
     if (auto s = video_->add(image); !s) return s;
@@ -75,9 +75,10 @@ Status RunOutput::finish(const World& world) {
   if (video_)
     if (auto s = video_->close(); !s) return s;
   if (spec_.timelapse >= 2 && !ghosts_.empty()) {
-    Frame f = world_frame(world, spec_.camera);
+    Frame f = world_frame(world, spec_.camera, spec_.style, 1.0 / spec_.fps);
     f.meshes.erase(f.meshes.begin(), f.meshes.begin() + world.num_bodies());  // the bodies come from the moments
     f.meshes.insert(f.meshes.end(), ghosts_.begin(), ghosts_.end());
+    f.speed_lines = ghost_lines_;
     renderer_->render(f);
     if (auto s = write_png(renderer_->read_pixels(), (std::filesystem::path(dir_) / "timelapse.png").string()); !s) return s;
   }

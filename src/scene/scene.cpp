@@ -452,6 +452,54 @@ Status parse_camera(ObjectReader r, CameraSpec& c) {
   return Ok{};
 }
 
+/// `output.style` (render_style.hpp): each effect true/false or an object that turns it on unless
+/// it says "enabled": false; a smear may also be its amount alone (0: off).
+Status parse_style(ObjectReader r, RenderStyle& style) {
+  TRY(r.check_object());
+  const auto effect = [&](const char* key, bool& enabled, const auto& read, const std::string& forms) -> Status {
+    if (!r.has(key)) return Ok{};
+    const json& v = r.raw(key);
+    if (v.is_boolean()) {
+      enabled = v.get<bool>();
+      return Ok{};
+    }
+    if (!v.is_object()) return r.err(key, "must be true, false" + forms);
+    ObjectReader o(v, r.path(key));
+    enabled = true;
+    TRY(o.boolean("enabled", enabled));
+    TRY(read(o));
+    return o.finish();
+  };
+  SmearStyle& smear = style.smear;
+  if (r.has("smear") && r.raw("smear").is_number()) {
+    TRY(r.number("smear", smear.amount, 0, 10));
+    smear.enabled = smear.amount > 0;
+  } else {
+    TRY(effect("smear", smear.enabled, [&](ObjectReader& o) { return o.number("amount", smear.amount); },
+               ", an amount (a number) or an object {\"enabled\", \"amount\"}"));
+  }
+  SpeedLineStyle& lines = style.speed_lines;
+  const auto read_lines = [&](ObjectReader& o) -> Status {
+    Index count = lines.count;
+    Vec3 color(lines.color[0], lines.color[1], lines.color[2]);
+    TRY(o.number("min_speed", lines.min_speed));
+    TRY(o.integer("count", count, 1, 64));
+    TRY(o.number("length", lines.length));
+    TRY(o.number("width", lines.width));
+    TRY(o.vec3("color", color));
+    TRY(o.number("opacity", lines.opacity));
+    if (!(color.minCoeff() >= 0 && color.maxCoeff() <= 1)) return o.err("color", "each component must be in [0, 1]");
+    lines.count = static_cast<int>(count);
+    for (int k = 0; k < 3; ++k) lines.color[k] = static_cast<float>(color[k]);
+    return Ok{};
+  };
+  TRY(effect("speed_lines", lines.enabled, read_lines,
+             " or an object {\"enabled\", \"min_speed\", \"count\", \"length\", \"width\", \"color\", \"opacity\"}"));
+  TRY(r.finish());
+  if (auto s = validate(style); !s) return r.err(s.error().field, s.error().reason);
+  return Ok{};
+}
+
 Status parse_output(ObjectReader r, OutputSpec& o) {
   TRY(r.check_object());
   TRY(r.boolean("video", o.video));
@@ -464,6 +512,7 @@ Status parse_output(ObjectReader r, OutputSpec& o) {
   if (timelapse != 0 && (timelapse < 2 || timelapse > 200)) return r.err("timelapse", "must be 0 (none) or between 2 and 200 moments");
   o.timelapse = static_cast<int>(timelapse);
   TRY(r.strings("export", o.exports));
+  if (r.has("style")) TRY(parse_style(ObjectReader(r.raw("style"), r.path("style")), o.style));
   TRY(r.finish());
   if (o.fps < 1 || o.fps > 1000) return r.err("fps", "must be between 1 and 1000");
   if (o.width < 16 || o.width > 8192) return r.err("width", "must be between 16 and 8192 pixels");

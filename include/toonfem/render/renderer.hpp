@@ -28,6 +28,15 @@ struct DrawMesh {
   bool shadow = true;                 ///< casts a shadow on the ground
 };
 
+/// A speed line: a stroke from its head (just behind a body) to its tail, facing the camera,
+/// tapering from `width` pixels at the head to a quarter of that at the tail.
+struct SpeedLine {
+  Vec3 head = Vec3::Zero(), tail = Vec3::Zero();
+  float width = 3;  ///< px
+  Color color{0.22f, 0.2f, 0.26f};
+  float opacity = 0.85f;
+};
+
 struct Camera {
   Vec3 position = Vec3(0, 1.5, 6);
   Vec3 target = Vec3(0, 0.5, 0);
@@ -45,6 +54,7 @@ struct Frame {
   std::optional<Ground> ground;
   Vec3 light_direction = Vec3(-0.4, -1.0, -0.55);  ///< towards the scene
   Color background_top{0.62f, 0.80f, 0.96f}, background_bottom{0.96f, 0.95f, 0.90f};
+  std::vector<SpeedLine> speed_lines;  ///< drawn blended after the meshes
 };
 
 class Renderer {
@@ -68,6 +78,7 @@ class Renderer {
 
  private:
   Renderer() = default;
+  void draw_speed_lines(const Frame& frame, const Eigen::Vector3f& eye, const Eigen::Matrix4f& view_proj);
   struct Gl;
   std::unique_ptr<Gl> gl_;
   int width_ = 0, height_ = 0;

@@ -7,6 +7,7 @@
 
 #include "toonfem/render/gl_context.hpp"
 #include "toonfem/render/renderer.hpp"
+#include "toonfem/scene/render_style.hpp"
 #include "toonfem/render/video_writer.hpp"
 #include "toonfem/scene/scene.hpp"
 
@@ -18,6 +19,7 @@ struct RunOutputSpec {
   int timelapse = 0;       ///< ≥ 2: out_dir/timelapse.png with that many moments overlaid
   int width = 960, height = 540, fps = 30;
   Camera camera;
+  RenderStyle style;       ///< smears and speed lines over the frame interval 1 / fps; off by default
 };
 
 RunOutputSpec run_output_spec(const Scene& scene);
@@ -42,6 +44,7 @@ class RunOutput {
   std::unique_ptr<Renderer> renderer_;
   std::unique_ptr<VideoWriter> video_;
   std::vector<DrawMesh> ghosts_;  // the time-lapse's moments
+  std::vector<SpeedLine> ghost_lines_;
   std::string no_codec_;
 };
 

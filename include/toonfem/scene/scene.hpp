@@ -15,6 +15,7 @@
 #include "toonfem/control/squash_stretch_settings.hpp"
 #include "toonfem/fem/material.hpp"
 #include "toonfem/mesh/surface_mesh.hpp"
+#include "toonfem/scene/render_style.hpp"
 #include "toonfem/solve/solver.hpp"
 #include "toonfem/world/world.hpp"
 
@@ -68,6 +69,7 @@ struct OutputSpec {
   bool frames = false;
   int timelapse = 0;                 ///< ≥ 2: a still with this many moments overlaid; 0: none
   std::vector<std::string> exports;  ///< "obj", "pc2", "gltf", "vtk"
+  RenderStyle style;                 ///< `style`: smears and speed lines (render_style.hpp), off by default
 };
 
 struct Scene {
