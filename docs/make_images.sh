@@ -34,9 +34,28 @@ json.dump(s, open(sys.argv[1], "w"))
 PY
 "$toonfem" run "$out/rubbery_bounces.json" --out "$out/rubbery_bounces" --timelapse 17 -q
 cp "$out/rubbery_bounces/timelapse.png" "$img/rubbery_bounces.png"
+# The same throw without and with output.style (smear and speed lines), and a close-up of a frame.
+python3 - "$out" <<'PY'
+import json, sys
+s = json.load(open("scenes/smear.json"))
+plain = json.loads(json.dumps(s))
+del plain["output"]["style"]
+plain["name"] = "smear_plain"
+json.dump(plain, open(sys.argv[1] + "/smear_plain.json", "w"))
+s.update(name="smear_close", camera={"position": [-2.2, 1.6, 2.2], "target": [-2.6, 1.6, 0], "fov_deg": 40})
+json.dump(s, open(sys.argv[1] + "/smear_close.json", "w"))
+PY
+"$toonfem" run "$out/smear_plain.json" --out "$out/smear_plain" --timelapse 5 -q
+cp "$out/smear_plain/timelapse.png" "$img/smear_off.png"
+timelapse smear 5 smear_on
+"$toonfem" run "$out/smear_close.json" --out "$out/smear_close" --frames -q
+cp "$out/smear_close/frames/frame_00003.png" "$img/smear_closeup.png"
 # The viewer, panels included (under Xvfb: no display needed).
 xvfb-run -a -s "-screen 0 1280x720x24" "$toonfem" view scenes/fig3.json --width 1280 --height 720 \
   --keys "pppppppppppppppppppp " --max-frames 40 --screenshot "$img/viewer.png" >/dev/null
+# The viewer on the smear scene, its style panel open.
+xvfb-run -a -s "-screen 0 1280x720x24" "$toonfem" view scenes/smear.json --width 1280 --height 720 \
+  --keys "ppppppppppppp " --max-frames 16 --screenshot "$img/viewer_style.png" >/dev/null
 # fig3 imported into Blender by the add-on (its glb), frame 30, Workbench.
 "$toonfem" run scenes/fig3.json --out "$out/fig3_blender" --export gltf --no-render -q
 blender -b --factory-startup --python tests/blender/check_import.py -- --addon blender --run "$out/fig3_blender" \

@@ -262,9 +262,10 @@ struct Viewer {
   }
 
   /// output.style live: smear and speed lines on/off and their settings (over the scene's frame
-  /// interval, 1 / output.fps), within the ranges the scene file allows.
+  /// interval, 1 / output.fps), within the ranges the scene file allows; open when the scene has a style.
   void style_panel() {
-    if (!ImGui::CollapsingHeader("smears and speed lines")) return;
+    const bool styled = scene.output.style.smear.enabled || scene.output.style.speed_lines.enabled;
+    if (!ImGui::CollapsingHeader("smears and speed lines", styled ? ImGuiTreeNodeFlags_DefaultOpen : 0)) return;
     SmearStyle& m = style.smear;
     SpeedLineStyle& l = style.speed_lines;
     float amount = float(m.amount), min_speed = float(l.min_speed), length = float(l.length), width = float(l.width),

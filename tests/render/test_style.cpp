@@ -3,10 +3,14 @@
 // nothing changes by a single pixel; bad style values are errors naming the key.
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 #include "test_util.hpp"
 #include "toonfem/render/gl_context.hpp"
 #include "toonfem/render/renderer.hpp"
+#include "toonfem/render/run_output.hpp"
 #include "toonfem/render/scene_geometry.hpp"
+#include "toonfem/scene/run.hpp"
 #include "toonfem/scene/scene.hpp"
 
 namespace toonfem {
@@ -125,8 +129,7 @@ TEST_F(Styled, SpeedLinesTrailAFastBallAndNoSlowOne) {
   EXPECT_EQ(ahead, 0);
   const std::vector<render::SpeedLine> lines =
       render::body_speed_lines(fast->body(0), render::styled_body_mesh(*fast, 0, style, kFrameInterval),
-                               {Vec3(0, 0, 5), Vec3::Zero(), 40},
-                               style.speed_lines);
+                               {Vec3(0, 0, 5), Vec3::Zero(), 40}, style.speed_lines);
   ASSERT_EQ(lines.size(), 5u);
   for (const render::SpeedLine& l : lines) {
     EXPECT_LT(l.head.x(), fast->body(0).center_of_mass().x() - 0.4);  // behind the ball
@@ -138,6 +141,41 @@ TEST_F(Styled, SpeedLinesTrailAFastBallAndNoSlowOne) {
     EXPECT_EQ(count_beside(*slow), std::pair(0L, 0L)) << v.transpose();
     EXPECT_EQ(draw(*slow, style).rgba, draw(*slow, RenderStyle{}).rgba);
   }
+}
+
+TEST_F(Styled, ARunDrawsItsFramesAndTimeLapseWithTheScenesStyle) {
+  // What `toonfem run` renders: the frames and the time-lapse of a scene with and without style.
+  const auto render_run = [](const std::string& velocity, const std::string& style) {
+    const std::string text = R"({"name": "st", "duration": 0.2, "gravity": [0, 0, 0],
+      "bodies": [{"name": "ball", "primitive": {"shape": "sphere", "radius": 0.3, "tets": 320}, "position": [-0.8, 1, 0],
+                  "velocity": )" + velocity + R"(}],
+      "camera": {"position": [0, 1, 5], "target": [0, 1, 0]},
+      "output": {"fps": 20, "width": 320, "height": 180, "frames": true, "timelapse": 3, "style": )" + style + "}}";
+    auto scene = parse_scene(text, "st.json", ".");
+    EXPECT_TRUE(scene) << scene.error().message();
+    const std::filesystem::path dir = std::filesystem::temp_directory_path() / "toonfem_style_run";
+    std::filesystem::remove_all(dir);
+    const render::RunOutputSpec spec = render::run_output_spec(*scene);
+    EXPECT_EQ(spec.style.smear.enabled, scene->output.style.smear.enabled);
+    auto output = render::RunOutput::create(spec, dir.string(), "st", 5);
+    EXPECT_TRUE(output) << output.error().message();
+    RunOptions opt;
+    opt.on_frame = [&](const World& world, long k) { return (*output)->on_frame(world, k); };
+    opt.on_finish = [&](const World& world) { return (*output)->finish(world); };
+    EXPECT_TRUE(run_scene(*scene, opt));
+    std::vector<std::vector<std::uint8_t>> pictures;
+    for (const char* f : {"frames/frame_00002.png", "timelapse.png"}) {
+      auto png = render::read_png((dir / f).string());
+      EXPECT_TRUE(png) << f;
+      pictures.push_back(png ? png->rgba : std::vector<std::uint8_t>{});
+    }
+    return pictures;
+  };
+  const std::string on = R"({"smear": 1, "speed_lines": true})";
+  const auto plain = render_run("[8, 0, 0]", "{}"), styled = render_run("[8, 0, 0]", on);
+  EXPECT_NE(styled[0], plain[0]);
+  EXPECT_NE(styled[1], plain[1]);
+  EXPECT_EQ(render_run("[0, 0, 0]", on), render_run("[0, 0, 0]", "{}"));  // at rest: the same pictures
 }
 
 /// The scene's output.style, or its error message.
