@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "toonfem/scene/appearance.hpp"
 
@@ -129,10 +130,10 @@ std::vector<SpeedLine> body_speed_lines(const Body& body, const DrawMesh& mesh, 
     const Real t = style.count == 1 ? 0 : -1 + (2 * k + 1 + 0.5 * (h1 - 0.5)) / style.count;
     const Real offset = 0.8 * half_width * t, band = half_width / std::max(style.count, 2);
     // The stroke starts a little behind the rearmost drawn vertex near its line.
-    Real back = rear;
-    bool near = false;
+    Real back = std::numeric_limits<Real>::infinity();
     for (Index i = 0; i < n; ++i)
-      if (std::abs(a[i] - offset) <= band) back = near ? std::min(back, b[i]) : b[i], near = true;
+      if (std::abs(a[i] - offset) <= band) back = std::min(back, b[i]);
+    if (!std::isfinite(back)) back = rear;
     const Real length = style.length * speed * (0.6 + 0.4 * h2) * (1 - 0.3 * t * t);
     SpeedLine l;
     l.head = c + offset * across + (back - 0.12 * half_width) * d;

@@ -8,6 +8,7 @@
 #include <sstream>
 #include <tiny_gltf.h>
 
+#include "render/headless_test.hpp"
 #include "test_util.hpp"
 #include "toonfem/io/mesh_io.hpp"
 #include "toonfem/mesh/embedding.hpp"
@@ -23,17 +24,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-class Headless : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    auto c = render::HeadlessContext::create();
-    ASSERT_TRUE(c) << c.error().message() << " (scripts/setup.sh installs Mesa's EGL)";
-    context_ = std::move(*c);
-  }
-  static void TearDownTestSuite() { context_.reset(); }
-  static std::unique_ptr<render::HeadlessContext> context_;
-};
-std::unique_ptr<render::HeadlessContext> Headless::context_;
+class Headless : public test::HeadlessTest {};
 
 bool near_color(const std::uint8_t* p, const render::Color& c, int tolerance) {
   for (int k = 0; k < 3; ++k)

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 
+#include "render/headless_test.hpp"
 #include "test_util.hpp"
 #include "toonfem/render/gl_context.hpp"
 #include "toonfem/render/renderer.hpp"
@@ -16,16 +17,8 @@
 namespace toonfem {
 namespace {
 
-class Styled : public ::testing::Test {
+class Styled : public test::HeadlessTest {
  protected:
-  static void SetUpTestSuite() {
-    auto c = render::HeadlessContext::create();
-    ASSERT_TRUE(c) << c.error().message() << " (scripts/setup.sh installs Mesa's EGL)";
-    context_ = std::move(*c);
-  }
-  static void TearDownTestSuite() { context_.reset(); }
-  static std::unique_ptr<render::HeadlessContext> context_;
-
   static constexpr int kWidth = 480, kHeight = 360;
   static constexpr Real kFov = 40, kDistance = 5, kFrameInterval = 1.0 / 30;
   static constexpr render::Color kBackground{0.9f, 0.92f, 0.95f};
@@ -68,7 +61,6 @@ class Styled : public ::testing::Test {
   /// Pixels per metre in the plane through the ball's centre.
   static Real pixels_per_metre() { return 0.5 * kHeight / std::tan(kFov * M_PI / 360) / kDistance; }
 };
-std::unique_ptr<render::HeadlessContext> Styled::context_;
 
 TEST_F(Styled, TheSmearStretchesAFastBallBackByTheDistanceItCoversInAFrame) {
   const auto world = thrown_ball(Vec3(7.5, 0, 0));

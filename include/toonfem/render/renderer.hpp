@@ -1,6 +1,7 @@
 // One OpenGL renderer for the viewer's window and for headless runs: cartoon (banded) shading
 // with a rim light, black outlines (inverted hulls), a checkered ground with the bodies' planar
-// shadows, 4× multisampling. Needs a current OpenGL 3.3 core context (HeadlessContext or a window).
+// shadows, 4× multisampling, and speed lines (strips facing the camera, blended last). Needs a
+// current OpenGL 3.3 core context (HeadlessContext or a window).
 #pragma once
 
 #include <array>
