@@ -124,6 +124,24 @@ TEST(Cli, BadScenesExitTwoNamingTheProblem) {
   EXPECT_NE(o.text.find("cannot open"), std::string::npos);
 }
 
+TEST(Cli, ABadOutputStyleExitsTwoNamingItsKeyAndTheSmearSceneRenders) {
+  const std::string bad = write("bad_style.json", R"({"bodies": [{"name": "a", "primitive": {"shape": "sphere", "tets": 84}}],
+    "output": {"frames": true, "style": {"speed_lines": {"count": 0}}}})");
+  const fs::path out = work() / "bad_style";
+  fs::remove_all(out);
+  Output o = run("run " + bad + " --out " + out.string());
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.text.find("bad_style.json"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("output.style.speed_lines.count: must be in [1, 64]"), std::string::npos) << o.text;
+  EXPECT_FALSE(fs::exists(out / "frames")) << "nothing rendered";
+  const fs::path smear = work() / "smear";
+  fs::remove_all(smear);
+  o = run("run " + std::string(TOONFEM_SOURCE_DIR) + "/scenes/smear.json --frames --duration 0.2 -q --out " + smear.string());
+  EXPECT_EQ(o.code, 0) << o.text;
+  EXPECT_TRUE(fs::exists(smear / "frames" / "frame_00004.png"));  // 24 fps
+  EXPECT_TRUE(fs::exists(smear / "timelapse.png"));
+}
+
 TEST(Cli, MeshConvertsAndInfoReports) {
   const std::string a = (work() / "box.vtk").string(), b = (work() / "box.msh").string(), c = (work() / "box.node").string();
   // A tet mesh to start from: the box primitive of a scene's final nodes would do, but mesh writes one directly.
