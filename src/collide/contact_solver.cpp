@@ -631,6 +631,7 @@ void ContactSolver::collect_events() {
       ev.approach_speed = std::max(ev.approach_speed, c.approach);
       ev.impulse += k < s.impulse.size() ? std::max<Real>(s.impulse[k], 0) : 0;
       ev.max_penetration = std::max(ev.max_penetration, c.depth);
+      ev.separating = ev.separating || c.landing - c.normal.dot(c.surface_velocity) > kSkin / h_;
       ++ev.nodes;
     }
     for (std::size_t o = 0; o < obstacles_.size(); ++o) {

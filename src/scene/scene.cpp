@@ -69,8 +69,11 @@ class ObjectReader {
     if (!has(key)) return Ok{};
     const json& v = raw(key);
     if (!v.is_number_integer()) return err(key, "must be a whole number");
-    const bool fits = v.is_number_unsigned() ? v.get<std::uint64_t>() <= static_cast<std::uint64_t>(hi)
-                                             : v.get<std::int64_t>() >= lo && v.get<std::int64_t>() <= hi;
+    // A non-negative value may not fit int64 (JSON's unsigned range): compare it unsigned, against
+    // both bounds.
+    const bool fits = v.is_number_unsigned()
+                          ? v.get<std::uint64_t>() <= static_cast<std::uint64_t>(hi) && (lo <= 0 || v.get<std::uint64_t>() >= static_cast<std::uint64_t>(lo))
+                          : v.get<std::int64_t>() >= lo && v.get<std::int64_t>() <= hi;
     if (!fits) return err(key, "must be a whole number between " + std::to_string(lo) + " and " + std::to_string(hi));
     out = static_cast<Index>(v.get<std::int64_t>());
     return Ok{};

@@ -19,7 +19,7 @@ bool fed(const World& world, Index b) {
   if (body.squash_state.phase != SquashPhase::free || body.squash_state.guard) return true;
   for (const ContactEvent& ev : world.contacts()) {
     if (ev.body != b && ev.other_body != b) continue;
-    if (ev.other_body >= 0) return true;
+    if (ev.other_body >= 0 || ev.separating) return true;
     for (const Obstacle& o : world.obstacles())
       if (o.name == ev.obstacle && o.motion.moving()) return true;
   }

@@ -168,12 +168,14 @@ void World::merge_events(const std::vector<int>& substeps, const std::vector<Con
       sum.impulse += ev->impulse;
       sum.approach_speed = std::max(sum.approach_speed, ev->approach_speed);
       sum.max_penetration = std::max(sum.max_penetration, ev->max_penetration);
+      sum.separating = sum.separating || ev->separating;
     }
     if (touching) {
       ContactEvent ev = *touching;
       ev.impulse = sum.impulse;
       ev.approach_speed = sum.approach_speed;
       ev.max_penetration = sum.max_penetration;
+      ev.separating = sum.separating;
       if (began) ev.stage = ContactStage::begin;
       step_events_.push_back(ev);
     }

@@ -214,7 +214,9 @@ TEST(OverlappingStarts, ABallStartedInsideTheGroundClimbsOutAtTheSeparationSpeed
   Real y = w.body(0).center_of_mass().y(), fastest = 0;
   const int climb = 20;  // 1/3 s: still inside
   for (int n = 0; n < 120; ++n) {
-    ASSERT_FALSE(w.step().failed());
+    const StepStatus st = w.step();
+    ASSERT_FALSE(st.failed());
+    EXPECT_NE(st.code, StepCode::energy_growth) << st.message << " (the ground did the work)";
     const Real y1 = w.body(0).center_of_mass().y();
     fastest = std::max(fastest, (y1 - y) / w.settings().time_step);
     y = y1;

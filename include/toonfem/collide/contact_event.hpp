@@ -24,6 +24,9 @@ struct ContactEvent {
   Real impulse = 0;               ///< total normal impulse applied to the body, N·s
   Index nodes = 0;                ///< contacting nodes
   Real max_penetration = 0;       ///< deepest predicted penetration resolved, m
+  /// Some node started the step more than the contact skin (0.1 mm) inside and was pushed out
+  /// (a body started in the ground, or pressed in): the obstacle did work on the body.
+  bool separating = false;
 };
 
 }  // namespace toonfem
