@@ -107,6 +107,10 @@ add_library(toonfem_core
   src/control/stretch.cpp
   src/control/squash.cpp
   src/control/drag.cpp
+  src/control/anticipation.cpp
+  src/control/follow_through.cpp
+  src/control/goal_shapes.cpp
+  src/control/body_control.cpp
   src/world/energy_monitor.cpp
   src/world/body.cpp
   src/world/world.cpp

@@ -134,6 +134,11 @@ PYBIND11_MODULE(_toonfem, m) {
       .def_readwrite("restitution", &SquashStretchSettings::restitution)
       .def_readwrite("hold_spin", &SquashStretchSettings::hold_spin)
       .def_readwrite("squash_with", &SquashStretchSettings::squash_with)
+      .def_readwrite("exaggeration", &SquashStretchSettings::exaggeration)
+      .def_readwrite("timing", &SquashStretchSettings::timing)
+      .def_readwrite("anticipation", &SquashStretchSettings::anticipation)
+      .def_readwrite("anticipation_share", &SquashStretchSettings::anticipation_share)
+      .def_readwrite("follow_through", &SquashStretchSettings::follow_through)
       .def("validate", [](const SquashStretchSettings& s) { value_or_throw(validate(s)); });
 
   py::class_<StepStatus>(m, "StepStatus")

@@ -18,6 +18,7 @@ set(toonfem_test_sources
   control/test_squash.cpp
   control/test_squash_energy.cpp
   control/test_drag.cpp
+  control/test_principles.cpp
   solve/test_inversion.cpp
   scene/test_frame_times.cpp
   collide/test_sphere_tree.cpp

@@ -189,6 +189,32 @@ struct Viewer {
     last_y = y;
   }
 
+  /// The animation principles of the selected body (docs/model.md): sliders over a copy, kept only
+  /// when valid (an exaggeration that would flatten the squash is refused), and the goals' strength.
+  void principle_controls(Body& body, SquashStretchSettings* style) {
+    if (style) {
+      SquashStretchSettings s = *style;
+      float v[5] = {float(s.exaggeration), float(s.timing), float(s.anticipation), float(s.anticipation_share),
+                    float(s.follow_through)};
+      bool changed = ImGui::SliderFloat("exaggeration", &v[0], 0.1f, 4.0f);
+      changed |= ImGui::SliderFloat("timing", &v[1], 0.1f, 4.0f);
+      changed |= ImGui::SliderFloat("anticipation", &v[2], 0.0f, 0.5f, "%.3f s");
+      changed |= ImGui::SliderFloat("anticipation share", &v[3], 0.0f, 1.0f);
+      changed |= ImGui::SliderFloat("follow-through", &v[4], 0.0f, 1.0f);
+      if (changed) {
+        s.exaggeration = v[0], s.timing = v[1], s.anticipation = v[2], s.anticipation_share = v[3], s.follow_through = v[4];
+        if (validate(s)) {
+          *style = s;
+          if (squash_on) body.squash_stretch = s;
+        }
+      }
+    }
+    if (!body.goals.empty()) {
+      float g = float(body.goals.strength);
+      if (ImGui::SliderFloat("goal strength", &g, 0.0f, 1.0f)) body.goals.strength = g;
+    }
+  }
+
   void panels() {
     ImGui::SetNextWindowPos(ImVec2(10, 10), ImGuiCond_FirstUseEver);
     ImGui::Begin("toonfem");
@@ -252,6 +278,7 @@ struct Viewer {
       } else {
         ImGui::TextDisabled("no squash_stretch on this body");
       }
+      principle_controls(body, styles[selected] ? &*styles[selected] : nullptr);
     }
     if (!message.empty()) ImGui::TextColored(ImVec4(1, 0.3f, 0.3f, 1), "%s", message.c_str());
     ImGui::TextDisabled("drag a body to pull it; space play, s step, r reload, q quit");

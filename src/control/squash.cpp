@@ -18,6 +18,7 @@ namespace toonfem {
 const char* to_string(SquashPhase phase) {
   switch (phase) {
     case SquashPhase::free: return "free";
+    case SquashPhase::anticipate: return "anticipate";
     case SquashPhase::compress: return "compress";
     case SquashPhase::hold: return "hold";
     case SquashPhase::release: return "release";
@@ -35,9 +36,11 @@ Status validate(const SquashTiming& t) {
   return Ok{};
 }
 
+SquashTiming scaled(const SquashTiming& t, Real factor) { return {t.compress * factor, t.hold * factor, t.release * factor}; }
+
 Real squash_factor(const SquashStretchSettings& p, Real vn) {
   const Real v = std::max<Real>(vn - p.squash_threshold, 0);
-  return (v * p.min_squash * p.squash_rate + 1) / (v * p.squash_rate + 1);
+  return (v * exaggerated_min_squash(p) * p.squash_rate + 1) / (v * p.squash_rate + 1);  // qm exaggerated
 }
 
 namespace {
@@ -76,12 +79,12 @@ std::vector<SquashContact> squash_contacts(const World& world, Index b) {
   return out;
 }
 
-namespace {
-
 Real smoothstep(Real u) {
   u = std::clamp<Real>(u, 0, 1);
   return u * u * (3 - 2 * u);
 }
+
+namespace {
 
 /// Angular velocity of the body about its centre of mass, from its angular momentum.
 Vec3 angular_velocity(const Body& body, const Vec3& c) {
@@ -163,9 +166,13 @@ bool start_squash(const SquashStretchSettings& p, const std::vector<SquashContac
 
 }  // namespace
 
-bool update_squash(const SquashStretchSettings& p, const SquashTiming& timing, const SquashInput& in, Body& body,
+bool update_squash(const SquashStretchSettings& p, const SquashTiming& keyed_timing, const SquashInput& in, Body& body,
                    SquashState& st, VecX& f) {
   const Real h = in.h;
+  const SquashTiming timing = scaled(keyed_timing, p.timing);
+  // An anticipation (decided afresh every step, after this) hands its squash to the compression.
+  const bool anticipated = st.phase == SquashPhase::anticipate;
+  if (anticipated) st.phase = SquashPhase::free;
   const Vec3 c = body.center_of_mass();
   const Vec3 vc = body.com_velocity();
   const Real M = body.rest().total_mass;
@@ -177,7 +184,8 @@ bool update_squash(const SquashStretchSettings& p, const SquashTiming& timing, c
   bool touching = false;
   for (const SquashContact& k : in.contacts) touching = touching || squashes_with(p, k.with);
   // A new impact starts (or, after the compression, restarts) a squash.
-  if (st.phase != SquashPhase::compress) start_squash(p, in.contacts, body, c_in, v_in, st);
+  if (st.phase != SquashPhase::compress && start_squash(p, in.contacts, body, c_in, v_in, st))
+    st.start = anticipated ? st.current : 1;
   // The guard ends when the body has left the squashing contacts after its squash, or a grace
   // time after the release (a body resting or pushed along the ground is no longer bouncing).
   if (st.guard && st.phase == SquashPhase::free) {
@@ -206,7 +214,7 @@ bool update_squash(const SquashStretchSettings& p, const SquashTiming& timing, c
   Real outgoing = 0;  // normal velocity the centre of mass is driven to, relative to the frame, m/s (> 0: away)
   switch (st.phase) {
     case SquashPhase::compress:
-      st.current = 1 + (st.target - 1) * smoothstep(st.time_in_phase / timing.compress);
+      st.current = st.start + (st.target - st.start) * smoothstep(st.time_in_phase / timing.compress);
       if (st.time_in_phase >= timing.compress) {
         st.phase = timing.hold > 0 ? SquashPhase::hold : SquashPhase::release;
         st.time_in_phase = 0;
@@ -228,13 +236,11 @@ bool update_squash(const SquashStretchSettings& p, const SquashTiming& timing, c
         st.current = 1;
       }
       break;
-    case SquashPhase::free: break;
+    case SquashPhase::free:
+    case SquashPhase::anticipate: break;
   }
   // Control strain: the squash along the axis, in every element's frame.
-  const Mat3 S = stretch_matrix(st.normal, st.current);
-  body.control_strain.resize(body.rest().num_tets());
-  for (Index e = 0; e < body.rest().num_tets(); ++e)
-    body.control_strain[e] = control_strain_from_world_stretch(S, body.solver().element_rotation(e));
+  set_control_stretch(body, stretch_matrix(st.normal, st.current));
   // Momentum control: uniform forces for the normal velocity, and the held spin.
   const Real dvn = st.control_rebound ? outgoing - un : 0.0;
   const Vec3 dw = p.hold_spin ? Vec3(st.spin - angular_velocity(body, c)) : Vec3::Zero();

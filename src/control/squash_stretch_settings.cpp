@@ -1,8 +1,12 @@
 #include "toonfem/control/squash_stretch_settings.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace toonfem {
+namespace {
+constexpr Real kMinExaggeratedSquash = 0.1 - 1e-12;  // 1 − 0.9, with rounding room
+}  // namespace
 
 Status validate(const SquashStretchSettings& s) {
   const auto bad = [](const char* field, const char* rule, Real v) {
@@ -17,8 +21,19 @@ Status validate(const SquashStretchSettings& s) {
   if (!(s.squash_threshold >= 0) || !std::isfinite(s.squash_threshold))
     return bad("squash_threshold", "must be ≥ 0 m/s", s.squash_threshold);
   if (!(s.restitution >= 0 && s.restitution <= 1)) return bad("restitution", "must be in [0, 1]", s.restitution);
+  if (!(s.exaggeration > 0 && s.exaggeration <= 4)) return bad("exaggeration", "must be in (0, 4]", s.exaggeration);
+  if (!(exaggerated_min_squash(s) >= std::min(s.min_squash, kMinExaggeratedSquash)))
+    return bad("exaggeration", "times (1 − min_squash) must be at most 0.9 (the squash would flatten the body)", s.exaggeration);
+  if (!(s.timing > 0 && s.timing <= 10)) return bad("timing", "must be in (0, 10]", s.timing);
+  if (!(s.anticipation >= 0 && s.anticipation <= 2)) return bad("anticipation", "must be in [0, 2] s", s.anticipation);
+  if (!(s.anticipation_share >= 0 && s.anticipation_share <= 1))
+    return bad("anticipation_share", "must be in [0, 1]", s.anticipation_share);
+  if (!(s.follow_through >= 0 && s.follow_through <= 1)) return bad("follow_through", "must be in [0, 1]", s.follow_through);
   return Ok{};
 }
+
+Real exaggerated_max_stretch(const SquashStretchSettings& s) { return 1 + s.exaggeration * (s.max_stretch - 1); }
+Real exaggerated_min_squash(const SquashStretchSettings& s) { return 1 - s.exaggeration * (1 - s.min_squash); }
 
 Result<SquashStretchSettings> squash_stretch_preset(const std::string& name) {
   SquashStretchSettings s;

@@ -10,7 +10,7 @@ namespace toonfem {
 
 Real stretch_factor(const SquashStretchSettings& p, Real speed) {
   const Real va = std::max<Real>(speed - p.stretch_threshold, 0);                          // (17)
-  return (va * p.max_stretch * p.stretch_rate + 1) / (va * p.stretch_rate + 1);              // (18)
+  return (va * exaggerated_max_stretch(p) * p.stretch_rate + 1) / (va * p.stretch_rate + 1);  // (18), sm exaggerated
 }
 
 Mat3 stretch_matrix(const Vec3& d, Real s) {
@@ -33,7 +33,10 @@ void update_stretch(const SquashStretchSettings& p, Real h, Body& body, StretchS
     body.control_strain.clear();  // exactly plain FEM at rest
     return;
   }
-  const Mat3 S = stretch_matrix(st.smoothed_velocity / speed, st.stretch);
+  set_control_stretch(body, stretch_matrix(st.smoothed_velocity / speed, st.stretch));
+}
+
+void set_control_stretch(Body& body, const Mat3& S) {
   const Index ne = body.rest().num_tets();
   body.control_strain.resize(ne);
   for (Index e = 0; e < ne; ++e) body.control_strain[e] = control_strain_from_world_stretch(S, body.solver().element_rotation(e));

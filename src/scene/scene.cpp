@@ -185,6 +185,12 @@ Result<SquashStretchSettings> parse_squash_stretch(ObjectReader r, SquashTiming&
   TRY(r.number("restitution", s.restitution));
   TRY(r.boolean("hold_spin", s.hold_spin));
   TRY(r.strings("squash_with", s.squash_with));
+  // The animation principles beyond the paper (docs/model.md), validated below.
+  TRY(r.number("exaggeration", s.exaggeration));
+  TRY(r.number("timing", s.timing));
+  TRY(r.number("anticipation", s.anticipation));
+  TRY(r.number("anticipation_share", s.anticipation_share));
+  TRY(r.number("follow_through", s.follow_through));
   // The squash's phase durations (DESIGN §4), s.
   TRY(r.number("compress_time", timing.compress));
   TRY(r.number("hold_time", timing.hold));
@@ -193,6 +199,34 @@ Result<SquashStretchSettings> parse_squash_stretch(ObjectReader r, SquashTiming&
   if (auto v = validate(s); !v) return r.err(v.error().field, v.error().reason);
   if (auto v = validate(timing); !v) return r.err(v.error().field, v.error().reason);
   return s;
+}
+
+/// A body's goals: [{"time": s, "mesh": file} or {"time": s, "scale": [sx, sy, sz]}, ...], times
+/// strictly increasing (the meshes' node counts are checked when the world is built).
+Status parse_goals(ObjectReader& r, const std::string& base_dir, BodySpec& b) {
+  const json& list = r.raw("goals");
+  if (!list.is_array() || list.empty()) return r.err("goals", "must be a non-empty array of {time, mesh or scale}");
+  for (std::size_t k = 0; k < list.size(); ++k) {
+    ObjectReader g(list[k], r.path("goals[" + std::to_string(k) + "]"));
+    TRY(g.check_object());
+    GoalSpec goal;
+    TRY(g.require("time"));
+    TRY(g.number("time", goal.time, 0, kMaxSceneNumber));
+    if (!b.goals.empty() && !(goal.time > b.goals.back().time))
+      return g.err("time", "must be later than the previous goal's (" + figure(b.goals.back().time) + " s)");
+    if (g.has("mesh") == g.has("scale")) return g.err("", "needs exactly one of 'mesh' and 'scale'");
+    if (g.has("mesh")) {
+      TRY(g.string("mesh", goal.mesh));
+      goal.mesh = (std::filesystem::path(base_dir) / goal.mesh).lexically_normal().string();
+    } else {
+      goal.scale = Vec3::Ones();
+      TRY(g.vec3("scale", *goal.scale));
+      if (!(goal.scale->minCoeff() >= 0.2 && goal.scale->maxCoeff() <= 5)) return g.err("scale", "each factor must be in [0.2, 5]");
+    }
+    TRY(g.finish());
+    b.goals.push_back(std::move(goal));
+  }
+  return Ok{};
 }
 
 Result<PrimitiveSpec> parse_primitive(ObjectReader r) {
@@ -294,6 +328,9 @@ Result<BodySpec> parse_body(ObjectReader r, const std::string& base_dir) {
     if ((fb.max - fb.min).minCoeff() < 0) return box.err("max", "must be ≥ min in every direction");
     b.fixed = fb;
   }
+  if (r.has("goals")) TRY(parse_goals(r, base_dir, b));
+  if (r.has("goal_strength") && b.goals.empty()) return r.err("goal_strength", "needs goals");
+  TRY(r.number("goal_strength", b.goal_strength, 0, 1));
   TRY(r.boolean("squashable", b.squashable));
   if (r.has("squash_stretch")) {
     auto s = parse_squash_stretch(ObjectReader(r.raw("squash_stretch"), r.path("squash_stretch")), b.squash_timing);
@@ -695,6 +732,32 @@ Result<TetMesh> body_mesh(const BodySpec& spec, const Tetrahedralizer& tetrahedr
   return mesh;
 }
 
+/// The body's keyed poses: affine ones from the rest model, mesh ones read (a tet mesh with the
+/// body's node count, scaled like the body). Errors name the goal's field.
+Result<GoalShapes> goal_shapes(const BodySpec& spec, const RestModel& rest) {
+  GoalShapes goals;
+  goals.strength = spec.goal_strength;
+  for (std::size_t k = 0; k < spec.goals.size(); ++k) {
+    const GoalSpec& g = spec.goals[k];
+    const std::string field = "goals[" + std::to_string(k) + "]";
+    if (g.scale) {
+      goals.poses.push_back(scaled_pose(rest, g.time, *g.scale));
+      continue;
+    }
+    auto mesh = io::read_tet_mesh(g.mesh);
+    if (!mesh) return mesh.take_error().at_field(field + ".mesh");
+    if (mesh->num_nodes() != rest.num_nodes())
+      return Error{"has " + std::to_string(mesh->num_nodes()) + " nodes, the body has " + std::to_string(rest.num_nodes()), g.mesh,
+                   0, field + ".mesh"};
+    if (auto s = within_coordinate_bound(mesh->nodes, g.mesh); !s) return s.take_error().at_field(field + ".mesh");
+    GoalPose pose;
+    pose.time = g.time;
+    pose.targets = spec.scale * Eigen::Map<const VecX>(mesh->nodes.data(), mesh->nodes.size());
+    goals.poses.push_back(std::move(pose));
+  }
+  return goals;
+}
+
 Result<std::unique_ptr<World>> build_world(const Scene& scene, const Tetrahedralizer& tetrahedralize,
                                            std::unique_ptr<Executor> executor) {
   if (auto s = validate(scene.world); !s) return s.take_error();
@@ -745,6 +808,8 @@ Result<std::unique_ptr<World>> build_world(const Scene& scene, const Tetrahedral
     body.set_rigid_velocity(spec.velocity, spec.angular_velocity);
     body.squash_stretch = spec.squash_stretch;
     body.squash_timing = spec.squash_timing;
+    if (auto goals = goal_shapes(spec, *rest); !goals) return goals.take_error().at_field(where);
+    else body.goals = std::move(*goals);
     if (spec.fixed) {
       Index count = 0;
       for (Index n = 0; n < body.num_nodes(); ++n) {
@@ -793,6 +858,7 @@ void transfer_state(const World& from, World& to) {
       b.squash_timing = a.squash_timing;
       b.squash_state = a.squash_state;
       b.stretch_state = a.stretch_state;
+      b.follow_through_state = a.follow_through_state;
       // Warm starts for the rotations: the body's shape-matching rotation.
       const Vec3 c = b.center_of_mass();
       Mat3 Apq = Mat3::Zero();

@@ -4,6 +4,7 @@
 
 #include "solve/global_rotation_system.hpp"
 #include "world/energy_monitor.hpp"
+#include "toonfem/control/body_control.hpp"
 #include "toonfem/control/deformation_control.hpp"
 #include "world/phase_timer.hpp"
 
@@ -109,15 +110,7 @@ StepStatus World::step() {
       Scratch& s = scratch_[b];
       s.f_control.setZero(body.x.size());
       s.f_momentum.setZero(body.x.size());
-      if (!body.squash_stretch) return;
-      // Last step's new contacts of this body are the squash's trigger (an impact begins a
-      // contact; one that persists — resting, jostling in a pile — does not squash again, but
-      // keeps its energy guard); squash overrides stretch.
-      const SquashInput in{h, g, squash_contacts(*this, b)};
-      if (update_squash(*body.squash_stretch, body.squash_timing, in, body, body.squash_state, s.f_momentum))
-        body.stretch_state.initialised = false;  // the stretch starts afresh from the outgoing velocity
-      else
-        update_stretch(*body.squash_stretch, h, body, body.stretch_state);
+      update_body_control(*this, b, s.f_momentum);  // squash, anticipation, stretch, follow-through, goals
     });
   }
   {  // 3a. factorisations: each solver gets the factor for this (h, fixed set), built by the

@@ -101,3 +101,23 @@ def test_scenes_load_and_build(source_dir):
         world.body("nobody")
     with pytest.raises(ValueError, match="duration"):
         toonfem.parse_scene('{"name": "x", "duration": -1}')
+
+
+def test_animation_principles_settings_are_bound_and_anticipate():
+    world, ball = ball_world()
+    s = toonfem.SquashStretchSettings()
+    assert s.exaggeration == 1.0 and s.timing == 1.0 and s.anticipation == 0.0 and s.follow_through == 0.0
+    s.squash_with = ["ground"]
+    s.anticipation = 0.2
+    s.anticipation_share = 0.8
+    ball.squash_stretch = s
+    ball.velocities = np.tile([0, -6.0, 0], (ball.num_nodes, 1))
+    phases = set()
+    for _ in range(30):
+        world.step()
+        phases.add(ball.squash_phase)
+    assert "anticipate" in phases and "compress" in phases
+    bad = toonfem.SquashStretchSettings()
+    bad.exaggeration = 3.0  # 1 − 3 × (1 − 0.6) < 0.1: would flatten the squash
+    with pytest.raises(ValueError, match="exaggeration"):
+        ball.squash_stretch = bad

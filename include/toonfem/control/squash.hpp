@@ -34,7 +34,8 @@ class Body;
 class World;
 struct ContactEvent;
 
-enum class SquashPhase { free, compress, hold, release };
+/// anticipate: free, but squashing ahead of a predicted impact (control/anticipation.hpp).
+enum class SquashPhase { free, anticipate, compress, hold, release };
 const char* to_string(SquashPhase phase);
 
 /// Phase durations, s: 3 + 1 + 6 frames at 60 Hz. Scenes set them as squash_stretch's
@@ -46,6 +47,12 @@ struct SquashTiming {
 };
 
 Status validate(const SquashTiming& timing);
+
+/// The durations times the settings' timing factor (squash_stretch.timing).
+SquashTiming scaled(const SquashTiming& timing, Real factor);
+
+/// u² (3 − 2u) on u clamped to [0, 1]: the phases' ease.
+Real smoothstep(Real u);
 
 /// q = (vn' qm qc + 1) / (vn' qc + 1), vn' = vn − αq (≥ 0): 1 at the threshold, → qm with speed.
 Real squash_factor(const SquashStretchSettings& settings, Real approach_speed);
@@ -74,6 +81,7 @@ struct SquashState {
   Real time_in_phase = 0;          ///< s
   Real target = 1;                 ///< q of this squash
   Real current = 1;                ///< the squash applied this step (1 = none)
+  Real start = 1;                  ///< the factor the compression starts from (an anticipation's, else 1)
   Vec3 normal = Vec3::UnitY();     ///< squash axis, unit (one-sided: pointing away from the contacts)
   Real impact_speed = 0;           ///< normal approach speed of the centre of mass, m/s
   Vec3 spin = Vec3::Zero();        ///< angular velocity held during the squash, rad/s

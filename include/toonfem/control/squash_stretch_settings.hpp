@@ -21,7 +21,17 @@ struct SquashStretchSettings {
   Real restitution = 0.8;         ///< e, in [0, 1]: cartoon restitution of a squash's release
   bool hold_spin = true;          ///< hold the angular velocity during a squash
   std::vector<std::string> squash_with;  ///< obstacles and bodies whose contacts squash this body
+  // Beyond the paper (docs/model.md "Animation principles"); the defaults leave the model as above.
+  Real exaggeration = 1;          ///< x, in (0, 4]: scales sm − 1, 1 − qm, the anticipation and follow-through
+  Real timing = 1;                ///< in (0, 10]: scales the squash's compress/hold/release times and the anticipation lead
+  Real anticipation = 0;          ///< lead time, s, in [0, 2] (0 = off): squash before a predicted impact
+  Real anticipation_share = 0.5;  ///< in [0, 1]: share of the predicted impact's squash reached at contact
+  Real follow_through = 0;        ///< in [0, 1] (0 = off): far parts lag the body's acceleration
 };
+
+/// sm and qm with the exaggeration applied: 1 + x (sm − 1) and 1 − x (1 − qm).
+Real exaggerated_max_stretch(const SquashStretchSettings& s);
+Real exaggerated_min_squash(const SquashStretchSettings& s);
 
 Status validate(const SquashStretchSettings& s);
 

@@ -16,6 +16,10 @@ Real stretch_factor(const SquashStretchSettings& settings, Real speed);
 /// s along d, 1/√s across it, det S = 1.
 Mat3 stretch_matrix(const Vec3& direction, Real s);
 
+/// Sets the body's control strain to the world-space stretch S in every element's frame:
+/// ξc,e = sym(Reᵀ S Re) − I with the solver's element rotations (Rg under GRS).
+void set_control_stretch(Body& body, const Mat3& S);
+
 /// Per-body state of the stretch controller.
 struct StretchState {
   Vec3 smoothed_velocity = Vec3::Zero();  ///< centre-of-mass velocity, low-passed, m/s

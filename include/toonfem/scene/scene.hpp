@@ -31,6 +31,13 @@ struct FixedBox {
   Vec3 min = Vec3::Zero(), max = Vec3::Zero();  ///< world coordinates after placement, m
 };
 
+/// A keyed pose of a body's goals: a tet mesh file with the body's node count, or an affine scale.
+struct GoalSpec {
+  Real time = 0;                 ///< s
+  std::string mesh;              ///< resolved against the scene's folder
+  std::optional<Vec3> scale;     ///< diag(scale) about the rest centre of mass
+};
+
 struct BodySpec {
   std::string name;
   std::string mesh;                      ///< tet mesh or surface file, resolved against the scene's folder
@@ -48,6 +55,8 @@ struct BodySpec {
   std::optional<SquashStretchSettings> squash_stretch;
   SquashTiming squash_timing;            ///< squash_stretch's compress_time, hold_time, release_time (s)
   bool squashable = false;  ///< every other squash-and-stretch body squashes on it
+  std::vector<GoalSpec> goals;           ///< keyed poses (control/goal_shapes.hpp); empty: none
+  Real goal_strength = 1;                ///< in [0, 1]
 };
 
 struct ObstacleSpec {

@@ -10,6 +10,8 @@
 #include <optional>
 
 #include "toonfem/control/drag.hpp"
+#include "toonfem/control/follow_through.hpp"
+#include "toonfem/control/goal_shapes.hpp"
 #include "toonfem/control/squash.hpp"
 #include "toonfem/control/squash_stretch_settings.hpp"
 #include "toonfem/control/stretch.hpp"
@@ -46,7 +48,7 @@ class Body {
   /// rest frame, or one for all; empty = none, and the step is exactly plain FEM.
   std::vector<Vec6> control_strain;
   /// Squash-and-stretch settings; when set, the world's controller writes control_strain every
-  /// step (velocity-driven stretch; the squash on impact is still to come).
+  /// step (squash on impact, anticipation, stretch, follow-through: control/body_control.hpp).
   std::optional<SquashStretchSettings> squash_stretch;
   /// Render surface embedded in the tets (layer 3); null: the tet mesh's boundary is drawn.
   std::shared_ptr<const SurfaceEmbedding> render_surface;
@@ -56,6 +58,10 @@ class Body {
   StretchState stretch_state;
   SquashTiming squash_timing;
   SquashState squash_state;
+  FollowThroughState follow_through_state;
+  /// Keyed poses the control strain pulls the body towards (control/goal_shapes.hpp); while set,
+  /// the world writes control_strain every step.
+  GoalShapes goals;
 
   Index num_nodes() const { return rest_->num_nodes(); }
   /// The surface that is drawn and exported: the render surface if there is one, else the tet
