@@ -23,6 +23,12 @@ still pile 75 pile
 still paddle 24 paddle
 still press 40 press
 for p in subtle classic rubbery jelly; do timelapse "preset_$p" 12 "preset_$p"; done
+# The animation principles (docs/model.md), each the same throw with and without it.
+timelapse exaggeration 12 exaggeration
+still anticipation 18 anticipation   # the frame before the contact
+still follow_through 50 follow_through  # just after the paddles stop
+timelapse goals 12 goals
+timelapse principles 14 principles
 # The rubbery preset dropped from 2.2 m with 1.8 m/s across: every bounce lower than the one before.
 python3 - "$out/rubbery_bounces.json" <<'PY'
 import json, sys

@@ -29,6 +29,8 @@ Status validate(const SquashStretchSettings& s) {
   if (!(s.anticipation_share >= 0 && s.anticipation_share <= 1))
     return bad("anticipation_share", "must be in [0, 1]", s.anticipation_share);
   if (!(s.follow_through >= 0 && s.follow_through <= 1)) return bad("follow_through", "must be in [0, 1]", s.follow_through);
+  if (!(s.follow_through * s.exaggeration <= 1))  // beyond it, a supported body's own swing feeds back through its support
+    return bad("exaggeration", "times follow_through must be at most 1", s.exaggeration);
   return Ok{};
 }
 

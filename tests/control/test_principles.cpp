@@ -140,6 +140,9 @@ TEST(Exaggeration, ScalesTheFactorsDeviationsExactlyAndBadValuesNameTheKey) {
   EXPECT_EQ(validate(p).error().field, "follow_through");
   p.follow_through = 0.5;
   EXPECT_TRUE(validate(p));
+  p.exaggeration = 2.2;  // × follow_through 0.5 > 1 (and 1 − 2.2 × 0.4 = 0.12 ≥ 0.1)
+  EXPECT_EQ(validate(p).error().field, "exaggeration");
+  p.exaggeration = 1;
   p.min_squash = 0.05;  // valid before the exaggeration existed: stays valid at 1
   p.exaggeration = 1;
   EXPECT_TRUE(validate(p));
@@ -318,6 +321,7 @@ TEST(GoalShapes, InterpolatesBetweenKeysAndHoldsOutsideThem) {
   EXPECT_NEAR(extent(9).y(), 3 * r.y(), 1e-9);
   goals.strength = 0.5;
   const std::vector<Vec6> xi = goal_strain(goals, *rest, 2);
+  ASSERT_EQ(xi.size(), std::size_t(rest->num_tets()));
   EXPECT_NEAR(xi[0][1], 0.5 * 2, 1e-9);  // half of the pose's strain 3 − 1 along y
 }
 
@@ -477,6 +481,7 @@ TEST(PrincipleKeys, MeshGoalsNeedTheBodysNodeCountAndPullTowardsTheirNodes) {
   const GoalShapes& goals = (*world)->body(0).goals;
   EXPECT_NEAR(goals.poses[1].targets[4], 1.4 * mesh->nodes(1, 1), 1e-12);
   const std::vector<Vec6> xi = goal_strain(goals, (*world)->body(0).rest(), 1);
+  ASSERT_EQ(xi.size(), std::size_t((*world)->body(0).rest().num_tets()));
   EXPECT_NEAR(xi[0][1], 0.8 * 0.4, 1e-9);  // strength × the pose's 40 % along y
   auto wrong = with_mesh("other.node");
   ASSERT_TRUE(wrong.ok());
