@@ -11,10 +11,9 @@
 
 namespace toonfem {
 
-void update_body_control(World& world, Index b, VecX& f_momentum) {
+void update_body_control(World& world, Index b, Real h, VecX& f_momentum) {
   Body& body = world.body(b);
   if (!body.squash_stretch && body.goals.empty()) return;  // the user's control strain stays
-  const Real h = world.settings().time_step;
   if (body.squash_stretch) {
     const SquashStretchSettings& p = *body.squash_stretch;
     // Last step's new contacts of this body are the squash's trigger (an impact begins a

@@ -534,7 +534,7 @@ Status parse_style(ObjectReader r, RenderStyle& style) {
     Index count = lines.count;
     Vec3 color(lines.color[0], lines.color[1], lines.color[2]);
     TRY(o.number("min_speed", lines.min_speed));
-    TRY(o.integer("count", count, 1, 64));
+    TRY(o.integer("count", count, -(1 << 20), 1 << 20));  // the range: validate(), with the value
     TRY(o.number("length", lines.length));
     TRY(o.number("width", lines.width));
     TRY(o.vec3("color", color));

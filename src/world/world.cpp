@@ -322,7 +322,7 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
       Scratch& s = scratch_[b];
       s.f_control.setZero(body.x.size());
       s.f_momentum.setZero(body.x.size());
-      update_body_control(*this, b, s.f_momentum);  // squash, anticipation, stretch, follow-through, goals
+      update_body_control(*this, b, h, s.f_momentum);  // squash, anticipation, stretch, follow-through, goals
     });
   }
   {  // 3a. factorisations: each solver gets the factor for this (h, fixed set), built by the

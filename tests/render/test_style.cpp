@@ -207,7 +207,7 @@ TEST(StyleKeys, GoodValuesParseAndBadOnesNameTheirKey) {
       {R"({"blur": true})", "output.style.blur: unknown key"},
       {R"({"speed_lines": 1})", "output.style.speed_lines: must be true, false or an object"},
       {R"({"speed_lines": {"count": 0}})", "output.style.speed_lines.count: must be in [1, 64] lines (got 0)"},
-      {R"({"speed_lines": {"count": -3}})", "output.style.speed_lines.count: must be a whole number between 1 and 64"},
+      {R"({"speed_lines": {"count": -3}})", "output.style.speed_lines.count: must be in [1, 64] lines (got -3)"},
       {R"({"speed_lines": {"count": 2.5}})", "output.style.speed_lines.count: must be a whole number"},
       {R"({"speed_lines": {"length": 0}})", "output.style.speed_lines.length: must be in (0, 10]"},
       {R"({"speed_lines": {"width": -2}})", "output.style.speed_lines.width: must be in (0, 100]"},

@@ -10,8 +10,9 @@ namespace toonfem {
 
 class World;
 
-/// Sets body b's control strain for the coming step and adds the squash's momentum control forces
+/// Sets body b's control strain for the coming step of h (a sub-step's, in a sub-stepped island)
+/// and adds the squash's momentum control forces
 /// to f_momentum (3N).
-void update_body_control(World& world, Index b, VecX& f_momentum);
+void update_body_control(World& world, Index b, Real h, VecX& f_momentum);
 
 }  // namespace toonfem
