@@ -248,10 +248,10 @@ int run_command(const RunArgs& a) {
   const RunSummary& s = *summary;
   if (!a.quiet) {
     std::printf("%s: %s, %ld steps of %.4g s in %.2f s wall (%.3f ms/step: rotations %.3f, forces %.3f, solve %.3f, "
-                "collision %.3f, factor %.3f)\n",
+                "collision %.3f, factor %.3f; the run's checks %.3f)\n",
                 scene->name.c_str(), s.status.c_str(), s.steps, s.time_step, s.wall_time_s, s.mean_profile.total_ms,
                 s.mean_profile.rotations_ms, s.mean_profile.forces_ms, s.mean_profile.solve_ms, s.mean_profile.collision_ms,
-                s.mean_profile.factor_ms);
+                s.mean_profile.factor_ms, s.diagnostics_ms);
     for (const std::string& w : s.warnings) std::printf("  warning: %s\n", w.c_str());
     for (const BodyRunStats& b : s.bodies)
       std::printf("  %-12s %5d nodes %6d tets  final box [%.3f %.3f %.3f]..[%.3f %.3f %.3f]  min volume ratio %.3f\n",

@@ -31,6 +31,7 @@ std::string stats_json(const RunSummary& s) {
   j["frames"] = s.frames;
   j["time_step"] = s.time_step;
   j["wall_time_s"] = s.wall_time_s;
+  j["diagnostics_ms"] = s.diagnostics_ms;
   j["profile_ms"] = {{"external", p.external_ms},   {"control", p.control_ms}, {"factor", p.factor_ms},
                      {"rotations", p.rotations_ms}, {"forces", p.forces_ms},   {"solve", p.solve_ms},
                      {"collision", p.collision_ms}, {"integrate", p.integrate_ms}, {"total", p.total_ms}};
@@ -86,6 +87,8 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   const long total_steps = std::max<long>(1, std::lround(scene.duration / scene.world.time_step));
   const Index nb = world.num_bodies();
   summary.bodies.resize(nb);
+  // Refits the sphere trees to the placed bodies too, before the first penetration below.
+  const std::vector<World::Overlap> overlaps = world.overlaps(1e-3);
   std::vector<std::ostringstream> traces(nb);
   for (Index b = 0; b < nb; ++b) {
     traces[b].precision(17);  // round trip: the trace is the run's exact record
@@ -99,7 +102,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   }
   // Bodies the scene starts inside each other or inside obstacles: named, and pushed apart at a
   // bounded speed by the contact solver (body_contact.max_separation_speed).
-  for (const World::Overlap& o : world.overlaps(1e-3)) {
+  for (const World::Overlap& o : overlaps) {
     std::ostringstream w;
     w.precision(3);
     w << "body '" << world.body(o.body).name() << "' starts " << o.depth << " m inside "
@@ -161,6 +164,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
 
   const auto start = std::chrono::steady_clock::now();
   StepProfile sum;
+  double diagnostics_s = 0;
   for (long step = 0; step < total_steps; ++step) {
     if (io::interrupted()) return io::interrupted_error();
     const Real t_before = world.time();
@@ -183,17 +187,19 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     summary.factorizations += world.last_profile().factorizations;
     if (world.last_profile().substeps > 1) ++summary.substepped_steps;
     summary.max_substeps = std::max(summary.max_substeps, world.last_profile().substeps);
+    const auto diagnostics_start = std::chrono::steady_clock::now();
     for (Index b = 0; b < nb; ++b) {
       const Body& body = world.body(b);
       BodyRunStats& st = summary.bodies[b];
       st.worst_volume_ratio = std::min(st.worst_volume_ratio, body.min_volume_ratio());
-      st.worst_penetration = std::max(st.worst_penetration, world.penetration(b));
+      st.worst_penetration = std::max(st.worst_penetration, world.penetration_in_contact(b));
       const Vec3 c = body.center_of_mass(), v = body.com_velocity(), ext = body.bounds().sizes();
       traces[b] << world.time() << ',' << c.x() << ',' << c.y() << ',' << c.z() << ',' << v.x() << ',' << v.y() << ','
                 << v.z() << ',' << ext.x() << ',' << ext.y() << ',' << ext.z() << ',' << body.kinetic_energy() << ','
                 << body.elastic_energy() << ',' << (body.squash_state.phase == SquashPhase::free ? body.stretch_state.stretch : 1.0)
                 << ',' << body.squash_state.current << ',' << to_string(body.squash_state.phase) << '\n';
     }
+    diagnostics_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - diagnostics_start).count();
     if (opt.progress && (step % 30 == 0 || step + 1 == total_steps)) opt.progress(step + 1, total_steps);
     if (status.failed()) {
       summary.status = "failed";
@@ -204,6 +210,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   }
   summary.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   summary.mean_profile = sum.scaled(1.0 / std::max<long>(1, summary.steps));
+  summary.diagnostics_ms = 1e3 * diagnostics_s / std::max<long>(1, summary.steps);
   summary.mean_iterations = double(sum.iterations) / std::max<long>(1, summary.steps);
   if (summary.not_converged_steps > 0)
     summary.warnings.push_back(std::to_string(summary.not_converged_steps) + " of " + std::to_string(summary.steps) +

@@ -478,6 +478,22 @@ Real World::penetration(Index i) const {
   return depth;
 }
 
+Real World::penetration_in_contact(Index i) const {
+  Real depth = 0;
+  for (const ContactEvent& ev : contacts()) {
+    if (ev.body != i || ev.stage == ContactStage::end) continue;
+    if (ev.other_body >= 0) {
+      // The deepest contact's gap, measured by the contact solver at the step's start (the last
+      // step's end); geometric queries per surface node were 15% of a pile run's wall time.
+      depth = std::max(depth, ev.max_penetration);
+      continue;
+    }
+    for (const Obstacle& o : obstacles_)
+      if (o.name == ev.obstacle) depth = std::max(depth, obstacle_penetration(o, time_, bodies_[i]->x));
+  }
+  return depth;
+}
+
 Real World::body_penetration(Index i, Index j, bool all_nodes) const {
   const SphereTree& tree = contact_.tree(i);
   const SphereTree& other = contact_.tree(j);

@@ -53,6 +53,7 @@ struct RunSummary {
   Real time_step = 0;
   double wall_time_s = 0;
   StepProfile mean_profile;            ///< per step
+  double diagnostics_ms = 0;           ///< per step: the run's own checks and trace rows (outside the step)
   double mean_iterations = 0;          ///< PCG iterations (split: passes) per step, summed over bodies
   long not_converged_steps = 0;        ///< steps with a solve that missed its tolerance and was kept
   long direct_solves = 0;              ///< solves PCG missed, redone by the direct fallback

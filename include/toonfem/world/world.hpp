@@ -149,6 +149,11 @@ class World {
   /// Deepest penetration of body i's surface into any obstacle or other body at the positions of
   /// the last step's end (or when added), m.
   Real penetration(Index i) const;
+  /// Body i's penetration from its last step's contact events: into the obstacles it touched at
+  /// the step's end, and the deepest body–body contact's gap the contact solver measured at the
+  /// step's start (the step before's end). A fraction of penetration()'s cost in a pile: a run's
+  /// per-step diagnostics use it; the end of a run checks every pair with penetration().
+  Real penetration_in_contact(Index i) const;
   /// A body overlapping an obstacle or another body (other_body ≥ 0) by `depth` m at the current
   /// positions (positions before any step: the scene starts them overlapping).
   struct Overlap {
