@@ -16,6 +16,21 @@
 #include <set>
 
 namespace toonfem {
+namespace {
+
+/// The sphere around a body's current bounding box (its sphere tree is refit at the end of a step,
+/// not when the body is placed).
+Sphere bounding_sphere(const Body& body) {
+  const auto box = body.bounds();
+  return {box.center(), 0.5 * box.sizes().norm()};
+}
+
+/// The radius of the sphere of a body's rest volume, m: its size for contact decisions.
+Real volume_radius(const Body& body) {
+  return std::cbrt(3 * body.rest().total_mass / (4 * std::numbers::pi * body.rest().material.density));
+}
+
+}  // namespace
 
 const char* to_string(StepCode code) {
   switch (code) {
@@ -203,10 +218,8 @@ std::vector<int> World::plan_substeps() const {
       roots[b] = {Vec3::Zero(), -1e30};  // never meets another body
       continue;
     }
-    // At the body's current positions (its tree is refit at the end of a step, not when placed).
-    const auto box = body.bounds();
-    roots[b] = {box.center(), 0.5 * box.sizes().norm()};
-    size[b] = std::min(roots[b].radius, std::cbrt(3 * body.rest().total_mass / (4 * std::numbers::pi * body.rest().material.density)));
+    roots[b] = bounding_sphere(body);
+    size[b] = std::min(roots[b].radius, volume_radius(body));
     com_velocity[b] = body.com_velocity();
     Real vmax = 0;
     for (Index i : tree.vertices()) {
@@ -258,8 +271,7 @@ void World::separate_deep_overlaps() {
   std::vector<Sphere> spheres(nb);
   std::vector<Vec3> com(nb);
   for (Index b = 0; b < nb; ++b) {
-    const auto box = bodies_[b]->bounds();
-    spheres[b] = contact_.tree(b).empty() ? Sphere{Vec3::Zero(), -1e30} : Sphere{box.center(), 0.5 * box.sizes().norm()};
+    spheres[b] = contact_.tree(b).empty() ? Sphere{Vec3::Zero(), -1e30} : bounding_sphere(*bodies_[b]);
     com[b] = bodies_[b]->center_of_mass();
   }
   // A pair becomes deep when a's centre of mass is inside b's closed surface by more than a quarter
@@ -269,9 +281,7 @@ void World::separate_deep_overlaps() {
   const auto inside = [&](Index a, Index b, Real depth) {
     const SphereTree& tree = contact_.tree(b);
     if (tree.empty() || !tree.closed() || (com[a] - spheres[b].center).norm() > spheres[b].radius) return false;
-    const Body& B = *bodies_[b];
-    const Real size = std::cbrt(3 * B.rest().total_mass / (4 * std::numbers::pi * B.rest().material.density));
-    return tree.signed_distance(B.x, com[a], 2 * spheres[b].radius) < -depth * size;
+    return tree.signed_distance(bodies_[b]->x, com[a], 2 * spheres[b].radius) < -depth * volume_radius(*bodies_[b]);
   };
   // Coincident centres: a direction across gravity (sideways, not into the ground), fixed.
   const Vec3 g = settings_.gravity;
@@ -498,13 +508,7 @@ Real World::body_penetration(Index i, Index j, bool all_nodes) const {
   const SphereTree& tree = contact_.tree(i);
   const SphereTree& other = contact_.tree(j);
   if (tree.empty() || other.empty() || !other.closed()) return 0;
-  // Bounding spheres at the current positions (the trees are refit at the end of a step, not when
-  // a body is placed).
-  const auto sphere = [&](Index b) {
-    const auto box = bodies_[b]->bounds();
-    return Sphere{box.center(), 0.5 * box.sizes().norm()};
-  };
-  const Sphere ri = sphere(i), rj = sphere(j);
+  const Sphere ri = bounding_sphere(*bodies_[i]), rj = bounding_sphere(*bodies_[j]);
   if ((ri.center - rj.center).norm() > ri.radius + rj.radius) return 0;
   const VecX& x = bodies_[i]->x;
   Real depth = 0;
