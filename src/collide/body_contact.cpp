@@ -51,58 +51,88 @@ std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& root
 
 namespace {
 
-/// Nodes of A's leaf la against the triangles of B's leaf lb (see the header for the test).
-void test_leaf_pair(Index a, const ContactBody& A, Index la, Index b, const ContactBody& B, Index lb, Real margin, Real h,
-                    const BodyContactSettings& settings, std::vector<BodyContact>& out) {
+/// Whether contact u is a better choice than v for the same node: the earliest crossing from in
+/// front, else the shallowest behind.
+bool better_contact(const BodyContact& u, const BodyContact& v) {
+  const bool uf = u.gap >= 0, vf = v.gap >= 0;
+  if (uf != vf) return uf;
+  if (uf) return u.toi < v.toi || (u.toi == v.toi && u.gap < v.gap);
+  return u.gap > v.gap;
+}
+
+/// Body a's surface nodes against body b's surface triangles (see the header for the test). The
+/// leaves of b within reach of a's root sphere are found once; each node of a inside b's root
+/// sphere tests the triangles of those leaves it can reach and keeps its best contact, so every
+/// (node, triangle) pair is tested once and no list needs sorting.
+void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBody& B, Real margin, Real h,
+                        const BodyContactSettings& settings, std::vector<BodyContact>& out) {
   const VecX& xa = *A.x;
   const VecX& va = *A.v;
   const VecX& xb = *B.x;
-  const Sphere& sb = B.tree->sphere(lb);
-  const Real reach = sb.radius + margin;
-  const Real depth_limit = std::max(sb.radius, 4 * settings.skin);  // how far behind a face still counts as touching it
-  // The vertices of a's leaf that can reach b's leaf at all.
-  thread_local std::vector<Index> candidates;
-  candidates.clear();
-  for (Index i : A.tree->leaf_vertices(la))
-    if ((Vec3(node(xa, i)) - sb.center).squaredNorm() <= reach * reach) candidates.push_back(i);
-  if (candidates.empty()) return;
-  const Index* tris = B.tree->leaf_triangles(lb);
-  const Index n_tris = B.tree->nodes()[lb].count;
-  for (Index k = 0; k < n_tris; ++k) {
-    const Tri& tri = B.tree->triangles()[tris[k]];
-    const Vec3& n = B.triangle_normal[tris[k]];
-    if (n.isZero(0)) continue;
-    const Vec3 P0 = node(xb, tri[0]);
-    const Vec3& v_tri = B.triangle_velocity[tris[k]];
-    for (const Index i : candidates) {
-      const Vec3 p0 = node(xa, i);
-      const Real s0 = n.dot(p0 - P0);
-      if (s0 < -depth_limit) continue;  // far behind: another part of b
-      const Vec3 d = h * (Vec3(node(va, i)) - v_tri);
-      const Real nd = n.dot(d);
-      if (s0 + nd >= settings.skin && s0 >= settings.skin) continue;  // ends in front, and starts in front
-      Real toi = 0;
-      Vec3 q = p0 - s0 * n;  // behind (or touching): its projection onto the face
-      if (s0 > 0 && nd < 0) {
-        toi = std::min<Real>(1, s0 / -nd);
-        q = p0 + toi * d - (s0 + toi * nd) * n;
+  const SphereTree& tree = *B.tree;
+  const Sphere& root = tree.root();
+  const Real reach = root.radius + margin;
+  const auto& triangles = tree.triangles();
+  const auto& tree_nodes = tree.nodes();
+  thread_local std::vector<Index> leaves;
+  leaves.clear();
+  tree.for_each_leaf_near(A.tree->root().center, A.tree->root().radius + margin, [&](Index lb) { leaves.push_back(lb); });
+  if (leaves.empty()) return;
+  for (const Index i : A.tree->vertices()) {
+    const Vec3 p0 = node(xa, i);
+    if ((p0 - root.center).squaredNorm() > reach * reach) continue;
+    const Vec3 vi = node(va, i);
+    BodyContact best;
+    bool found = false;
+    for (const Index lb : leaves) {
+      const Sphere& sb = tree.sphere(lb);
+      const Real leaf_reach = sb.radius + margin;
+      if ((p0 - sb.center).squaredNorm() > leaf_reach * leaf_reach) continue;
+      const Real depth_limit = std::max(sb.radius, 4 * settings.skin);  // how far behind a face still counts as touching it
+      const Index* tris = tree.leaf_triangles(lb);
+      const Index n_tris = tree_nodes[lb].count;
+      for (Index k = 0; k < n_tris; ++k) {
+        const Index t = tris[k];
+        const Vec3& n = B.triangle_normal[t];
+        if (n.isZero(0)) continue;
+        const Tri& tri = triangles[t];
+        const Vec3 P0 = node(xb, tri[0]);
+        const Real s0 = n.dot(p0 - P0);
+        if (s0 < -depth_limit) continue;  // far behind: another part of b
+        const Vec3 d = h * (vi - B.triangle_velocity[t]);
+        const Real nd = n.dot(d);
+        if (s0 + nd >= settings.skin && s0 >= settings.skin) continue;  // ends in front, and starts in front
+        Real toi = 0;
+        Vec3 q = p0 - s0 * n;  // behind (or touching): its projection onto the face
+        if (s0 > 0 && nd < 0) {
+          toi = std::min<Real>(1, s0 / -nd);
+          q = p0 + toi * d - (s0 + toi * nd) * n;
+        }
+        // Cheap rejection before the barycentric weights: the best so far is better anyway.
+        if (found) {
+          BodyContact probe;
+          probe.gap = s0;
+          probe.toi = toi;
+          if (!better_contact(probe, best)) continue;
+        }
+        Vec3 w = barycentric(q, P0, node(xb, tri[1]), node(xb, tri[2]));
+        constexpr Real kEdge = 1e-3;
+        if (w.minCoeff() < -kEdge) continue;
+        w = w.cwiseMax(0);
+        w /= w.sum();
+        best.triangle = tri;
+        best.weights = w;
+        best.normal = n;
+        best.gap = s0;
+        best.toi = toi;
+        found = true;
       }
-      Vec3 w = barycentric(q, P0, node(xb, tri[1]), node(xb, tri[2]));
-      constexpr Real kEdge = 1e-3;
-      if (w.minCoeff() < -kEdge) continue;
-      w = w.cwiseMax(0);
-      w /= w.sum();
-      BodyContact c;
-      c.body_a = a;
-      c.node = i;
-      c.body_b = b;
-      c.triangle = tri;
-      c.weights = w;
-      c.normal = n;
-      c.gap = s0;
-      c.toi = toi;
-      out.push_back(c);
     }
+    if (!found) continue;
+    best.body_a = a;
+    best.node = i;
+    best.body_b = b;
+    out.push_back(best);
   }
 }
 
@@ -110,25 +140,10 @@ void test_leaf_pair(Index a, const ContactBody& A, Index la, Index b, const Cont
 
 void find_body_contacts(Index a, const ContactBody& A, Real margin_a, Index b, const ContactBody& B, Real margin_b,
                         Real h, const BodyContactSettings& settings, std::vector<BodyContact>& out) {
-  const std::size_t first = out.size();
+  if (A.tree->empty() || B.tree->empty()) return;
   const Real margin = margin_a + margin_b;
-  SphereTree::for_each_leaf_pair(*A.tree, margin_a, *B.tree, margin_b, [&](Index la, Index lb) {
-    test_leaf_pair(a, A, la, b, B, lb, margin, h, settings, out);
-    test_leaf_pair(b, B, lb, a, A, la, margin, h, settings, out);
-  });
-  // One contact per node: the earliest crossing from in front, else the shallowest behind.
-  const auto better = [](const BodyContact& u, const BodyContact& v) {
-    const bool uf = u.gap >= 0, vf = v.gap >= 0;
-    if (uf != vf) return uf;
-    if (uf) return u.toi < v.toi || (u.toi == v.toi && u.gap < v.gap);
-    return u.gap > v.gap;
-  };
-  const auto same_node = [](const BodyContact& u, const BodyContact& v) { return u.body_a == v.body_a && u.node == v.node; };
-  std::sort(out.begin() + first, out.end(), [&](const BodyContact& u, const BodyContact& v) {
-    if (u.body_a != v.body_a) return u.body_a < v.body_a;
-    return u.node < v.node || (u.node == v.node && better(u, v));
-  });
-  out.erase(std::unique(out.begin() + first, out.end(), same_node), out.end());
+  node_side_contacts(a, A, b, B, margin, h, settings, out);
+  node_side_contacts(b, B, a, A, margin, h, settings, out);
 }
 
 namespace {

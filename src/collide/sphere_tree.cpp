@@ -97,11 +97,6 @@ std::vector<Items> split(const Items& items, const std::vector<Vec3>& centroid, 
   return groups;
 }
 
-bool overlap(const Sphere& a, Real ma, const Sphere& b, Real mb) {
-  const Real r = a.radius + ma + b.radius + mb;
-  return (a.center - b.center).squaredNorm() <= r * r;
-}
-
 }  // namespace
 
 Result<SphereTree> SphereTree::build(const VecX& x, std::vector<Tri> triangles, const SphereTreeSettings& settings) {
@@ -226,21 +221,7 @@ void SphereTree::refit(const VecX& x) {
 }
 
 void SphereTree::for_each_leaf_overlapping(const Vec3& c, Real r, const std::function<void(Index)>& f) const {
-  if (empty()) return;
-  const Sphere query{c, r};
-  Index stack[64 * 16];
-  int top = 0;
-  stack[top++] = 0;
-  while (top > 0) {
-    const Index i = stack[--top];
-    if (!overlap(spheres_[i], 0, query, 0)) continue;
-    const Node& nd = nodes()[i];
-    if (nd.leaf) {
-      f(i);
-      continue;
-    }
-    for (Index k = nd.first; k < nd.first + nd.count; ++k) stack[top++] = k;
-  }
+  for_each_leaf_near(c, r, f);
 }
 
 NearestTriangle SphereTree::nearest(const VecX& x, const Vec3& p, Real max_distance) const {

@@ -90,6 +90,9 @@ class SphereTree {
 
   /// Calls f(leaf) for every leaf whose sphere overlaps the sphere (c, r).
   void for_each_leaf_overlapping(const Vec3& c, Real r, const std::function<void(Index)>& f) const;
+  /// The same without a std::function (the narrow phase's per-node query).
+  template <class F>
+  void for_each_leaf_near(const Vec3& c, Real r, F&& f) const;
   /// Calls f(leaf_a, leaf_b) for every pair of leaves of a and b whose spheres, each grown by
   /// margin_a resp. margin_b, overlap.
   template <class F>
@@ -128,6 +131,26 @@ class SphereTree {
   std::shared_ptr<const Structure> structure_;     // shared by every body with the same rest surface
   std::vector<Sphere> spheres_;                    // this instance's refit spheres
 };
+
+template <class F>
+void SphereTree::for_each_leaf_near(const Vec3& c, Real r, F&& f) const {
+  if (empty()) return;
+  Index stack[64 * 16];  // depth ≤ 64 levels of ≤ 16 children
+  int top = 0;
+  stack[top++] = 0;
+  while (top > 0) {
+    const Index i = stack[--top];
+    const Sphere& s = spheres_[i];
+    const Real reach = s.radius + r;
+    if ((s.center - c).squaredNorm() > reach * reach) continue;
+    const Node& nd = structure_->nodes[i];
+    if (nd.leaf) {
+      f(i);
+      continue;
+    }
+    for (Index k = nd.first; k < nd.first + nd.count; ++k) stack[top++] = k;
+  }
+}
 
 template <class F>
 void SphereTree::for_each_leaf_pair(const SphereTree& a, Real ma, const SphereTree& b, Real mb, F&& f) {
