@@ -109,32 +109,57 @@ std::optional<ObstacleContact> ContactSolver::node_contact(Index b, Index o, Ind
   return c;
 }
 
-std::vector<Index> ContactSolver::reachable_obstacles(Index b) const {
+namespace {
+
+Real max_node_speed(const VecX& v) {
+  Real v2 = 0;
+  for (Index i = 0; i < v.size() / 3; ++i) v2 = std::max(v2, Vec3(node(v, i)).squaredNorm());
+  return std::sqrt(v2);
+}
+
+}  // namespace
+
+void ContactSolver::find_reachable_obstacles(Index b) {
   const Body& body = *bodies_[b];
-  const Scratch& s = scratch_[b];
+  Scratch& s = scratch_[b];
   Sphere reach{body.bounds().center(), 0.5 * body.bounds().sizes().norm()};
   if (!trees_[b].empty()) reach = trees_[b].root();
-  Real vmax = 0;
-  for (Index i = 0; i < body.num_nodes(); ++i) vmax = std::max(vmax, Vec3(node(s.v_new, i)).norm());
-  reach.radius += 2 * h_ * vmax + kSkin;  // v_new changes during the step's re-solves: a margin
+  s.reach_speed = max_node_speed(s.v_new);
+  const Real motion = 2 * h_ * s.reach_speed + kSkin;  // v_new changes during the step's re-solves: a margin
+  reach.radius += motion;
   // The body's bounding sphere against the obstacle's exact distance, grown by how far the
-  // obstacle's surface can move within the step.
-  std::vector<Index> out;
+  // obstacle's surface can move within the step; then the nodes within that reach of the obstacle
+  // (on a resting body, the few near the ground; every node of a body collapsed into it).
+  s.near.clear();
+  std::size_t used = 0;
   for (Index o = 0; o < static_cast<Index>(obstacles_.size()); ++o) {
     const Pose& now = pose_now_[o];
     const Pose& next = pose_next_[o];
     const Vec3 q = now.inverse(reach.center);
     const Real turn = Eigen::AngleAxis<Real>(next.rotation * now.rotation.transpose()).angle();
     const Real sweep = (next.position - now.position).norm() + turn * (q.norm() + reach.radius);
-    if (closest_surface_point(obstacles_[o].shape, q).distance <= reach.radius + sweep) out.push_back(o);
+    if (closest_surface_point(obstacles_[o].shape, q).distance > reach.radius + sweep) continue;
+    s.near.push_back(o);
+    if (s.near_nodes.size() <= used) s.near_nodes.emplace_back();
+    std::vector<Index>& nodes = s.near_nodes[used++];
+    nodes.clear();
+    for (Index i = 0; i < body.num_nodes(); ++i)
+      if (!body.fixed[i] && closest_surface_point(obstacles_[o].shape, now.inverse(node(body.x, i))).distance <= motion + sweep)
+        nodes.push_back(i);
   }
-  return out;
+}
+
+void ContactSolver::check_reachable_obstacles(Index b) {
+  // The candidates assumed no node moves faster than twice the step's first warm start: a re-solve
+  // that sped the body up past that (a hard hit from another body) finds them again.
+  Scratch& s = scratch_[b];
+  if (max_node_speed(s.v_new) > 2 * s.reach_speed + kSkin / h_) find_reachable_obstacles(b);
 }
 
 void ContactSolver::find_contacts(Index b) {
   Body& body = *bodies_[b];
   Scratch& s = scratch_[b];
-  s.near = reachable_obstacles(b);
+  find_reachable_obstacles(b);
   // Last step's contacts that still touch (within a contact skin) start the set too: a resting
   // body then keeps one stable set and needs a single solve per step.
   std::vector<Scratch::Hit> previous;
@@ -157,15 +182,16 @@ void ContactSolver::find_contacts(Index b) {
 }
 
 bool ContactSolver::add_new_contacts(Index b) {
-  Body& body = *bodies_[b];
   Scratch& s = scratch_[b];
   if (s.near.empty()) return false;
+  check_reachable_obstacles(b);
   bool added = false;
-  // One constraint per node: the obstacle it would go deepest into. Every node, not only the
-  // surface: a jelly body that cannot carry its weight flattens until interior nodes reach the ground.
-  for (Index o : s.near)
-    for (Index i = 0; i < body.num_nodes(); ++i) {
-      if (body.fixed[i] || s.released[i]) continue;
+  // One constraint per node: the obstacle it would go deepest into. Every node near it, not only
+  // the surface: a jelly body that cannot carry its weight flattens until interior nodes reach the ground.
+  for (std::size_t k = 0; k < s.near.size(); ++k)
+    for (const Index i : s.near_nodes[k]) {
+      const Index o = s.near[k];
+      if (s.released[i]) continue;
       const auto c = node_contact(b, o, i);
       if (!c) continue;
       Index& k = s.slot[i];
@@ -286,9 +312,11 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
     if (!need_solve) break;
   }
   // Whatever the passes left crossing an obstacle lands on it (position correction, no bounce).
-  for (Index o : s.near)
-    for (Index i = 0; i < body.num_nodes(); ++i) {
-      if (body.fixed[i] || (slot[i] >= 0 && !s.released[i])) continue;
+  check_reachable_obstacles(b);
+  for (std::size_t k = 0; k < s.near.size(); ++k)
+    for (const Index i : s.near_nodes[k]) {
+      const Index o = s.near[k];
+      if (slot[i] >= 0 && !s.released[i]) continue;
       const auto c = node_contact(b, o, i);
       if (!c) continue;
       node(s.v_new, i) += (c->landing - c->normal.dot(node(s.v_new, i))) * c->normal;
@@ -603,11 +631,11 @@ void ContactSolver::resolve_with_contact_impulses(Index b) {
 }
 
 void ContactSolver::land_on_obstacles(Index b) {
-  Body& body = *bodies_[b];
   Scratch& s = scratch_[b];
-  for (Index o : s.near)
-    for (Index i = 0; i < body.num_nodes(); ++i) {
-      if (body.fixed[i]) continue;
+  check_reachable_obstacles(b);
+  for (std::size_t k = 0; k < s.near.size(); ++k)
+    for (const Index i : s.near_nodes[k]) {
+      const Index o = s.near[k];
       const auto c = node_contact(b, o, i);
       if (!c) continue;
       const Real dv = c->landing - c->normal.dot(node(s.v_new, i));

@@ -117,6 +117,8 @@ class ContactSolver {
       Vec3 tangential = Vec3::Zero();   // sticking: tangential impulse of the last solve, N s
     };
     std::vector<Index> near;      // obstacles the body can reach this step
+    std::vector<std::vector<Index>> near_nodes;  // per near obstacle: the (free) nodes that can reach it
+    Real reach_speed = 0;         // the node speed near_nodes assumed, m/s
     std::vector<Hit> hits;        // the contact constraints of this step
     std::vector<Index> slot;      // per node: index into hits, or −1
     std::vector<char> released;   // per node: released within this step
@@ -131,8 +133,11 @@ class ContactSolver {
   bool add_new_contacts(Index b);
   /// Contact of body b's node i with obstacle o over the step at its current v_new.
   std::optional<ObstacleContact> node_contact(Index b, Index o, Index i, Real skin = -1) const;
-  /// Obstacles body b can reach in this step (bounding spheres of both, grown by their motion).
-  std::vector<Index> reachable_obstacles(Index b) const;
+  /// The obstacles body b can reach in this step (bounding spheres of both, grown by their motion)
+  /// and, for each, the nodes that can: near and near_nodes.
+  void find_reachable_obstacles(Index b);
+  /// find_reachable_obstacles() again if a re-solve made body b faster than it assumed.
+  void check_reachable_obstacles(Index b);
   /// A contact found this step: it sticks where the obstacle has friction.
   Scratch::Hit new_hit(const ObstacleContact& c, Index o) const;
   VelocityConstraints contact_constraints(Index b) const;
