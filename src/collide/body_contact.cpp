@@ -60,6 +60,20 @@ bool better_contact(const BodyContact& u, const BodyContact& v) {
   return u.gap > v.gap;
 }
 
+/// A sphere holding the intersection of two spheres (whose centres need not be apart): the
+/// sphere on the circle where their surfaces meet, if the lens fits in it, else the smaller one.
+Sphere lens_bound(const Sphere& s1, const Sphere& s2) {
+  const Real d = (s2.center - s1.center).norm();
+  const Sphere& small = s1.radius <= s2.radius ? s1 : s2;
+  if (!(d > 0) || d + small.radius <= std::max(s1.radius, s2.radius)) return small;
+  const Real x = (d * d + s1.radius * s1.radius - s2.radius * s2.radius) / (2 * d);  // c1 to the circle's plane
+  const Real a2 = s1.radius * s1.radius - x * x;
+  if (!(a2 > 0)) return small;
+  const Real a = std::sqrt(a2);
+  if (s1.radius - x > a || s2.radius - (d - x) > a) return small;  // a cap pokes out of the circle's sphere
+  return {s1.center + (x / d) * (s2.center - s1.center), a};
+}
+
 /// Body a's surface nodes against body b's surface triangles (see the header for the test). The
 /// leaves of b within reach of a's root sphere are found once; each node of a inside b's root
 /// sphere tests the triangles of those leaves it can reach and keeps its best contact, so every
@@ -70,17 +84,22 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
   const VecX& va = *A.v;
   const VecX& xb = *B.x;
   const SphereTree& tree = *B.tree;
-  const Sphere& root = tree.root();
-  const Real reach = root.radius + margin;
   const auto& triangles = tree.triangles();
   const auto& tree_nodes = tree.nodes();
+  // The nodes of a that matter lie in a's root sphere and within the margin of b's; the leaves of
+  // b that matter within the margin of them. Both lie in one sphere around the two roots' overlap.
+  const Sphere& ra = A.tree->root();
+  const Sphere& rb = tree.root();
+  if ((ra.center - rb.center).norm() > ra.radius + rb.radius + margin) return;
+  const Sphere region = lens_bound(ra, {rb.center, rb.radius + margin});
+  const Real reach = region.radius;
   thread_local std::vector<Index> leaves;
   leaves.clear();
-  tree.for_each_leaf_near(A.tree->root().center, A.tree->root().radius + margin, [&](Index lb) { leaves.push_back(lb); });
+  tree.for_each_leaf_near(region.center, region.radius + margin, [&](Index lb) { leaves.push_back(lb); });
   if (leaves.empty()) return;
   for (const Index i : A.tree->vertices()) {
     const Vec3 p0 = node(xa, i);
-    if ((p0 - root.center).squaredNorm() > reach * reach) continue;
+    if ((p0 - region.center).squaredNorm() > reach * reach) continue;
     const Vec3 vi = node(va, i);
     BodyContact best;
     bool found = false;

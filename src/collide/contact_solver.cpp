@@ -124,6 +124,8 @@ void ContactSolver::find_reachable_obstacles(Index b) {
   Scratch& s = scratch_[b];
   Sphere reach{body.bounds().center(), 0.5 * body.bounds().sizes().norm()};
   if (!trees_[b].empty()) reach = trees_[b].root();
+  // Every node, not only the surface the tree holds: a collapsed body's interior nodes can poke out.
+  for (Index i = 0; i < body.num_nodes(); ++i) reach.radius = std::max(reach.radius, (Vec3(node(body.x, i)) - reach.center).norm());
   s.reach_speed = max_node_speed(s.v_new);
   const Real motion = 2 * h_ * s.reach_speed + kSkin;  // v_new changes during the step's re-solves: a margin
   reach.radius += motion;

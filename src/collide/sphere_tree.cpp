@@ -164,10 +164,19 @@ Result<SphereTree> SphereTree::build(const VecX& x, std::vector<Tri> triangles, 
   }
   for (Index v = 0; v < n_vertices; ++v)
     if (used[v]) st->vertices.push_back(v);
+  // Inner nodes: the distinct vertices beneath (bottom-up), for tight refits.
+  st->inner_vertices.assign(st->nodes.size(), {});
   for (std::size_t i = st->nodes.size(); i-- > 0;) {
     const Node& nd = st->nodes[i];
     if (nd.leaf) continue;
-    for (Index c = nd.first; c < nd.first + nd.count; ++c) st->vertex_weight[i] += st->vertex_weight[c];
+    std::vector<Index>& verts = st->inner_vertices[i];
+    for (Index c = nd.first; c < nd.first + nd.count; ++c) {
+      const auto& below = st->nodes[c].leaf ? st->leaf_vertices[st->leaf_slot[c]] : st->inner_vertices[c];
+      verts.insert(verts.end(), below.begin(), below.end());
+      st->vertex_weight[i] += st->vertex_weight[c];
+    }
+    std::sort(verts.begin(), verts.end());
+    verts.erase(std::unique(verts.begin(), verts.end()), verts.end());
   }
   // Topology for pseudo-normals.
   st->incident.assign(n_vertices, {});
@@ -210,12 +219,15 @@ void SphereTree::refit(const VecX& x) {
       for (Index v : verts) r2 = std::max(r2, (node(x, v) - c).squaredNorm());
       s = {c, std::sqrt(r2)};
     } else {
+      // About the mean of the vertices beneath (through the children's centres), the largest
+      // distance to them: it holds every triangle beneath, and is much tighter than the sphere
+      // around the children's spheres (about half its radius at the root of a ball).
       Vec3 c = Vec3::Zero();
       for (Index k = nd.first; k < nd.first + nd.count; ++k) c += st.vertex_weight[k] * spheres_[k].center;
       c /= st.vertex_weight[i];
-      Real r = 0;
-      for (Index k = nd.first; k < nd.first + nd.count; ++k) r = std::max(r, (spheres_[k].center - c).norm() + spheres_[k].radius);
-      s = {c, r};
+      Real r2 = 0;
+      for (Index v : st.inner_vertices[i]) r2 = std::max(r2, (node(x, v) - c).squaredNorm());
+      s = {c, std::sqrt(r2)};
     }
   }
 }

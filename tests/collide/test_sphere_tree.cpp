@@ -2,6 +2,7 @@
 // brute force.
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <random>
 #include <set>
 
@@ -46,25 +47,28 @@ TEST_P(SphereTrees, EveryLeafContainsItsSurfaceAfterRefitOnStretchedAndSquashedB
   for (Real stretch : {2.0, 0.5, 1.0}) {
     const VecX x = deformed(*rest, stretch, rng);
     tree->refit(x);
-    for (std::size_t i = 0; i < tree->nodes().size(); ++i) {
+    // Every node holds every point of each triangle beneath it (its vertices, edge midpoints and
+    // centroid): what the queries and traversals rely on.
+    const std::function<void(Index, const Sphere&)> holds = [&](Index i, const Sphere& s) {
       const SphereTree::Node& nd = tree->nodes()[i];
-      const Sphere& s = tree->sphere(static_cast<Index>(i));
-      if (nd.leaf) {
-        // Every point of each triangle: its vertices, edge midpoints and centroid.
-        for (Index k = 0; k < nd.count; ++k) {
-          const Tri& t = tree->triangles()[tree->leaf_triangles(static_cast<Index>(i))[k]];
-          const Vec3 a = node(x, t[0]), b = node(x, t[1]), c = node(x, t[2]);
-          for (const Vec3& p : {a, b, c, Vec3((a + b) / 2), Vec3((b + c) / 2), Vec3((a + b + c) / 3)})
-            ASSERT_LE((p - s.center).norm(), s.radius * (1 + 1e-12)) << "leaf " << i << " stretch " << stretch;
-        }
-      } else {
-        for (Index k = nd.first; k < nd.first + nd.count; ++k) {
-          const Sphere& child = tree->sphere(k);
-          ASSERT_LE((child.center - s.center).norm() + child.radius, s.radius * (1 + 1e-12));
-        }
+      if (!nd.leaf) {
+        for (Index k = nd.first; k < nd.first + nd.count; ++k) holds(k, s);
+        return;
       }
-    }
+      for (Index k = 0; k < nd.count; ++k) {
+        const Tri& t = tree->triangles()[tree->leaf_triangles(i)[k]];
+        const Vec3 a = node(x, t[0]), b = node(x, t[1]), c = node(x, t[2]);
+        for (const Vec3& p : {a, b, c, Vec3((a + b) / 2), Vec3((b + c) / 2), Vec3((a + b + c) / 3)})
+          ASSERT_LE((p - s.center).norm(), s.radius * (1 + 1e-12)) << "node " << i << " stretch " << stretch;
+      }
+    };
+    for (std::size_t i = 0; i < tree->nodes().size(); ++i) holds(static_cast<Index>(i), tree->sphere(static_cast<Index>(i)));
   }
+  // And tightly: the root of the undeformed ball (radius 0.5) is about the ball (a sphere around
+  // its children's spheres has twice that radius).
+  tree->refit(rest->X);
+  EXPECT_LT(tree->root().radius, 0.55);
+  EXPECT_GT(tree->root().radius, 0.45);
 }
 
 TEST_P(SphereTrees, QueriesAgreeWithBruteForceOnRandomDeformedPairs) {

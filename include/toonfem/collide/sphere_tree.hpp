@@ -7,10 +7,11 @@
 //   cluster — k-means (k = branching) of the centroids, seeded by farthest points; follows the
 //             shape, so its spheres are tighter (Bradshaw & O'Sullivan's greedy/medial family
 //             trades more build time for the same effect).
-// Refit is exact, not estimated: a leaf's centre is the mean of its surface vertices and its radius
-// the largest distance to them, so it contains its triangles (convex hulls of those vertices)
-// however the body deforms; a parent's centre is the vertex-weighted mean of its children's and
-// its radius max(|c − cᵢ| + rᵢ), so it contains them. Refit costs one pass over the vertices.
+// Refit is exact, not estimated: a node's centre is the mean of the surface vertices beneath it and
+// its radius the largest distance to them, so it contains its triangles (convex hulls of those
+// vertices) however the body deforms. A parent holds every triangle of its children, not their
+// spheres (the sphere around the children's spheres has twice the radius at the root of a ball):
+// queries and traversals rely on the triangles only. Refit costs one pass over the vertices per level.
 #pragma once
 
 #include <functional>
@@ -121,6 +122,7 @@ class SphereTree {
     std::vector<Index> items;                      // triangle indices, leaves' ranges
     std::vector<Index> leaf_slot;                  // node → index into leaf_vertices (leaves only)
     std::vector<std::vector<Index>> leaf_vertices;
+    std::vector<std::vector<Index>> inner_vertices;  // inner nodes: distinct vertices beneath (leaves: empty)
     std::vector<Index> vertices;
     std::vector<Real> vertex_weight;               // per node: vertices beneath (for parent centres)
     std::vector<std::array<Index, 3>> neighbour;   // per triangle: across edges 01, 12, 20 (−1: none)
