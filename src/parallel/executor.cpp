@@ -1,6 +1,7 @@
 #include "toonfem/parallel/executor.hpp"
 
 #include <atomic>
+#include <cstdint>
 #include <thread>
 #include <vector>
 
@@ -25,11 +26,14 @@ class SerialExecutor final : public Executor {
   int threads() const override { return 1; }
 };
 
-/// Workers wait for a generation counter to change (spinning first, then blocking on the atomic
-/// itself), take indices from a shared counter, and the caller works too; the caller waits for the
-/// pending count to reach zero the same way. A step of a small scene starts several loops of a
-/// few tens of microseconds each: waking sleeping threads through a condition variable would cost
-/// more than the work, so a thread spins for about kSpin pauses (tens of microseconds) first.
+/// A loop is published as one 64-bit word, (job number << 32 | next index): threads claim indices
+/// by compare-and-swap on it, so a claim can only succeed for the loop it was read for, and the
+/// caller waits for the indices to be *done* (a count), not for every worker to have looked. On a
+/// machine shared with other work a worker may not run for a whole time slice; the caller then
+/// does the loop alone instead of waiting for it (with a wait for all workers, two threads ran
+/// several times slower than one). Workers spin about kSpin pauses (tens of microseconds: a step
+/// of a small scene starts many loops of that length, and waking a sleeping thread through a
+/// condition variable costs more than the work), then block on the word itself.
 class ThreadPoolExecutor final : public Executor {
  public:
   explicit ThreadPoolExecutor(int threads) {
@@ -37,8 +41,8 @@ class ThreadPoolExecutor final : public Executor {
   }
   ~ThreadPoolExecutor() override {
     stop_.store(true, std::memory_order_relaxed);
-    generation_.fetch_add(1, std::memory_order_release);
-    generation_.notify_all();
+    state_.fetch_add(kOneJob, std::memory_order_release);
+    state_.notify_all();
     for (auto& w : workers_) w.join();
   }
   void parallel_for(Index n, const std::function<void(Index)>& fn) override {
@@ -46,57 +50,68 @@ class ThreadPoolExecutor final : public Executor {
       for (Index i = 0; i < n; ++i) fn(i);
       return;
     }
-    job_ = &fn;
-    count_ = n;
-    next_.store(0, std::memory_order_relaxed);
-    pending_.store(static_cast<int>(workers_.size()), std::memory_order_relaxed);
-    generation_.fetch_add(1, std::memory_order_release);
-    generation_.notify_all();
+    job_.store(&fn, std::memory_order_relaxed);
+    count_.store(n, std::memory_order_relaxed);
+    done_.store(0, std::memory_order_relaxed);
+    const std::uint64_t job = (state_.load(std::memory_order_relaxed) >> 32) + 1;
+    state_.store(job << 32, std::memory_order_release);  // publishes job_, count_ and done_
+    state_.notify_all();
     t_inside_loop = true;
-    run_indices();
+    run_indices(job);
     t_inside_loop = false;
     for (int spins = 0;; ++spins) {
-      const int left = pending_.load(std::memory_order_acquire);
-      if (left == 0) break;
+      const Index finished = done_.load(std::memory_order_acquire);
+      if (finished == n) break;
       if (spins < kSpin) TOONFEM_PAUSE();
-      else pending_.wait(left, std::memory_order_acquire);
+      else done_.wait(finished, std::memory_order_acquire);
     }
-    job_ = nullptr;
   }
   int threads() const override { return static_cast<int>(workers_.size()) + 1; }
 
  private:
   static constexpr int kSpin = 20000;
+  static constexpr std::uint64_t kOneJob = std::uint64_t(1) << 32;
 
-  void run_indices() {
-    for (Index i = next_.fetch_add(1, std::memory_order_relaxed); i < count_; i = next_.fetch_add(1, std::memory_order_relaxed))
-      (*job_)(i);
+  /// Claims and runs indices of loop `job` until none is left (or another loop has started).
+  void run_indices(std::uint64_t job) {
+    for (;;) {
+      std::uint64_t s = state_.load(std::memory_order_acquire);
+      if ((s >> 32) != job) return;
+      const auto* fn = job_.load(std::memory_order_relaxed);
+      const Index n = count_.load(std::memory_order_relaxed);
+      const Index i = static_cast<Index>(s & 0xffffffffu);
+      if (i >= n) return;
+      // Succeeds only while the word still names this loop: then fn and n are this loop's.
+      if (!state_.compare_exchange_weak(s, s + 1, std::memory_order_acq_rel, std::memory_order_acquire)) continue;
+      (*fn)(i);
+      if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == n) done_.notify_one();
+    }
   }
   void work_loop() {
     t_inside_loop = true;
     std::uint64_t seen = 0;
     for (;;) {
+      std::uint64_t job = 0;
       for (int spins = 0;; ++spins) {
-        const std::uint64_t g = generation_.load(std::memory_order_acquire);
-        if (g != seen) {
-          seen = g;
+        const std::uint64_t s = state_.load(std::memory_order_acquire);
+        if ((s >> 32) != seen) {
+          job = s >> 32;
           break;
         }
         if (spins < kSpin) TOONFEM_PAUSE();
-        else generation_.wait(g, std::memory_order_acquire);
+        else state_.wait(s, std::memory_order_acquire);
       }
+      seen = job;
       if (stop_.load(std::memory_order_relaxed)) return;
-      run_indices();
-      if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) pending_.notify_one();
+      run_indices(job);
     }
   }
 
   std::vector<std::thread> workers_;
-  const std::function<void(Index)>* job_ = nullptr;
-  Index count_ = 0;
-  std::atomic<Index> next_{0};
-  std::atomic<int> pending_{0};
-  std::atomic<std::uint64_t> generation_{0};
+  std::atomic<const std::function<void(Index)>*> job_{nullptr};
+  std::atomic<Index> count_{0};
+  std::atomic<Index> done_{0};
+  std::atomic<std::uint64_t> state_{0};
   std::atomic<bool> stop_{false};
 };
 
