@@ -227,7 +227,7 @@ bool NodeCholesky::adopt_factor(Index dofs, const int* col_ptr, const int* row_i
   // diagonal block.
   const bool block = structure_ == Structure::block;
   const int b = block ? 3 : 1;
-  const int width = block ? 9 : 1;
+  const int width = block ? 12 : 1;  // block: three rows padded to 4 (one register each in the solves)
   // Node rows of node column J: the union of its b dof columns' rows / b (each sorted).
   std::vector<int> rows;
   const auto node_rows = [&](Index J) {
@@ -267,18 +267,18 @@ bool NodeCholesky::adopt_factor(Index dofs, const int* col_ptr, const int* row_i
         const int i = row_idx[k], I = i / b;
         while (at < rows.size() && rows[at] != I) ++at;
         if (at == rows.size()) return false;
-        val_[static_cast<std::size_t>(width) * slots[at] + (block ? 3 * (i % 3) + c : 0)] = values[k];
+        val_[static_cast<std::size_t>(width) * slots[at] + (block ? 4 * (i % 3) + c : 0)] = values[k];
       }
     }
   }
-  diag_inv_.assign(static_cast<std::size_t>(width) * n_, 0.0);
+  diag_inv_.assign(static_cast<std::size_t>(block ? 9 : 1) * n_, 0.0);
   for (Index r = 0; r < n_; ++r) {
     const Real* d = &val_[static_cast<std::size_t>(width) * (row_ptr_[r + 1] - 1)];
     if (!block) {
       diag_inv_[r] = 1.0 / d[0];
       continue;
     }
-    const Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>> D(d);
+    const Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>, 0, Eigen::OuterStride<4>> D(d);
     Eigen::Map<Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>> Di(&diag_inv_[9 * r]);
     Di = D.triangularView<Eigen::Lower>().solve(Mat3::Identity());
   }
@@ -318,25 +318,27 @@ void NodeCholesky::solve(const VecX& b, VecX& x, Workspace& w) const {
       for (int k = rp[r]; k < rp[r + 1] - 1; ++k) Y(cl[k]) -= v[k] * xr;
     }
   } else {
-    // Three accumulators, one per column of a block, keep the row's sum from being one chain of
-    // dependent multiply-adds.
+    // Blocks as three rows padded to 4 (the padding and y's fourth entry are zero): forward,
+    // one accumulator per block row, summed across at the row's end; backward, Bᵀ x as the
+    // rows of B weighted by x's entries. Three vector multiply-adds per block either way.
     using M3 = Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>;
     using Map3 = Eigen::Map<const M3>;
+    const auto row = [&](int k, int i) { return Eigen::Map<const V4>(v + 12 * static_cast<std::size_t>(k) + 4 * i); };
     for (Index r = 0; r < n_; ++r) {
-      Vec3 a0 = Y(r).head<3>().matrix(), a1 = Vec3::Zero(), a2 = Vec3::Zero();
+      V4 a0 = V4::Zero(), a1 = V4::Zero(), a2 = V4::Zero();
       for (int k = rp[r]; k < rp[r + 1] - 1; ++k) {
-        const Real* b = v + 9 * k;
-        const auto y = Y(cl[k]);
-        a0 -= Eigen::Map<const Vec3, 0, Eigen::InnerStride<3>>(b) * y[0];
-        a1 -= Eigen::Map<const Vec3, 0, Eigen::InnerStride<3>>(b + 1) * y[1];
-        a2 -= Eigen::Map<const Vec3, 0, Eigen::InnerStride<3>>(b + 2) * y[2];
+        const V4 y = Y(cl[k]);
+        a0 += row(k, 0) * y;
+        a1 += row(k, 1) * y;
+        a2 += row(k, 2) * y;
       }
-      Y(r).head<3>() = (Map3(&diag_inv_[9 * r]) * (a0 + a1 + a2)).array();
+      const Vec3 rest = Y(r).head<3>().matrix() - Vec3(a0.sum(), a1.sum(), a2.sum());
+      Y(r).head<3>() = (Map3(&diag_inv_[9 * r]) * rest).array();
     }
     for (Index r = n_ - 1; r >= 0; --r) {
       const Vec3 xr = Map3(&diag_inv_[9 * r]).transpose() * Y(r).head<3>().matrix();
       Y(r).head<3>() = xr.array();
-      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) Y(cl[k]).head<3>() -= (Map3(v + 9 * k).transpose() * xr).array();
+      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) Y(cl[k]) -= xr[0] * row(k, 0) + xr[1] * row(k, 1) + xr[2] * row(k, 2);
     }
   }
   x.resize(3 * static_cast<Eigen::Index>(n_));

@@ -65,8 +65,8 @@ class NodeCholesky {
   Index n_ = 0;
   std::vector<Index> perm_;        ///< perm_[k] = original node at position k
   std::vector<int> row_ptr_, col_; ///< L by node rows; each row's last entry is its diagonal
-  std::vector<Real> val_;          ///< scalar: one value per entry; block: 9 (row-major 3×3)
-  std::vector<Real> diag_inv_;     ///< scalar: 1/Lᵢᵢ; block: the inverse of the lower-triangular diagonal block (as val_)
+  std::vector<Real> val_;          ///< scalar: one value per entry; block: 12 (three rows of 3, each padded to 4)
+  std::vector<Real> diag_inv_;     ///< scalar: 1/Lᵢᵢ; block: the inverse of the lower-triangular diagonal block (row-major 3×3)
   double flops_ = 0, seconds_ = 0;
   std::string backend_;
 };
