@@ -1,5 +1,7 @@
 #include "solve/element_rotation_system.hpp"
 
+#include <algorithm>
+
 #include "toonfem/parallel/executor.hpp"
 
 namespace toonfem::detail {
@@ -119,9 +121,21 @@ void node_rotations(const RestModel& rest, const std::vector<Mat3L>& R, std::vec
   std::vector<Real> sums(9 * static_cast<std::size_t>(n));
   for_chunks(ex, n, kNodeGrain, [&](Index begin, Index end, Index) {
     gather_corner_values<9>(lanes, corners.data(), begin, end, sums.data(), false);
-    for (Index i = begin; i < end; ++i) {
-      const Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>> S(&sums[9 * static_cast<std::size_t>(i)]);
-      toonfem::extract_rotation(S, q[i], RotationExtraction{4, 1e-6});
+    // kLanes nodes at a time through the element kernel (Newton steps from last call's rotation);
+    // a short last group repeats its last node in the spare lanes, which are not stored.
+    for (Index first = begin; first < end; first += kLanes) {
+      Mat3L S;
+      QuatL ql;
+      for (int l = 0; l < kLanes; ++l) {
+        const Index i = std::min<Index>(first + l, end - 1);
+        for (int k = 0; k < 9; ++k) S.m[k][l] = sums[9 * static_cast<std::size_t>(i) + k];  // row-major
+        ql.w[l] = q[i].w(), ql.x[l] = q[i].x(), ql.y[l] = q[i].y(), ql.z[l] = q[i].z();
+      }
+      extract_rotation(S, ql, 4, 1e-6);
+      for (Index i = first; i < std::min<Index>(first + kLanes, end); ++i) {
+        const int l = static_cast<int>(i - first);
+        q[i] = Quat(ql.w[l], ql.x[l], ql.y[l], ql.z[l]);
+      }
     }
   });
 }

@@ -58,7 +58,8 @@ PcgReport pcg_solve(const LinearOperator& A, const LinearOperator& M_inv, const 
   vec.each([&](Index i) { r.segment<3>(3 * i) = b_in.segment<3>(3 * i) - x.segment<3>(3 * i) / inverse_mass[i]; });
   filter(r);
   const Real impulse = mass_norm_inv(r);
-  A(x, Ap);
+  if (x.isZero(0)) Ap.setZero();  // a cold start (correction passes): A 0 = 0 without a product
+  else A(x, Ap);
   vec.each([&](Index i) { r.segment<3>(3 * i) = b_in.segment<3>(3 * i) - Ap.segment<3>(3 * i); });
   filter(r);
   const Real total_mass = vec.sum([&](Index i) { return 1.0 / inverse_mass[i]; });
