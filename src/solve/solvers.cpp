@@ -425,8 +425,11 @@ class SplitSolver final : public DeformableSolver {
     Real best = std::numeric_limits<Real>::infinity();
     for (;;) {
       split_.local_step(v, f_last_, settings_.rotation);
-      split_.apply(v, residual_full_);
-      residual_full_ = rhs + h_ * (f_last_ - f0_) - residual_full_;  // R(v); on constrained nodes −λ n
+      // R(v) = rhs + h (f(v) − f₀) − A v; after a local–global pass A v is the pass's right-hand
+      // side on the free nodes (the only ones the test reads), so no product is needed.
+      if (corrected) split_.apply(v, residual_full_);
+      else residual_full_ = rhs_k_;
+      residual_full_ = rhs + h_ * (f_last_ - f0_) - residual_full_;
       if (impulses && corrected) {
         impulses->assign(c.normals.size(), 0.0);
         for (std::size_t k = 0; k < c.normals.size(); ++k)
@@ -520,7 +523,9 @@ class SplitSolver final : public DeformableSolver {
   Real h_ = 0;
   VecX x_, v_, f0_, f_last_, rhs_k_, residual_, residual_full_, scratch_, g_, best_v_, best_f_;
   VecX inverse_mass_ = rest_->mass.cwiseInverse();
-  PcgSettings correction_pcg_{0.25, 4, 0.0};  // a correction need not be exact: the passes iterate
+  // A correction need not be exact: the passes iterate. Two iterations take as few passes as four
+  // (armadillo: 2.4 passes per step either way; one takes 2.9), at half the cost.
+  PcgSettings correction_pcg_{0.25, 2, 0.0};
   Real scale_ = 0;
   VelocityConstraints c_zero_;
   std::vector<Real> best_impulses_;

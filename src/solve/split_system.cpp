@@ -71,8 +71,6 @@ void SplitSystem::local_step(const VecX& v, VecX& f, const RotationExtraction& s
     for (Index b = begin; b < end; ++b) {
       gather_corners(lanes_, b, xk_.data(), P);
       const Mat3L F = deformation_gradient(lanes_, b, P);
-      gather_corners(lanes_, b, v.data(), P);
-      const Mat3L Fd = deformation_gradient(lanes_, b, P);
       Lane trace_c = Lane::Zero();
       Mat3L T;
       if (control_) T = control_target(*control_, lanes_, b, trace_c);
@@ -81,20 +79,29 @@ void SplitSystem::local_step(const VecX& v, VecX& f, const RotationExtraction& s
       const Mat3L R = rotation_matrix(q_[b]);
       R_[b] = R;
       const Mat3L RT = control_ ? times(R, T) : R;
-      const Mat3L H = transpose_times(R, F), Hd = transpose_times(R, Fd);
+      const Mat3L H = transpose_times(R, F);
       const Lane C = H(0, 0) + H(1, 1) + H(2, 2) - 3.0 - trace_c;  // volume constraint tr(RᵀF) − 3 − tr ε_c
-      const Lane Cd = Hd(0, 0) + Hd(1, 1) + Hd(2, 2);
       Mat3L Z;
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) {
           // Ŷ = 2μ R T + 3λ (F − R C/3): the two projections' targets, less the constant part w Fₙ
-          // that A's w L applies to xₙ; Ŷ′ the same for the velocity gradient, spin removed.
+          // that A's w L applies to xₙ.
           const Lane Y = 2 * mu * RT(r, c) + 3 * lambda * (F(r, c) - R(r, c) * C * (1.0 / 3.0));
-          Lane RW = Lane::Zero();  // R skew(Rᵀ Ḟ)
-          for (int k = 0; k < 3; ++k) RW += R(r, k) * (0.5 * (Hd(k, c) - Hd(c, k)));
-          const Lane Yd = 2 * mu * RW + 3 * lambda * (Fd(r, c) - R(r, c) * Cd * (1.0 / 3.0));
-          Z(r, c) = (Y - w * Fn_[b](r, c)) + beta * Yd;
+          Z(r, c) = Y - w * Fn_[b](r, c);
         }
+      if (beta != 0) {  // Ŷ′: the same for the velocity gradient, spin removed (no stiffness damping: none)
+        gather_corners(lanes_, b, v.data(), P);
+        const Mat3L Fd = deformation_gradient(lanes_, b, P);
+        const Mat3L Hd = transpose_times(R, Fd);
+        const Lane Cd = Hd(0, 0) + Hd(1, 1) + Hd(2, 2);
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c) {
+            Lane RW = Lane::Zero();  // R skew(Rᵀ Ḟ)
+            for (int k = 0; k < 3; ++k) RW += R(r, k) * (0.5 * (Hd(k, c) - Hd(c, k)));
+            const Lane Yd = 2 * mu * RW + 3 * lambda * (Fd(r, c) - R(r, c) * Cd * (1.0 / 3.0));
+            Z(r, c) += beta * Yd;
+          }
+      }
       write_corner_forces(lanes_, b, Z, 1.0, corners_.data());
     }
   });

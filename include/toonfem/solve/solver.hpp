@@ -56,8 +56,9 @@ struct SolverSettings {
   /// direct factorisation of the same (constrained) system, for bodies up to this many unknowns (3N).
   bool direct_fallback = true;
   Index direct_fallback_max_unknowns = 600'000;
-  /// split: the most local–global passes a step makes (Anderson-accelerated), and the residual at
-  /// which it stops, relative to the impulse the step distributes (0: always make split_iterations).
+  /// split: the most passes a step makes (the first local–global, the others Newton-like
+  /// corrections, solvers.cpp), and the residual at which it stops, relative to the impulse the
+  /// step distributes (0: one local–global pass per solve, the peer's scheme).
   /// A fixed point is the exact implicit step and the exact static equilibrium (split_system.hpp);
   /// slender stiff bodies, whose bending the constant matrix resists too much, need more passes.
   int split_iterations = 20;
