@@ -91,6 +91,7 @@ PcgReport pcg_solve(const LinearOperator& A, const LinearOperator& M_inv, const 
     report.iterations = it;
     r_norm = mass_norm_inv(r);
     if (r_norm <= target) return finish(r_norm, true);
+    if (it == s.max_iterations) break;  // the next direction would not be used
     M_inv(r, z);
     filter(z);
     const Real rz_new = dot(r, z);
