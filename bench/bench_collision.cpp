@@ -1,7 +1,9 @@
 // Collision cost per step, the paper's Table 1 multibody rows (10, 20, 40 spheres of ~107 tets,
-// GRS) and piles of 200 and 1000 spheres: mean ms per step of the whole step and of the collision
-// phase and its parts (refit, broad, narrow, response), single-threaded, h = 1/60 s, E = 1e5 Pa.
-// The spheres are poured into a box and timed once they pile up. Then sphere-tree build time and
+// GRS) and piles of 200 and 1000 spheres, at 1 and 2 threads: mean ms per step of the whole step,
+// the ratio to the paper's Table 1, the shares of the collision phase and its parts (refit, broad,
+// narrow, response), h = 1/60 s, E = 1e5 Pa. The spheres are poured into a box and timed once they
+// pile up, to 5 s: beside the times, the deepest penetration any step measured (per cent of the
+// radius) and the fastest node at 5 s (at rest: a few mm/s). Then sphere-tree build time and
 // tightness for each construction method on the sphere and the bunny.
 //
 //   bench/run.sh   (runs this after the step benchmark), or build/release/bench/toonfem_bench_collision
@@ -13,6 +15,7 @@
 #include "toonfem/io/mesh_io.hpp"
 #include "toonfem/mesh/primitives.hpp"
 #include "toonfem/mesher/tetrahedralize.hpp"
+#include "toonfem/parallel/executor.hpp"
 #include "toonfem/world/world.hpp"
 
 namespace {
@@ -34,8 +37,8 @@ TetMesh gmsh_sphere(Real radius, Index tets) {
 }
 
 /// n balls of radius r poured in layers into a square box just wide enough for the pile.
-std::unique_ptr<World> pile(int n, const std::shared_ptr<const RestModel>& ball, Real r) {
-  auto world = std::make_unique<World>();
+std::unique_ptr<World> pile(int n, const std::shared_ptr<const RestModel>& ball, Real r, int threads) {
+  auto world = std::make_unique<World>(WorldSettings{}, threads > 1 ? make_thread_pool_executor(threads) : make_serial_executor());
   world->add_plane(GroundPlane{});
   const int per_row = std::max(2, static_cast<int>(std::ceil(std::sqrt(n / 4.0))));
   const Real spacing = 2.4 * r, half = 0.5 * per_row * spacing;
@@ -62,33 +65,45 @@ std::unique_ptr<World> pile(int n, const std::shared_ptr<const RestModel>& ball,
 int main() {
   const Real r = 0.15;
   auto ball = RestModel::create(gmsh_sphere(r, 107), kMaterial).value();
-  std::printf("Collision per step (GRS, h = 1/60 s, spheres of %d tets poured into a box, mean over the measured steps)\n",
-              ball->num_tets());
-  std::printf("%7s %6s %6s %9s %9s %8s %8s %8s %8s %9s %9s %8s\n", "spheres", "tets", "steps", "total_ms", "collide", "refit",
-              "broad", "narrow", "response", "contacts", "paper_ms", "ratio");
+  std::printf("Piles per step (GRS, h = 1/60 s, spheres of %d tets, r = %.2f m, poured into a box; mean over the measured steps;\n"
+              "shares of the step's time; penetration: deepest of any step, %% of r; rest: fastest node at 5 s)\n",
+              ball->num_tets(), r);
+  std::printf("%7s %3s %6s %9s %8s %8s %7s %6s %6s %7s %8s %8s %7s %8s\n", "spheres", "thr", "steps", "total_ms", "paper_ms",
+              "ratio", "collide", "refit", "broad", "narrow", "response", "contacts", "pen_%r", "rest_m/s");
   struct Row {
     int n;
     double paper;  // Table 1, GRS total ms per step (2006 PC), where it has the row
   };
-  for (const Row row : {Row{10, 1.79}, Row{20, 3.44}, Row{40, 6.59}, Row{200, 0}, Row{1000, 0}}) {
-    auto world = pile(row.n, ball, r);
-    const int warmup = row.n >= 1000 ? 60 : 90, measured = row.n >= 1000 ? 30 : 90;
-    for (int i = 0; i < warmup; ++i) world->step();
-    StepProfile sum;
-    double contacts = 0;
-    for (int i = 0; i < measured; ++i) {
-      world->step();
-      sum += world->last_profile();
-      contacts += static_cast<double>(world->body_contacts().size());
+  constexpr int kSteps = 300;  // 5 s
+  for (const Row row : {Row{10, 1.79}, Row{20, 3.44}, Row{40, 6.59}, Row{200, 0}, Row{1000, 0}})
+    for (const int threads : {1, 2}) {
+      auto world = pile(row.n, ball, r, threads);
+      const int warmup = 90;  // the pour: timed from when they pile up
+      StepProfile sum;
+      double contacts = 0;
+      Real penetration = 0;
+      for (int i = 0; i < kSteps; ++i) {
+        world->step();
+        for (Index b = 0; b < world->num_bodies(); ++b) penetration = std::max(penetration, world->penetration_in_contact(b));
+        if (i < warmup) continue;
+        sum += world->last_profile();
+        contacts += static_cast<double>(world->body_contacts().size());
+      }
+      Real rest = 0;
+      for (Index b = 0; b < world->num_bodies(); ++b)
+        for (Index i = 0; i < world->body(b).num_nodes(); ++i) rest = std::max(rest, Vec3(node(world->body(b).v, i)).norm());
+      const int measured = kSteps - warmup;
+      const StepProfile p = sum.scaled(1.0 / measured);
+      const auto share = [&](double ms) { return 100 * ms / p.total_ms; };
+      std::printf("%7d %3d %6d %9.3f", row.n, threads, measured, p.total_ms);
+      if (row.paper > 0)
+        std::printf(" %8.2f %8.3f", row.paper, p.total_ms / row.paper);
+      else
+        std::printf(" %8s %8s", "-", "-");
+      std::printf(" %6.0f%% %5.0f%% %5.0f%% %6.0f%% %7.0f%% %8.0f %7.2f %8.3f\n", share(p.collision_ms), share(p.refit_ms),
+                  share(p.broad_ms), share(p.narrow_ms), share(p.response_ms), contacts / measured, 100 * penetration / r, rest);
+      std::fflush(stdout);
     }
-    const StepProfile p = sum.scaled(1.0 / measured);
-    std::printf("%7d %6d %6d %9.3f %9.3f %8.3f %8.3f %8.3f %8.3f %9.0f", row.n, row.n * ball->num_tets(), measured, p.total_ms,
-                p.collision_ms, p.refit_ms, p.broad_ms, p.narrow_ms, p.response_ms, contacts / measured);
-    if (row.paper > 0)
-      std::printf(" %9.2f %8.2f\n", row.paper, p.total_ms / row.paper);
-    else
-      std::printf(" %9s %8s\n", "-", "-");
-  }
 
   std::printf("\nSphere-tree build and tightness (leaf spheres' volume / body volume; smaller is tighter)\n");
   std::printf("%-14s %-8s %9s %7s %6s %10s %10s\n", "mesh", "method", "branching", "leaves", "depth", "build_ms", "leaf_vol");
