@@ -84,7 +84,7 @@ int main() {
       Real penetration = 0;
       for (int i = 0; i < kSteps; ++i) {
         world->step();
-        for (Index b = 0; b < world->num_bodies(); ++b) penetration = std::max(penetration, world->penetration_in_contact(b));
+        for (const Real d : world->penetrations_in_contact()) penetration = std::max(penetration, d);
         if (i < warmup) continue;
         sum += world->last_profile();
         contacts += static_cast<double>(world->body_contacts().size());

@@ -188,11 +188,12 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     if (world.last_profile().substeps > 1) ++summary.substepped_steps;
     summary.max_substeps = std::max(summary.max_substeps, world.last_profile().substeps);
     const auto diagnostics_start = std::chrono::steady_clock::now();
+    const std::vector<Real> penetration = world.penetrations_in_contact();
     for (Index b = 0; b < nb; ++b) {
       const Body& body = world.body(b);
       BodyRunStats& st = summary.bodies[b];
       st.worst_volume_ratio = std::min(st.worst_volume_ratio, body.min_volume_ratio());
-      st.worst_penetration = std::max(st.worst_penetration, world.penetration_in_contact(b));
+      st.worst_penetration = std::max(st.worst_penetration, penetration[b]);
       const Vec3 c = body.center_of_mass(), v = body.com_velocity(), ext = body.bounds().sizes();
       traces[b] << world.time() << ',' << c.x() << ',' << c.y() << ',' << c.z() << ',' << v.x() << ',' << v.y() << ','
                 << v.z() << ',' << ext.x() << ',' << ext.y() << ',' << ext.z() << ',' << body.kinetic_energy() << ','

@@ -488,19 +488,34 @@ Real World::penetration(Index i) const {
   return depth;
 }
 
+namespace {
+
+/// What one contact event says of its body's penetration (see World::penetration_in_contact).
+Real event_penetration(const ContactEvent& ev, const std::vector<Obstacle>& obstacles, Real t, const VecX& x) {
+  if (ev.stage == ContactStage::end) return 0;
+  // Body contacts: the deepest contact's gap, measured by the contact solver at the step's start
+  // (the last step's end); geometric queries per surface node were 15% of a pile run's wall time.
+  if (ev.other_body >= 0) return ev.max_penetration;
+  Real depth = 0;
+  for (const Obstacle& o : obstacles)
+    if (o.name == ev.obstacle) depth = std::max(depth, obstacle_penetration(o, t, x));
+  return depth;
+}
+
+}  // namespace
+
 Real World::penetration_in_contact(Index i) const {
   Real depth = 0;
-  for (const ContactEvent& ev : contacts()) {
-    if (ev.body != i || ev.stage == ContactStage::end) continue;
-    if (ev.other_body >= 0) {
-      // The deepest contact's gap, measured by the contact solver at the step's start (the last
-      // step's end); geometric queries per surface node were 15% of a pile run's wall time.
-      depth = std::max(depth, ev.max_penetration);
-      continue;
-    }
-    for (const Obstacle& o : obstacles_)
-      if (o.name == ev.obstacle) depth = std::max(depth, obstacle_penetration(o, time_, bodies_[i]->x));
-  }
+  for (const ContactEvent& ev : contacts())
+    if (ev.body == i) depth = std::max(depth, event_penetration(ev, obstacles_, time_, bodies_[i]->x));
+  return depth;
+}
+
+std::vector<Real> World::penetrations_in_contact() const {
+  std::vector<Real> depth(bodies_.size(), 0);
+  for (const ContactEvent& ev : contacts())
+    if (ev.body >= 0 && ev.body < num_bodies())
+      depth[ev.body] = std::max(depth[ev.body], event_penetration(ev, obstacles_, time_, bodies_[ev.body]->x));
   return depth;
 }
 

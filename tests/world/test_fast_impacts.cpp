@@ -227,5 +227,26 @@ TEST(OverlappingStarts, ABallStartedInsideTheGroundClimbsOutAtTheSeparationSpeed
   EXPECT_NEAR(y, 0.15, 0.01) << "resting on the ground";
 }
 
+TEST(RunDiagnostics, EveryBodysPenetrationInContactFromOnePassAgreesWithTheBodyByBodyOne) {
+  // Three soft balls dropped in a stack onto the ground: body–body and obstacle events.
+  World w;
+  w.add_plane(GroundPlane{});
+  Material m;
+  m.young_modulus = 1e5;
+  const auto model = test::sphere_model(0.15, 107, m);
+  for (int k = 0; k < 3; ++k) w.add_body("ball" + std::to_string(k), model).place(Mat3::Identity(), Vec3(0.03 * k, 0.16 + 0.29 * k, 0));
+  int touching = 0;
+  for (int n = 0; n < 60; ++n) {
+    ASSERT_FALSE(w.step().failed());
+    const std::vector<Real> all = w.penetrations_in_contact();
+    ASSERT_EQ(all.size(), 3u);
+    for (Index b = 0; b < 3; ++b) {
+      EXPECT_EQ(all[b], w.penetration_in_contact(b)) << "body " << b << " step " << n;
+      touching += all[b] > 0;
+    }
+  }
+  EXPECT_GT(touching, 0) << "the stack should press into something";
+}
+
 }  // namespace
 }  // namespace toonfem

@@ -154,6 +154,9 @@ class World {
   /// step's start (the step before's end). A fraction of penetration()'s cost in a pile: a run's
   /// per-step diagnostics use it; the end of a run checks every pair with penetration().
   Real penetration_in_contact(Index i) const;
+  /// penetration_in_contact() of every body, from one pass over the events (a per-body call reads
+  /// every event: 1000 balls spent 18 ms per step on it).
+  std::vector<Real> penetrations_in_contact() const;
   /// A body overlapping an obstacle or another body (other_body ≥ 0) by `depth` m at the current
   /// positions (positions before any step: the scene starts them overlapping).
   struct Overlap {
