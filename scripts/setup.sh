@@ -19,6 +19,7 @@ PACKAGES=(
   libgmsh-dev gmsh         # tetrahedralisation (tool layer only: GPL)
   libgtest-dev libgmock-dev
   libbenchmark-dev
+  time                     # bench/pile_memory.sh: resident memory (/usr/bin/time -v)
   libbullet-dev            # the benchmark peer
   # toonfem::render: OpenGL through EGL (Mesa's software rasteriser where there is no GPU), PNG, MP4
   libegl-dev libopengl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri
