@@ -51,13 +51,13 @@ std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& root
 
 namespace {
 
-/// Whether contact u is a better choice than v for the same node: the earliest crossing from in
-/// front, else the shallowest behind.
-bool better_contact(const BodyContact& u, const BodyContact& v) {
-  const bool uf = u.gap >= 0, vf = v.gap >= 0;
-  if (uf != vf) return uf;
-  if (uf) return u.toi < v.toi || (u.toi == v.toi && u.gap < v.gap);
-  return u.gap > v.gap;
+/// Whether a contact at (gap, toi) is a better choice than `best` for the same node: the earliest
+/// crossing from in front, else the shallowest behind.
+bool better_contact(Real gap, Real toi, const BodyContact& best) {
+  const bool front = gap >= 0, best_front = best.gap >= 0;
+  if (front != best_front) return front;
+  if (front) return toi < best.toi || (toi == best.toi && gap < best.gap);
+  return gap > best.gap;
 }
 
 /// A sphere holding the intersection of two spheres (whose centres need not be apart): the
@@ -75,9 +75,9 @@ Sphere lens_bound(const Sphere& s1, const Sphere& s2) {
 }
 
 /// Body a's surface nodes against body b's surface triangles (see the header for the test). The
-/// leaves of b within reach of a's root sphere are found once; each node of a inside b's root
-/// sphere tests the triangles of those leaves it can reach and keeps its best contact, so every
-/// (node, triangle) pair is tested once and no list needs sorting.
+/// leaves of b within reach of a sphere around the overlap of the two roots are found once; each
+/// node of a inside that sphere tests the triangles of those leaves it can reach and keeps its best
+/// contact, so every (node, triangle) pair is tested once and no list needs sorting.
 void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBody& B, Real margin, Real h,
                         const BodyContactSettings& settings, std::vector<BodyContact>& out) {
   const VecX& xa = *A.x;
@@ -127,13 +127,7 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
           toi = std::min<Real>(1, s0 / -nd);
           q = p0 + toi * d - (s0 + toi * nd) * n;
         }
-        // Cheap rejection before the barycentric weights: the best so far is better anyway.
-        if (found) {
-          BodyContact probe;
-          probe.gap = s0;
-          probe.toi = toi;
-          if (!better_contact(probe, best)) continue;
-        }
+        if (found && !better_contact(s0, toi, best)) continue;  // before the barycentric weights: cheap
         Vec3 w = barycentric(q, P0, node(xb, tri[1]), node(xb, tri[2]));
         constexpr Real kEdge = 1e-3;
         if (w.minCoeff() < -kEdge) continue;

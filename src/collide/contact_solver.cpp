@@ -117,6 +117,13 @@ Real max_node_speed(const VecX& v) {
   return std::sqrt(v2);
 }
 
+/// f(obstacle, node) for each obstacle a body's scratch says it can reach and each node that can.
+template <class Scratch, class F>
+void for_each_near_node(const Scratch& s, F&& f) {
+  for (std::size_t k = 0; k < s.near.size(); ++k)
+    for (const Index i : s.near_nodes[k]) f(s.near[k], i);
+}
+
 }  // namespace
 
 void ContactSolver::find_reachable_obstacles(Index b) {
@@ -190,22 +197,20 @@ bool ContactSolver::add_new_contacts(Index b) {
   bool added = false;
   // One constraint per node: the obstacle it would go deepest into. Every node near it, not only
   // the surface: a jelly body that cannot carry its weight flattens until interior nodes reach the ground.
-  for (std::size_t k = 0; k < s.near.size(); ++k)
-    for (const Index i : s.near_nodes[k]) {
-      const Index o = s.near[k];
-      if (s.released[i]) continue;
-      const auto c = node_contact(b, o, i);
-      if (!c) continue;
-      Index& k = s.slot[i];
-      if (k < 0) {
-        k = static_cast<Index>(s.hits.size());
-        s.hits.push_back(new_hit(*c, o));
-        added = true;
-      } else if (s.hits[k].obstacle != o && c->depth > s.hits[k].contact.depth) {
-        s.hits[k] = new_hit(*c, o);
-        added = true;
-      }
+  for_each_near_node(s, [&](Index o, Index i) {
+    if (s.released[i]) return;
+    const auto c = node_contact(b, o, i);
+    if (!c) return;
+    Index& k = s.slot[i];
+    if (k < 0) {
+      k = static_cast<Index>(s.hits.size());
+      s.hits.push_back(new_hit(*c, o));
+      added = true;
+    } else if (s.hits[k].obstacle != o && c->depth > s.hits[k].contact.depth) {
+      s.hits[k] = new_hit(*c, o);
+      added = true;
     }
+  });
   return added;
 }
 
@@ -315,19 +320,17 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
   }
   // Whatever the passes left crossing an obstacle lands on it (position correction, no bounce).
   check_reachable_obstacles(b);
-  for (std::size_t k = 0; k < s.near.size(); ++k)
-    for (const Index i : s.near_nodes[k]) {
-      const Index o = s.near[k];
-      if (slot[i] >= 0 && !s.released[i]) continue;
-      const auto c = node_contact(b, o, i);
-      if (!c) continue;
-      node(s.v_new, i) += (c->landing - c->normal.dot(node(s.v_new, i))) * c->normal;
-      s.landed[i] = 1;  // moved after the solve: no impulse of the solve to read
-      if (slot[i] < 0) {
-        slot[i] = static_cast<Index>(hits.size());
-        hits.push_back(new_hit(*c, o));
-      }
+  for_each_near_node(s, [&](Index o, Index i) {
+    if (slot[i] >= 0 && !s.released[i]) return;
+    const auto c = node_contact(b, o, i);
+    if (!c) return;
+    node(s.v_new, i) += (c->landing - c->normal.dot(node(s.v_new, i))) * c->normal;
+    s.landed[i] = 1;  // moved after the solve: no impulse of the solve to read
+    if (slot[i] < 0) {
+      slot[i] = static_cast<Index>(hits.size());
+      hits.push_back(new_hit(*c, o));
     }
+  });
 }
 
 bool ContactSolver::update_friction(Index b, Scratch::Hit& hit) const {
@@ -635,15 +638,13 @@ void ContactSolver::resolve_with_contact_impulses(Index b) {
 void ContactSolver::land_on_obstacles(Index b) {
   Scratch& s = scratch_[b];
   check_reachable_obstacles(b);
-  for (std::size_t k = 0; k < s.near.size(); ++k)
-    for (const Index i : s.near_nodes[k]) {
-      const Index o = s.near[k];
-      const auto c = node_contact(b, o, i);
-      if (!c) continue;
-      const Real dv = c->landing - c->normal.dot(node(s.v_new, i));
-      node(s.v_new, i) += dv * c->normal;
-      node(s.v_keep, i) += std::max<Real>(0, c->normal.dot(c->surface_velocity) - c->normal.dot(node(s.v_keep, i))) * c->normal;
-    }
+  for_each_near_node(s, [&](Index o, Index i) {
+    const auto c = node_contact(b, o, i);
+    if (!c) return;
+    const Real dv = c->landing - c->normal.dot(node(s.v_new, i));
+    node(s.v_new, i) += dv * c->normal;
+    node(s.v_keep, i) += std::max<Real>(0, c->normal.dot(c->surface_velocity) - c->normal.dot(node(s.v_keep, i))) * c->normal;
+  });
 }
 
 void ContactSolver::collect_events() {

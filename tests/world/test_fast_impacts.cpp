@@ -26,6 +26,13 @@ Real min_volume(const World& w) {
   return v;
 }
 
+/// A 0.15 m ball of 107 tets with Young's modulus E, Pa.
+std::shared_ptr<const RestModel> ball(Real young_modulus) {
+  Material m;
+  m.young_modulus = young_modulus;
+  return test::sphere_model(0.15, 107, m);
+}
+
 Vec3 momentum(const World& w) {
   Vec3 p = Vec3::Zero();
   for (Index b = 0; b < w.num_bodies(); ++b)
@@ -182,9 +189,7 @@ TEST(OverlappingStarts, CoincidentBodiesAreReportedAndSeparateAtABoundedSpeed) {
 TEST(OverlappingStarts, StiffBallsStartedDeepInEachOtherSeparateWithoutInverting) {
   World w;
   w.add_plane(GroundPlane{});
-  Material m;
-  m.young_modulus = 1e8;
-  const auto model = test::sphere_model(0.15, 107, m);
+  const auto model = ball(1e8);
   w.add_body("a", model).place(Mat3::Identity(), Vec3(0, 0.3, 0));
   w.add_body("b", model).place(Mat3::Identity(), Vec3(0.1, 0.3, 0));  // 0.2 m into each other
   ASSERT_EQ(w.overlaps(1e-3).size(), 1u);
@@ -203,9 +208,7 @@ TEST(OverlappingStarts, StiffBallsStartedDeepInEachOtherSeparateWithoutInverting
 TEST(OverlappingStarts, ABallStartedInsideTheGroundClimbsOutAtTheSeparationSpeed) {
   World w;
   w.add_plane(GroundPlane{});
-  Material m;
-  m.young_modulus = 1e8;
-  w.add_body("a", test::sphere_model(0.15, 107, m)).place(Mat3::Identity(), Vec3(0, -1, 0));
+  w.add_body("a", ball(1e8)).place(Mat3::Identity(), Vec3(0, -1, 0));
   const auto overlaps = w.overlaps(1e-3);
   ASSERT_EQ(overlaps.size(), 1u);
   EXPECT_EQ(overlaps[0].other, "ground");
@@ -231,9 +234,7 @@ TEST(RunDiagnostics, EveryBodysPenetrationInContactFromOnePassAgreesWithTheBodyB
   // Three soft balls dropped in a stack onto the ground: body–body and obstacle events.
   World w;
   w.add_plane(GroundPlane{});
-  Material m;
-  m.young_modulus = 1e5;
-  const auto model = test::sphere_model(0.15, 107, m);
+  const auto model = ball(1e5);
   for (int k = 0; k < 3; ++k) w.add_body("ball" + std::to_string(k), model).place(Mat3::Identity(), Vec3(0.03 * k, 0.16 + 0.29 * k, 0));
   int touching = 0;
   for (int n = 0; n < 60; ++n) {

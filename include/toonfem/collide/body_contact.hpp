@@ -72,9 +72,10 @@ struct BodyContact {
 std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& margins);
 
 /// Contacts of body a's surface nodes against body b's surface triangles and of b's nodes against
-/// a's, over a step of h; one contact per node. Each surface node inside the other body's root
-/// sphere (grown by margin_a + margin_b) queries that body's sphere tree for the leaves within the
-/// margin and tests their triangles once; contacts come out ordered by (body_a, node).
+/// a's, over a step of h; one contact per node. The other body's tree leaves near the overlap of
+/// the two root spheres (grown by margin_a + margin_b) are found once; each surface node in that
+/// overlap tests the triangles of the leaves within the margin once; contacts come out ordered by
+/// (body_a, node).
 void find_body_contacts(Index a, const ContactBody& A, Real margin_a, Index b, const ContactBody& B, Real margin_b,
                         Real h, const BodyContactSettings& settings, std::vector<BodyContact>& out);
 
