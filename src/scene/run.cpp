@@ -90,6 +90,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   // Refits the sphere trees to the placed bodies too, before the first penetration below.
   const std::vector<World::Overlap> overlaps = world.overlaps(1e-3);
   std::vector<std::ostringstream> traces(nb);
+  const std::vector<Real> start_penetration = world.penetrations();
   for (Index b = 0; b < nb; ++b) {
     traces[b].precision(17);  // round trip: the trace is the run's exact record
     traces[b] << "t,com_x,com_y,com_z,vel_x,vel_y,vel_z,ext_x,ext_y,ext_z,kinetic,elastic,stretch,squash,phase\n";
@@ -98,7 +99,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     st.nodes = world.body(b).num_nodes();
     st.tets = world.body(b).rest().num_tets();
     st.worst_volume_ratio = world.body(b).min_volume_ratio();
-    st.worst_penetration = world.penetration(b);
+    st.worst_penetration = start_penetration[b];
   }
   // Bodies the scene starts inside each other or inside obstacles: named, and pushed apart at a
   // bounded speed by the contact solver (body_contact.max_separation_speed).
@@ -189,7 +190,8 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     summary.max_substeps = std::max(summary.max_substeps, world.last_profile().substeps);
     const auto diagnostics_start = std::chrono::steady_clock::now();
     const std::vector<Real> penetration = world.penetrations_in_contact();
-    for (Index b = 0; b < nb; ++b) {
+    // Each body's checks and trace row touch only its own stats and trace: in parallel.
+    world.executor().parallel_for(nb, [&](Index b) {
       const Body& body = world.body(b);
       BodyRunStats& st = summary.bodies[b];
       st.worst_volume_ratio = std::min(st.worst_volume_ratio, body.min_volume_ratio());
@@ -199,7 +201,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
                 << v.z() << ',' << ext.x() << ',' << ext.y() << ',' << ext.z() << ',' << body.kinetic_energy() << ','
                 << body.elastic_energy() << ',' << (body.squash_state.phase == SquashPhase::free ? body.stretch_state.stretch : 1.0)
                 << ',' << body.squash_state.current << ',' << to_string(body.squash_state.phase) << '\n';
-    }
+    });
     diagnostics_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - diagnostics_start).count();
     if (opt.progress && (step % 30 == 0 || step + 1 == total_steps)) opt.progress(step + 1, total_steps);
     if (status.failed()) {
@@ -229,12 +231,13 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   namespace fs = std::filesystem;
   const fs::path dir(summary.out_dir);
   std::vector<io::FileContents> files;  // traces and final nodes: written as one set
+  const std::vector<Real> end_penetration = world.penetrations();
   for (Index b = 0; b < nb; ++b) {
     const Body& body = world.body(b);
     BodyRunStats& st = summary.bodies[b];
     st.finite = st.finite && body.finite();
     st.min_volume_ratio = body.min_volume_ratio();
-    st.max_penetration = world.penetration(b);
+    st.max_penetration = end_penetration[b];
     st.aabb_min = body.bounds().min();
     st.aabb_max = body.bounds().max();
     files.push_back({(dir / "trace" / (st.name + ".csv")).string(), traces[b].str()});

@@ -520,10 +520,13 @@ std::vector<Real> World::penetrations_in_contact() const {
 }
 
 Real World::body_penetration(Index i, Index j, bool all_nodes) const {
+  return body_penetration(i, j, bounding_sphere(*bodies_[i]), bounding_sphere(*bodies_[j]), all_nodes);
+}
+
+Real World::body_penetration(Index i, Index j, const Sphere& ri, const Sphere& rj, bool all_nodes) const {
   const SphereTree& tree = contact_.tree(i);
   const SphereTree& other = contact_.tree(j);
   if (tree.empty() || other.empty() || !other.closed()) return 0;
-  const Sphere ri = bounding_sphere(*bodies_[i]), rj = bounding_sphere(*bodies_[j]);
   if ((ri.center - rj.center).norm() > ri.radius + rj.radius) return 0;
   const VecX& x = bodies_[i]->x;
   Real depth = 0;
@@ -539,15 +542,39 @@ Real World::body_penetration(Index i, Index j, bool all_nodes) const {
   return depth;
 }
 
+std::vector<std::pair<Index, Index>> World::touching_pairs(std::vector<Sphere>& spheres) const {
+  spheres.resize(bodies_.size());
+  for (std::size_t b = 0; b < bodies_.size(); ++b) spheres[b] = bounding_sphere(*bodies_[b]);
+  return broad_phase(spheres, std::vector<Real>(bodies_.size(), 0));
+}
+
+std::vector<Real> World::penetrations() const {
+  std::vector<Real> depth(bodies_.size(), 0);
+  for (std::size_t b = 0; b < bodies_.size(); ++b)
+    for (const Obstacle& o : obstacles_) depth[b] = std::max(depth[b], obstacle_penetration(o, time_, bodies_[b]->x));
+  // Only the pairs whose bounding spheres meet (a pile of 1000 bodies: a few thousand, not 10⁶).
+  std::vector<Sphere> spheres;
+  for (const auto& [i, j] : touching_pairs(spheres)) {
+    depth[i] = std::max(depth[i], body_penetration(i, j, spheres[i], spheres[j]));
+    depth[j] = std::max(depth[j], body_penetration(j, i, spheres[j], spheres[i]));
+  }
+  return depth;
+}
+
 std::vector<World::Overlap> World::overlaps(Real tolerance) {
   contact_.refit_all();
+  std::vector<Sphere> spheres;
+  const auto pairs = touching_pairs(spheres);  // sorted by (i, j)
   std::vector<Overlap> out;
+  auto pair = pairs.begin();
   for (Index i = 0; i < num_bodies(); ++i) {
     for (const Obstacle& o : obstacles_)
       if (const Real d = obstacle_penetration(o, time_, bodies_[i]->x); d > tolerance) out.push_back({i, -1, o.name, d});
-    for (Index j = i + 1; j < num_bodies(); ++j)
-      if (const Real d = std::max(body_penetration(i, j, true), body_penetration(j, i, true)); d > tolerance)
-        out.push_back({i, j, bodies_[j]->name(), d});
+    for (; pair != pairs.end() && pair->first == i; ++pair) {
+      const Index j = pair->second;
+      const Real d = std::max(body_penetration(i, j, spheres[i], spheres[j], true), body_penetration(j, i, spheres[j], spheres[i], true));
+      if (d > tolerance) out.push_back({i, j, bodies_[j]->name(), d});
+    }
   }
   return out;
 }

@@ -145,10 +145,14 @@ class World {
   /// their own time (scene/run.hpp).
   void set_time(Real t) { time_ = t; }
   long steps() const { return steps_; }
+  /// The executor the world steps its bodies with (for per-body work of its users, e.g. a run's checks).
+  Executor& executor() const { return *executor_; }
 
   /// Deepest penetration of body i's surface into any obstacle or other body at the positions of
   /// the last step's end (or when added), m.
   Real penetration(Index i) const;
+  /// penetration() of every body, testing only the pairs of bodies whose bounding spheres meet.
+  std::vector<Real> penetrations() const;
   /// Body i's penetration from its last step's contact events: into the obstacles it touched at
   /// the step's end, and the deepest body–body contact's gap the contact solver measured at the
   /// step's start (the step before's end). A fraction of penetration()'s cost in a pile: a run's
@@ -196,6 +200,10 @@ class World {
   /// other have their surfaces on each other's) inside body j's closed surface, m (0 if none or j
   /// is open).
   Real body_penetration(Index i, Index j, bool all_nodes = false) const;
+  /// The same with the two bodies' bounding spheres given.
+  Real body_penetration(Index i, Index j, const Sphere& ri, const Sphere& rj, bool all_nodes = false) const;
+  /// The pairs of bodies whose bounding spheres (filled in) meet, sorted.
+  std::vector<std::pair<Index, Index>> touching_pairs(std::vector<Sphere>& spheres) const;
 
   // Per-body scratch of the step's phases 1–5, reused between steps (the solve's rhs and
   // velocities are in the contact solver's ContactBodyStep).
