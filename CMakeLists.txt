@@ -12,7 +12,7 @@ endif()
 
 option(TOONFEM_BUILD_TESTS  "Build the test suite"                      ON)
 option(TOONFEM_BUILD_BENCH  "Build the benchmarks (Google Benchmark, Bullet peer)" ON)
-option(TOONFEM_BUILD_APPS   "Build the toonfem command line (links gmsh: GPL)" ON)
+option(TOONFEM_BUILD_APPS   "Build the toonfem command line and its plugins (the mesher plugin links gmsh: GPL)" ON)
 option(TOONFEM_BUILD_VIEWER "Build the interactive viewer"              OFF)
 option(TOONFEM_SANITIZE     "Build with address and undefined-behaviour sanitizers" OFF)
 option(TOONFEM_WITH_CHOLMOD "Sparse factorisations with CHOLMOD (SuiteSparse; its supernodal module is GPL)" ON)

@@ -16,24 +16,20 @@
 #include "toonfem/io/output_folder.hpp"
 #include "toonfem/mesh/embedding.hpp"
 #include "toonfem/mesh/primitives.hpp"
-#include "toonfem/render/run_output.hpp"
 #include "toonfem/scene/run.hpp"
-#ifdef TOONFEM_HAVE_GMSH
-#include "toonfem/mesher/tetrahedralize.hpp"
-#endif
+#include "plugins.hpp"
 
 namespace toonfem::app {
 Tetrahedralizer gmsh_tetrahedralizer() {
-#ifdef TOONFEM_HAVE_GMSH
+  // The mesher plugin is loaded when a scene first names a surface, not before.
   return [](const SurfaceMesh& s, Index tets) -> Result<TetMesh> {
+    auto mesher = mesher_plugin();
+    if (!mesher) return mesher.take_error();
     mesher::TetrahedralizeOptions o;
     o.target_tets = tets;
     o.cancelled = [] { return io::interrupted() != 0; };
-    return mesher::tetrahedralize_surface(s, o);
+    return (*mesher)->tetrahedralize(s, o, nullptr);
   };
-#else
-  return {};
-#endif
 }
 
 namespace {
@@ -57,6 +53,12 @@ Result<std::vector<std::string>> parse_export_list(const std::string& list) {
     start = end + 1;
   }
   return out;
+}
+
+/// A plugin the command needs is missing or unloadable: the installation, not the input, is at fault.
+int plugin_missing(const Error& e) {
+  std::cerr << "toonfem: error: " << e.message() << "\n";
+  return kExitFailure;
 }
 
 /// An error, or the stop a SIGINT/SIGTERM asked for (exit 128 + signal; docs/rendering.md).
@@ -90,15 +92,16 @@ int mesh_command(const MeshArgs& a) {
       std::cout << a.input << ": " << surface->num_vertices() << " surface vertices embedded, " << emb->outside
                 << " outside the cage (at most " << emb->max_outside_distance << " m away)\n";
   } else {
-#ifdef TOONFEM_HAVE_GMSH
     auto surface = io::read_surface(a.input);
     if (!surface) return bad_input(surface.error());
+    auto mesher = mesher_plugin();
+    if (!mesher) return plugin_missing(mesher.error());
     mesher::TetrahedralizeOptions o;
     o.target_tets = a.tets > 0 ? static_cast<Index>(a.tets) : 1000;
     o.timeout_s = a.timeout_s;
     o.cancelled = [] { return io::interrupted() != 0; };
     mesher::TetrahedralizeReport report;
-    auto m = mesher::tetrahedralize_surface(*surface, o, &report);
+    auto m = (*mesher)->tetrahedralize(*surface, o, &report);
     if (!m) return failed(m.take_error().in_file(a.input));
     const double ratio = double(m->num_tets()) / o.target_tets;
     if (ratio < 0.75 || ratio > 1.25) {
@@ -107,9 +110,6 @@ int mesh_command(const MeshArgs& a) {
       return kExitFailure;
     }
     mesh = std::move(*m);
-#else
-    return bad_input(Error{"this build has no gmsh: surfaces cannot be tetrahedralised", a.input});
-#endif
   }
   const bool msh22 = a.msh_version == "2.2" && std::filesystem::path(a.output).extension() == ".msh";
   if (io::interrupted()) return failed(io::interrupted_error());
@@ -228,11 +228,16 @@ int run_command(const RunArgs& a) {
   auto folder = io::OutputFolder::open(out_dir, scene->name);
   if (!folder) return bad_input(folder.error());
   opt.folder = folder->get();
-  std::unique_ptr<render::RunOutput> output;
+  std::unique_ptr<RunRenderer> output;
   if (scene->output.video || scene->output.frames || scene->output.timelapse >= 2) {
     const long steps = std::max<long>(1, std::lround(scene->duration / scene->world.time_step));
     const long frames = 1 + static_cast<long>(std::floor(steps * scene->world.time_step * scene->output.fps + 1e-9));
-    auto o = render::RunOutput::create(render::run_output_spec(*scene), out_dir, scene->name, frames);
+    auto renderer = render_plugin();
+    if (!renderer) {
+      std::cerr << "toonfem: cannot render: " << renderer.error().message() << "\n";
+      return kExitFailure;
+    }
+    auto o = (*renderer)->create_run_renderer(*scene, out_dir, frames);
     if (!o) {
       std::cerr << "toonfem: cannot render: " << o.error().message() << "\n";
       return kExitFailure;
@@ -269,6 +274,12 @@ int run_command(const RunArgs& a) {
     return kExitFailure;
   }
   return kExitOk;
+}
+
+int view_command(const ViewArgs& a) {
+  auto viewer = viewer_plugin();
+  if (!viewer) return plugin_missing(viewer.error());
+  return (*viewer)->view(a, gmsh_tetrahedralizer());
 }
 
 int bench_command(const BenchArgs& a) {

@@ -38,7 +38,7 @@ struct ViewArgs {
 };
 int view_command(const ViewArgs& args);
 
-/// The gmsh tetrahedraliser for scenes that name a surface (declared for the viewer).
+/// The gmsh tetrahedraliser for scenes that name a surface: loads the mesher plugin on its first call.
 Tetrahedralizer gmsh_tetrahedralizer();
 
 }  // namespace toonfem::app

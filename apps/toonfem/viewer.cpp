@@ -7,6 +7,7 @@
 //   keys:  space play/pause, s single step, r reload, q or Esc quit
 // The scene file is reloaded when it changes on disk. --keys feeds keys (one per frame) and
 // --screenshot saves the last frame, so a test can drive the viewer under Xvfb.
+// Built as libtoonfem_viewer_plugin.so (plugins.hpp): the tool maps GLFW, ImGui and GL only for `view`.
 #define GL_GLEXT_PROTOTYPES 1
 #include <GLFW/glfw3.h>
 #include <imgui.h>
@@ -20,8 +21,7 @@
 #include <iostream>
 #include <sstream>
 
-#include "commands.hpp"
-#include "toonfem/mesher/tetrahedralize.hpp"
+#include "plugins.hpp"
 #include "toonfem/render/renderer.hpp"
 #include "toonfem/render/scene_geometry.hpp"
 #include "toonfem/scene/scene.hpp"
@@ -57,6 +57,7 @@ struct Drag {
 
 struct Viewer {
   ViewArgs args;
+  Tetrahedralizer tetrahedralize;  // for the surfaces a scene names (the mesher plugin)
   Scene scene;
   std::unique_ptr<World> world;
   std::vector<std::optional<SquashStretchSettings>> styles;  // each body's squash-and-stretch, kept when switched off
@@ -80,7 +81,7 @@ struct Viewer {
   Status load(bool keep_camera) {
     auto s = load_scene(args.scene);
     if (!s) return s.take_error();
-    auto w = build_world(*s, gmsh_tetrahedralizer());
+    auto w = build_world(*s, tetrahedralize);
     if (!w) return w.take_error();
     scene = std::move(*s);
     world = std::move(*w);
@@ -315,7 +316,7 @@ struct Viewer {
   void apply_material() {
     Scene changed = scene;
     changed.bodies[selected].material.young_modulus = young;
-    auto w = build_world(changed, gmsh_tetrahedralizer());
+    auto w = build_world(changed, tetrahedralize);
     if (!w) {
       message = w.error().message();
       return;
@@ -328,11 +329,10 @@ struct Viewer {
 
 Viewer* g_viewer = nullptr;
 
-}  // namespace
-
-int view_command(const ViewArgs& args) {
+int run_viewer(const ViewArgs& args, const Tetrahedralizer& tetrahedralize) {
   Viewer v;
   v.args = args;
+  v.tetrahedralize = tetrahedralize;
   if (auto s = v.load(false); !s) {
     std::cerr << "toonfem: " << s.error().message() << "\n";
     return kExitBadInput;
@@ -472,4 +472,16 @@ int view_command(const ViewArgs& args) {
   return kExitOk;
 }
 
+class ViewerEntry final : public ViewerPlugin {
+ public:
+  int view(const ViewArgs& args, const Tetrahedralizer& tetrahedralize) const override { return run_viewer(args, tetrahedralize); }
+};
+
+}  // namespace
 }  // namespace toonfem::app
+
+TOONFEM_PLUGIN_ENTRY toonfem_viewer_plugin() {
+  static const toonfem::app::ViewerEntry viewer;
+  static const toonfem::app::PluginInfo info{.version = TOONFEM_VERSION, .plugin = &viewer};
+  return &info;
+}

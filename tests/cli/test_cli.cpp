@@ -495,3 +495,92 @@ TEST(Cli, MeshWritesNodeEleFaceAsASet) {
 }
 
 }  // namespace
+
+namespace {
+
+/// The text (stdout and stderr) of a shell command, with `ok` set to whether it exited 0.
+std::string shell(const std::string& cmd, bool& ok) {
+  FILE* pipe = popen(cmd.c_str(), "r");
+  ok = false;
+  if (!pipe) return {};
+  std::string text;
+  std::array<char, 4096> buf;
+  while (std::fgets(buf.data(), buf.size(), pipe)) text += buf.data();
+  ok = pclose(pipe) == 0;
+  return text;
+}
+
+TEST(Cli, RunNoRenderLoadsNeitherTheRendererNorTheMesherAndAFramesRunLoadsTheRenderer) {
+  const std::string scene = std::string(TOONFEM_SOURCE_DIR) + "/scenes/drop.json";
+  const fs::path out = work() / "plugins_no_render";
+  const std::string cmd = "bash -c 'LD_DEBUG=files " + std::string(TOONFEM_EXE) + " run " + scene +
+                          " --duration 0.1 --no-render -q --out " + out.string() + " 2>&1'";
+  bool ok = false;
+  std::string text = shell(cmd, ok);
+  ASSERT_TRUE(ok) << text;
+  EXPECT_TRUE(fs::exists(out / "stats.json"));
+  EXPECT_NE(text.find("file=libstdc++"), std::string::npos) << "LD_DEBUG listed no libraries:\n" << text.substr(0, 2000);
+  for (const char* heavy : {"libtoonfem_render_plugin", "libtoonfem_mesher_plugin", "libtoonfem_viewer_plugin", "libgmsh",
+                            "libfltk", "libavcodec", "libavformat", "libEGL", "libGL", "libOpenGL", "libglfw", "libimgui"})
+    EXPECT_EQ(text.find(std::string("file=") + heavy), std::string::npos) << heavy << " was loaded by run --no-render";
+
+  // The same scene with frames: the render plugin and its libraries come in.
+  const fs::path frames = work() / "plugins_frames";
+  const std::string cmd2 = "bash -c 'LD_DEBUG=files " + std::string(TOONFEM_EXE) + " run " + scene +
+                           " --duration 0.05 --frames -q --out " + frames.string() + " 2>&1'";
+  text = shell(cmd2, ok);
+  ASSERT_TRUE(ok) << text.substr(text.size() > 3000 ? text.size() - 3000 : 0);
+  EXPECT_NE(text.find("libtoonfem_render_plugin.so"), std::string::npos);
+  EXPECT_NE(text.find("file=libEGL"), std::string::npos);
+  EXPECT_TRUE(fs::exists(frames / "frames" / "frame_00000.png"));
+}
+
+TEST(Cli, AMissingPluginIsAnErrorNamingItAndRunNoRenderNeedsNone) {
+  // The executable alone in a folder: no plugin beside it, none in ../lib/toonfem.
+  const fs::path alone = work() / "alone" / "bin";
+  fs::remove_all(alone.parent_path());
+  fs::create_directories(alone);
+  const fs::path exe = alone / "toonfem";
+  fs::copy_file(TOONFEM_EXE, exe);
+  auto run_alone = [&](const std::string& args) {
+    Output out{-1, ""};
+    FILE* pipe = popen((exe.string() + " " + args + " 2>&1").c_str(), "r");
+    if (!pipe) return out;
+    std::array<char, 4096> buf;
+    while (std::fgets(buf.data(), buf.size(), pipe)) out.text += buf.data();
+    const int status = pclose(pipe);
+    out.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return out;
+  };
+  const std::string scene = std::string(TOONFEM_SOURCE_DIR) + "/scenes/drop.json";
+  const fs::path out = alone.parent_path() / "out";
+  Output o = run_alone("run " + scene + " --duration 0.1 --no-render -q --out " + out.string());
+  EXPECT_EQ(o.code, 0) << o.text;
+  EXPECT_TRUE(fs::exists(out / "stats.json"));
+
+  o = run_alone("run " + scene + " --duration 0.1 --frames -q --out " + (alone.parent_path() / "out2").string());
+  EXPECT_EQ(o.code, 1) << o.text;
+  EXPECT_NE(o.text.find("libtoonfem_render_plugin.so"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("not installed"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find(alone.string()), std::string::npos) << "the folders searched are named: " << o.text;
+
+  const std::string surface = write("alone_tet.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n");
+  o = run_alone("mesh " + surface + " -o " + (alone.parent_path() / "tet.msh").string() + " --tets 100");
+  EXPECT_EQ(o.code, 1) << o.text;
+  EXPECT_NE(o.text.find("libtoonfem_mesher_plugin.so"), std::string::npos) << o.text;
+  EXPECT_NE(o.text.find("gmsh"), std::string::npos) << o.text;
+  EXPECT_FALSE(fs::exists(alone.parent_path() / "tet.msh"));
+
+  o = run_alone("view " + scene);
+  EXPECT_EQ(o.code, 1) << o.text;
+  EXPECT_NE(o.text.find("libtoonfem_viewer_plugin.so"), std::string::npos) << o.text;
+
+  // A plugin that is there but cannot be loaded: the reason is the dynamic linker's.
+  fs::create_directories(alone.parent_path() / "lib" / "toonfem");
+  std::ofstream(alone.parent_path() / "lib" / "toonfem" / "libtoonfem_render_plugin.so") << "not a shared object\n";
+  o = run_alone("run " + scene + " --duration 0.1 --frames -q --out " + (alone.parent_path() / "out3").string());
+  EXPECT_EQ(o.code, 1) << o.text;
+  EXPECT_NE(o.text.find("cannot be loaded"), std::string::npos) << o.text;
+}
+
+}  // namespace

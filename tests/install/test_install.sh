@@ -24,4 +24,16 @@ cmake --build "$tmp/consumer" >/dev/null
 # Without components and with every dependency findable, io (and render) come along as before.
 cmake -S "$source/tests/install/consumer" -B "$tmp/consumer_all" -G Ninja -DCMAKE_PREFIX_PATH="$tmp/prefix" \
   -DTOONFEM_EXAMPLE="$source/examples/hello_world.cpp" -DEXPECT_IO=ON >/dev/null
+# The installed command line finds its plugins in <libdir>/toonfem: it renders and meshes.
+if [ -x "$tmp/prefix/bin/toonfem" ]; then
+  exe="$tmp/prefix/bin/toonfem"
+  ls "$tmp"/prefix/lib*/toonfem/libtoonfem_render_plugin.so >/dev/null || { echo "the render plugin is not installed"; exit 1; }
+  "$exe" run "$source/scenes/drop.json" --duration 0.05 --frames -q --out "$tmp/run" ||
+    { echo "the installed toonfem cannot render"; exit 1; }
+  [ -f "$tmp/run/frames/frame_00000.png" ] || { echo "the installed toonfem wrote no frame"; exit 1; }
+  if ls "$tmp"/prefix/lib*/toonfem/libtoonfem_mesher_plugin.so >/dev/null 2>&1; then
+    printf 'OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n' >"$tmp/tet.off"
+    "$exe" mesh "$tmp/tet.off" -o "$tmp/tet.msh" --tets 100 >/dev/null || { echo "the installed toonfem cannot mesh"; exit 1; }
+  fi
+fi
 echo "install: toonfem::core consumer built and ran against $tmp/prefix"
