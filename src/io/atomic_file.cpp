@@ -42,17 +42,22 @@ Status make_parent(const std::string& path) {
   return Ok{};
 }
 
+/// Writes text to fd, retrying short writes; 0 or the errno of the failure.
+int write_all(int fd, std::string_view contents) {
+  std::size_t done = 0;
+  while (done < contents.size()) {
+    const ssize_t n = ::write(fd, contents.data() + done, contents.size() - done);
+    if (n > 0) done += static_cast<std::size_t>(n);
+    else if (n < 0 && errno != EINTR) return errno;
+  }
+  return 0;
+}
+
 /// Writes contents to a new file tmp; on failure the partial file is removed.
 Status write_new_file(const std::string& tmp, const std::string& contents, const std::string& target) {
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
   if (fd < 0) return Error{"cannot write: " + os_error(errno), target};
-  std::size_t done = 0;
-  int error = 0;
-  while (done < contents.size() && error == 0) {
-    const ssize_t n = ::write(fd, contents.data() + done, contents.size() - done);
-    if (n > 0) done += static_cast<std::size_t>(n);
-    else if (n < 0 && errno != EINTR) error = errno;
-  }
+  int error = write_all(fd, contents);
   if (::close(fd) != 0 && error == 0) error = errno;
   if (error != 0) {
     ::unlink(tmp.c_str());
@@ -90,6 +95,37 @@ Status write_files_atomic(const std::vector<FileContents>& files) {
 
 Status write_file_atomic(const std::string& path, const std::string& contents) {
   return write_files_atomic({{path, contents}});
+}
+
+FileSetWriter::~FileSetWriter() {
+  for (std::size_t i = moved_; i < temps_.size(); ++i) ::unlink(temps_[i].c_str());
+}
+
+Result<std::size_t> FileSetWriter::add(const std::string& target) {
+  if (auto s = make_parent(target); !s) return s.take_error();
+  std::error_code ec;
+  if (fs::is_directory(target, ec)) return Error{"is a directory", target};
+  std::string tmp = temp_path(target);
+  if (auto s = write_new_file(tmp, std::string(), target); !s) return s.take_error();
+  targets_.push_back(target);
+  temps_.push_back(std::move(tmp));
+  return targets_.size() - 1;
+}
+
+Status FileSetWriter::append(std::size_t file, std::string_view text) {
+  const int fd = ::open(temps_[file].c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
+  if (fd < 0) return Error{"cannot write: " + os_error(errno), targets_[file]};
+  int error = write_all(fd, text);
+  if (::close(fd) != 0 && error == 0) error = errno;
+  if (error != 0) return Error{"cannot write: " + os_error(error), targets_[file]};
+  return Ok{};
+}
+
+Status FileSetWriter::commit() {
+  for (; moved_ < temps_.size(); ++moved_)
+    if (::rename(temps_[moved_].c_str(), targets_[moved_].c_str()) != 0)
+      return Error{"cannot move the finished file into place: " + os_error(errno), targets_[moved_]};
+  return Ok{};
 }
 
 }  // namespace toonfem::io

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "toonfem/io/atomic_file.hpp"
 #include "toonfem/io/interrupt.hpp"
 #include "toonfem/io/mesh_io.hpp"
 
@@ -89,10 +90,25 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   summary.bodies.resize(nb);
   // Refits the sphere trees to the placed bodies too, before the first penetration below.
   const std::vector<World::Overlap> overlaps = world.overlaps(1e-3);
-  std::vector<std::ostringstream> traces(nb);
+  // The traces and final nodes are one set of files, published together at the end. A trace grows
+  // in its temporary as the run goes, a few rows at a time: held in memory whole, the traces of a
+  // 1000-body pile took 32 KB per body per simulated second.
+  namespace fs = std::filesystem;
+  const fs::path dir(summary.out_dir);
+  io::FileSetWriter files;
+  std::vector<std::size_t> trace_file(nb);
+  // Rows not yet appended to the trace's temporary: at most kTraceFlushBytes and one row (a row is
+  // under 512 bytes), in a buffer reserved once.
+  std::vector<std::string> trace_rows(nb);
+  constexpr std::size_t kTraceFlushBytes = 1024;
+  std::ostringstream row;
+  row.precision(17);  // round trip: the trace is the run's exact record
   for (Index b = 0; b < nb; ++b) {
-    traces[b].precision(17);  // round trip: the trace is the run's exact record
-    traces[b] << "t,com_x,com_y,com_z,vel_x,vel_y,vel_z,ext_x,ext_y,ext_z,kinetic,elastic,stretch,squash,phase\n";
+    auto f = files.add((dir / "trace" / (world.body(b).name() + ".csv")).string());
+    if (!f) return f.take_error();
+    trace_file[b] = *f;
+    trace_rows[b].reserve(kTraceFlushBytes + 512);
+    trace_rows[b] = "t,com_x,com_y,com_z,vel_x,vel_y,vel_z,ext_x,ext_y,ext_z,kinetic,elastic,stretch,squash,phase\n";
     BodyRunStats& st = summary.bodies[b];
     st.name = world.body(b).name();
     st.nodes = world.body(b).num_nodes();
@@ -195,10 +211,16 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
       st.worst_volume_ratio = std::min(st.worst_volume_ratio, body.min_volume_ratio());
       st.worst_penetration = std::max(st.worst_penetration, penetration[b]);
       const Vec3 c = body.center_of_mass(), v = body.com_velocity(), ext = body.bounds().sizes();
-      traces[b] << world.time() << ',' << c.x() << ',' << c.y() << ',' << c.z() << ',' << v.x() << ',' << v.y() << ','
-                << v.z() << ',' << ext.x() << ',' << ext.y() << ',' << ext.z() << ',' << body.kinetic_energy() << ','
-                << body.elastic_energy() << ',' << (body.squash_state.phase == SquashPhase::free ? body.stretch_state.stretch : 1.0)
-                << ',' << body.squash_state.current << ',' << to_string(body.squash_state.phase) << '\n';
+      row.str("");
+      row << world.time() << ',' << c.x() << ',' << c.y() << ',' << c.z() << ',' << v.x() << ',' << v.y() << ',' << v.z()
+          << ',' << ext.x() << ',' << ext.y() << ',' << ext.z() << ',' << body.kinetic_energy() << ',' << body.elastic_energy()
+          << ',' << (body.squash_state.phase == SquashPhase::free ? body.stretch_state.stretch : 1.0) << ','
+          << body.squash_state.current << ',' << to_string(body.squash_state.phase) << '\n';
+      trace_rows[b] += row.view();
+      if (trace_rows[b].size() >= kTraceFlushBytes) {
+        if (auto s = files.append(trace_file[b], trace_rows[b]); !s) return s.take_error();
+        trace_rows[b].clear();
+      }
     }
     diagnostics_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - diagnostics_start).count();
     if (opt.progress && (step % 30 == 0 || step + 1 == total_steps)) opt.progress(step + 1, total_steps);
@@ -226,9 +248,6 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
                                " solves did not converge by PCG within max_iterations and were solved directly (slow): "
                                "a stiffer material or finer mesh than the solver's settings suit");
 
-  namespace fs = std::filesystem;
-  const fs::path dir(summary.out_dir);
-  std::vector<io::FileContents> files;  // traces and final nodes: written as one set
   for (Index b = 0; b < nb; ++b) {
     const Body& body = world.body(b);
     BodyRunStats& st = summary.bodies[b];
@@ -237,10 +256,13 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     st.max_penetration = world.penetration(b);
     st.aabb_min = body.bounds().min();
     st.aabb_max = body.bounds().max();
-    files.push_back({(dir / "trace" / (st.name + ".csv")).string(), traces[b].str()});
-    files.push_back({(dir / "final" / (st.name + ".node")).string(), io::tetgen_nodes_text(body.x)});
+    if (auto s = files.append(trace_file[b], trace_rows[b]); !s) return s.take_error();
+    std::string().swap(trace_rows[b]);
+    auto f = files.add((dir / "final" / (st.name + ".node")).string());
+    if (!f) return f.take_error();
+    if (auto s = files.append(*f, io::tetgen_nodes_text(body.x)); !s) return s.take_error();
   }
-  if (auto s = io::write_files_atomic(files); !s) return s.take_error();
+  if (auto s = files.commit(); !s) return s.take_error();
   if (exporter)
     if (auto s = exporter->finish(); !s) return s.take_error();
   if (opt.on_finish)

@@ -5,6 +5,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <vector>
 
 #include "toonfem/io/atomic_file.hpp"
 #include "toonfem/io/output_folder.hpp"
@@ -52,6 +54,51 @@ TEST(OutputFolder, StaleTemporariesAndAnEarlierRunsOutputsAreRemovedOtherFilesKe
   ASSERT_TRUE(folder.ok()) << folder.error().message();
   for (const auto& p : earlier) EXPECT_FALSE(fs::exists(p)) << p;
   for (const auto& p : kept) EXPECT_TRUE(fs::exists(p)) << p;
+}
+
+/// Every file in dir and below whose name is a temporary's.
+std::vector<fs::path> temporaries_in(const fs::path& dir) {
+  std::vector<fs::path> out;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (io::is_temp_path(e.path().string())) out.push_back(e.path());
+  return out;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+TEST(FileSetWriter, FilesGrowInTemporariesAndAppearTogetherOnCommit) {
+  const fs::path dir = fresh("file_set");
+  io::FileSetWriter set;
+  auto a = set.add((dir / "trace" / "a.csv").string());
+  auto b = set.add((dir / "final" / "b.node").string());
+  ASSERT_TRUE(a.ok() && b.ok());
+  for (int row = 0; row < 3; ++row) ASSERT_TRUE(set.append(*a, "row " + std::to_string(row) + "\n").ok());
+  ASSERT_TRUE(set.append(*b, "nodes\n").ok());
+  EXPECT_FALSE(fs::exists(dir / "trace" / "a.csv"));  // nothing is claimed before the commit
+  EXPECT_EQ(temporaries_in(dir).size(), 2u);
+  ASSERT_TRUE(set.commit().ok());
+  EXPECT_EQ(slurp(dir / "trace" / "a.csv"), "row 0\nrow 1\nrow 2\n");
+  EXPECT_EQ(slurp(dir / "final" / "b.node"), "nodes\n");
+  EXPECT_TRUE(temporaries_in(dir).empty());
+}
+
+TEST(FileSetWriter, ASetNotCommittedLeavesNoTemporaryAndATargetThatIsAFolderIsRefused) {
+  const fs::path dir = fresh("file_set_abandoned");
+  {
+    io::FileSetWriter set;
+    auto a = set.add((dir / "a.csv").string());
+    ASSERT_TRUE(a.ok());
+    ASSERT_TRUE(set.append(*a, "row\n").ok());
+    fs::create_directories(dir / "b.csv");
+    auto b = set.add((dir / "b.csv").string());
+    ASSERT_FALSE(b.ok());
+    EXPECT_NE(b.error().message().find("is a directory"), std::string::npos) << b.error().message();
+  }  // the run failed: the set is dropped
+  EXPECT_FALSE(fs::exists(dir / "a.csv"));
+  EXPECT_TRUE(temporaries_in(dir).empty());
 }
 
 TEST(OutputFolder, AFolderThatCannotBeMadeSaysWhy) {

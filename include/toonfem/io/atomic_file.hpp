@@ -5,6 +5,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "toonfem/math/result.hpp"
@@ -30,5 +31,31 @@ Status write_file_atomic(const std::string& path, const std::string& contents);
 /// failure removes the temporaries and leaves every target as it was. (The renames themselves
 /// are checked first: a target that is a directory fails the set before anything moves.)
 Status write_files_atomic(const std::vector<FileContents>& files);
+
+/// A set of files written piece by piece over a long task and published together, as
+/// write_files_atomic does, without holding their contents: each file grows in a temporary beside
+/// its target (opened, appended to and closed again, so a set may hold more files than a process
+/// may keep open), and commit() moves them all into place. A set destroyed before commit()
+/// removes its temporaries (a run that fails or is stopped leaves none behind).
+class FileSetWriter {
+ public:
+  FileSetWriter() = default;
+  FileSetWriter(const FileSetWriter&) = delete;
+  FileSetWriter& operator=(const FileSetWriter&) = delete;
+  ~FileSetWriter();
+
+  /// Starts a file of the set: its parent folders are created and its temporary made, empty.
+  /// Returns its index for append().
+  Result<std::size_t> add(const std::string& target);
+  /// Appends text to file `file`'s temporary.
+  Status append(std::size_t file, std::string_view text);
+  /// Moves every temporary to its target (the set is then done; the object only removes what a
+  /// failed commit left).
+  Status commit();
+
+ private:
+  std::vector<std::string> targets_, temps_;
+  std::size_t moved_ = 0;
+};
 
 }  // namespace toonfem::io
