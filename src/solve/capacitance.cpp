@@ -123,23 +123,42 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = rotate(i, Vec3(v0_.segment<3>(3 * i)), false);
     return;
   }
-  std::vector<int> slots(m);
+  const bool shared = F.shares_inverse_columns();
+  std::vector<int> slots(shared ? 0 : m);
   std::vector<Vec3> normals(m);  // in the factor's frame
   Eigen::VectorXd residual(m);
   for (std::size_t a = 0; a < m; ++a) {
     const NormalConstraint& k = c.normals[a];
-    slots[a] = slot(F, k.node, w);
+    if (!shared) slots[a] = slot(F, k.node, w);
     normals[a] = rotate(k.node, k.normal, true);
     residual[a] = k.velocity - normals[a].dot(v0_.segment<3>(3 * k.node));
   }
   Eigen::MatrixXd D(m, m);
-  for (std::size_t a = 0; a < m; ++a)
-    for (std::size_t b2 = 0; b2 <= a; ++b2) {
-      const Real* Z = block(slots[a], slots[b2]);
-      const Real d = width_ == 1 ? normals[a].dot(normals[b2]) * Z[0]
-                                 : normals[a].dot(Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(Z) * normals[b2]);
-      D(a, b2) = D(b2, a) = d;
-    }
+  if (shared) {
+    // (F⁻¹)_{ij} from the column blocks kept with the factor for every body that shares it. The
+    // computed inverse is symmetric up to round-off only, so both of its estimates of a block
+    // enter: node j's column at row i and node i's column at row j.
+    const Eigen::Index dofs = 3 * n;
+    std::vector<const Real*> X(m);
+    for (std::size_t a = 0; a < m; ++a) X[a] = F.inverse_column(c.normals[a].node, w);
+    using Block = Eigen::Map<const Mat3, 0, Eigen::OuterStride<>>;  // rows 3i … 3i + 2 of a node's columns
+    for (std::size_t a = 0; a < m; ++a)
+      for (std::size_t b2 = 0; b2 <= a; ++b2) {
+        const Index i = c.normals[a].node, j = c.normals[b2].node;
+        const Real d = width_ == 1 ? normals[a].dot(normals[b2]) * 0.5 * (X[b2][i] + X[a][j])
+                                   : 0.5 * (normals[a].dot(Block(X[b2] + 3 * i, Eigen::OuterStride<>(dofs)) * normals[b2]) +
+                                            normals[b2].dot(Block(X[a] + 3 * j, Eigen::OuterStride<>(dofs)) * normals[a]));
+        D(a, b2) = D(b2, a) = d;
+      }
+  } else {
+    for (std::size_t a = 0; a < m; ++a)
+      for (std::size_t b2 = 0; b2 <= a; ++b2) {
+        const Real* Z = block(slots[a], slots[b2]);
+        const Real d = width_ == 1 ? normals[a].dot(normals[b2]) * Z[0]
+                                   : normals[a].dot(Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(Z) * normals[b2]);
+        D(a, b2) = D(b2, a) = d;
+      }
+  }
   const Eigen::VectorXd lambda = D.ldlt().solve(residual);
   VecX rhs = b_body_;
   for (std::size_t a = 0; a < m; ++a) rhs.segment<3>(3 * c.normals[a].node) += lambda[a] * normals[a];

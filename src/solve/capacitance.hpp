@@ -9,7 +9,10 @@
 // split solver, whose F = S ⊗ I₃ commutes with any rotation). D needs the blocks of F⁻¹ between
 // constrained nodes; each node's column block F⁻¹ Eᵢ (three solves for a block factor, one for a
 // scalar one) is computed when the node first enters the contact set and kept while it stays, so
-// a resting contact costs two solves per step and only arriving nodes cost more.
+// a resting contact costs two solves per step and only arriving nodes cost more. A small factor
+// keeps these column blocks itself (NodeCholesky::inverse_column), computed once for every body
+// that shares it: a pile of 1000 balls of one rest model then holds one set, not 1000 caches
+// (6.7 KB per ball in a 200-ball pile after a second, growing in steps of 2x to 74 KB at 32 nodes).
 #pragma once
 
 #include <unordered_map>

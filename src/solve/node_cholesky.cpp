@@ -216,6 +216,12 @@ Result<std::shared_ptr<const NodeCholesky>> NodeCholesky::factor(const SparseMat
   if (!out->adopt_factor(dofs, f->col_ptr.data(), f->row_idx.data(), f->values.data()))
     return Error{"internal: the factor's node blocks are not aligned"};
   out->seconds_ = seconds_since(start);
+  const std::size_t column_values = structure == Structure::block ? 9 * std::size_t(out->n_) : std::size_t(out->n_);
+  if (column_values * out->n_ * sizeof(Real) <= kSharedInverseBytes) {
+    out->inverse_ = std::make_unique<InverseColumns>();
+    out->inverse_->once = std::make_unique<std::once_flag[]>(out->n_);
+    out->inverse_->column.resize(out->n_);
+  }
   return std::shared_ptr<const NodeCholesky>(std::move(out));
 }
 
@@ -355,6 +361,30 @@ void NodeCholesky::solve_unit(Index i, std::vector<Real>& out, Workspace& w) con
   solve(b, x, w);
   out.resize(n_);
   for (Index k = 0; k < n_; ++k) out[k] = x[3 * k];
+}
+
+const Real* NodeCholesky::inverse_column(Index k, Workspace& w) const {
+  if (!inverse_) return nullptr;
+  std::call_once(inverse_->once[k], [&] {
+    const Index dofs = 3 * n_;
+    if (structure_ == Structure::scalar) {
+      std::vector<Real> z;
+      solve_unit(k, z, w);
+      inverse_->column[k] = std::make_unique<Real[]>(n_);
+      std::copy(z.begin(), z.end(), inverse_->column[k].get());
+      return;
+    }
+    auto column = std::make_unique<Real[]>(3 * static_cast<std::size_t>(dofs));
+    VecX e = VecX::Zero(dofs), x;
+    for (int c = 0; c < 3; ++c) {
+      e[3 * k + c] = 1.0;
+      solve(e, x, w);
+      std::copy(x.data(), x.data() + dofs, column.get() + static_cast<std::size_t>(c) * dofs);
+      e[3 * k + c] = 0.0;
+    }
+    inverse_->column[k] = std::move(column);
+  });
+  return inverse_->column[k].get();
 }
 
 }  // namespace toonfem::detail

@@ -16,6 +16,7 @@
 #pragma once
 
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -39,7 +40,8 @@ class NodeCholesky {
   static Result<std::shared_ptr<const NodeCholesky>> factor(const SparseMatrix& A, Structure structure,
                                                             const FactorOptions& options = {});
 
-  /// Scratch space of one solving thread (a shared factor has no mutable state).
+  /// Scratch space of one solving thread (a shared factor's only mutable state is the cache of
+  /// inverse columns below, filled once per column under std::call_once).
   struct Workspace {
     std::vector<Real> y;
   };
@@ -48,6 +50,15 @@ class NodeCholesky {
   void solve(const VecX& b, VecX& x, Workspace& w) const;
   /// Scalar structure only: the n-vector S⁻¹ eᵢ (column i of S⁻¹), for capacitance matrices.
   void solve_unit(Index i, std::vector<Real>& out, Workspace& w) const;
+
+  /// Node k's column block of A⁻¹ — block: the 3n × 3 columns 3k … 3k + 2, column-major (the
+  /// solves of the three unit vectors); scalar: the n-vector S⁻¹ eₖ — computed on first use and kept
+  /// with the factor, so that every body sharing it (a pile of balls of one rest model) reads the
+  /// same columns instead of each caching its own (capacitance.hpp). Only for factors whose whole
+  /// inverse would take at most kSharedInverseBytes (shares_inverse_columns()); thread-safe.
+  const Real* inverse_column(Index k, Workspace& w) const;
+  bool shares_inverse_columns() const { return inverse_ != nullptr; }
+  static constexpr std::size_t kSharedInverseBytes = std::size_t(2) << 20;
 
   Structure structure() const { return structure_; }
   Index num_nodes() const { return n_; }
@@ -69,6 +80,12 @@ class NodeCholesky {
   std::vector<Real> diag_inv_;     ///< scalar: 1/Lᵢᵢ; block: the inverse of the lower-triangular diagonal block (row-major 3×3)
   double flops_ = 0, seconds_ = 0;
   std::string backend_;
+  /// The columns inverse_column() has computed (each once); null when the factor is too large.
+  struct InverseColumns {
+    std::unique_ptr<std::once_flag[]> once;
+    std::vector<std::unique_ptr<Real[]>> column;
+  };
+  std::unique_ptr<InverseColumns> inverse_;
 };
 
 }  // namespace toonfem::detail

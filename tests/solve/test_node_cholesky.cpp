@@ -4,6 +4,7 @@
 
 #include <Eigen/SparseCholesky>
 #include <random>
+#include <thread>
 
 #include "solve/node_cholesky.hpp"
 #include "test_util.hpp"
@@ -89,6 +90,52 @@ TEST(NodeCholesky, BlockSolveMatchesReference) {
     std::printf("block  %5d nodes: %ld factor blocks, %.3g flops, %.2f ms (%s)\n", (int)(G.rows() / 3),
                 (*f)->factor_entries(), (*f)->flops(), 1e3 * (*f)->seconds(), (*f)->backend().c_str());
   }
+}
+
+TEST(NodeCholesky, SharedInverseColumnsAreTheSolvesOfUnitVectorsComputedOnceForAllThreads) {
+  // A pile's ball: small enough that every body sharing the factor reads one set of columns.
+  auto rest = test::sphere_model(0.5, 80);
+  const Index n = rest->num_nodes();
+  for (auto structure : {NodeCholesky::Structure::block, NodeCholesky::Structure::scalar}) {
+    const bool block = structure == NodeCholesky::Structure::block;
+    auto f = NodeCholesky::factor(block ? block_system(*rest, 1e3) : scalar_system(*rest, 1e3), structure);
+    ASSERT_TRUE(f) << f.error().message();
+    ASSERT_TRUE((*f)->shares_inverse_columns());
+    // Four threads ask for every column at once: each gets the same column, computed once.
+    std::vector<std::vector<const Real*>> seen(4, std::vector<const Real*>(n));
+    std::vector<std::thread> threads;
+    for (int t = 0; t < 4; ++t)
+      threads.emplace_back([&, t] {
+        NodeCholesky::Workspace w;
+        for (Index k = 0; k < n; ++k) seen[t][(k + 7 * t) % n] = (*f)->inverse_column((k + 7 * t) % n, w);
+      });
+    for (std::thread& t : threads) t.join();
+    NodeCholesky::Workspace w;
+    for (Index k = 0; k < n; ++k) {
+      for (int t = 1; t < 4; ++t) EXPECT_EQ(seen[t][k], seen[0][k]) << k;
+      const Real* X = seen[0][k];
+      ASSERT_NE(X, nullptr);
+      if (block) {
+        for (int c = 0; c < 3; ++c) {
+          VecX e = VecX::Zero(3 * n), x;
+          e[3 * k + c] = 1;
+          (*f)->solve(e, x, w);
+          for (Index i = 0; i < 3 * n; ++i) ASSERT_EQ(X[c * 3 * n + i], x[i]) << k << " " << c << " " << i;
+        }
+      } else {
+        std::vector<Real> z;
+        (*f)->solve_unit(k, z, w);
+        for (Index i = 0; i < n; ++i) ASSERT_EQ(X[i], z[i]) << k << " " << i;
+      }
+    }
+  }
+  // A large factor keeps no columns (its bodies cache the few they need).
+  auto big = test::sphere_model(0.5, 8000);
+  auto f = NodeCholesky::factor(block_system(*big, 1e3), NodeCholesky::Structure::block);
+  ASSERT_TRUE(f);
+  EXPECT_FALSE((*f)->shares_inverse_columns());
+  NodeCholesky::Workspace w;
+  EXPECT_EQ((*f)->inverse_column(0, w), nullptr);
 }
 
 TEST(NodeCholesky, IndefiniteMatrixIsAnErrorNotAFactor) {
