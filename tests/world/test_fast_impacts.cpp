@@ -1,5 +1,6 @@
 // Fast impacts and overlapping starts (docs/collision.md): adaptive sub-steps for islands of
 // fast-colliding bodies, the separation of bodies that start inside each other or an obstacle.
+#include <set>
 #include <gtest/gtest.h>
 
 #include "test_util.hpp"
@@ -247,6 +248,35 @@ TEST(RunDiagnostics, EveryBodysPenetrationInContactFromOnePassAgreesWithTheBodyB
     }
   }
   EXPECT_GT(touching, 0) << "the stack should press into something";
+}
+
+TEST(RunDiagnostics, EveryBodysPenetrationFromTheBroadPhaseAgreesWithTheBodyByBodyOneAndOverlapsFindEveryPair) {
+  // Twelve balls of radius 0.15 on a line, each pair of neighbours overlapping by 5 cm; one 10 cm
+  // into the ground; and three far away that touch nothing.
+  World w;
+  w.add_plane(GroundPlane{});
+  const auto model = ball(1e5);
+  for (int k = 0; k < 12; ++k) w.add_body("row" + std::to_string(k), model).place(Mat3::Identity(), Vec3(0.25 * k, 1, 0));
+  w.add_body("low", model).place(Mat3::Identity(), Vec3(10, 0.05, 0));
+  for (int k = 0; k < 3; ++k) w.add_body("far" + std::to_string(k), model).place(Mat3::Identity(), Vec3(0, 3 + k, 5));
+  const std::vector<World::Overlap> overlaps = w.overlaps(1e-3);
+  std::set<std::pair<Index, Index>> pairs;
+  int ground = 0;
+  for (const World::Overlap& o : overlaps) {
+    if (o.other_body < 0) ++ground;
+    else pairs.insert({o.body, o.other_body});
+  }
+  EXPECT_EQ(ground, 1);
+  std::set<std::pair<Index, Index>> neighbours;
+  for (Index k = 0; k + 1 < 12; ++k) neighbours.insert({k, k + 1});
+  EXPECT_EQ(pairs, neighbours);
+  const std::vector<Real> all = w.penetrations();
+  ASSERT_EQ(all.size(), 16u);
+  for (Index b = 0; b < 16; ++b) {
+    EXPECT_EQ(all[b], w.penetration(b)) << "body " << b;
+    if (b < 13) EXPECT_GT(all[b], 0.01) << "body " << b;
+    else EXPECT_EQ(all[b], 0) << "body " << b;
+  }
 }
 
 }  // namespace
