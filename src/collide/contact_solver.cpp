@@ -46,6 +46,15 @@ void ContactSolver::begin_step(std::span<const Obstacle> obstacles, Real t, Real
     pose_now_[o] = obstacles_[o].pose_at(t);
     pose_next_[o] = obstacles_[o].pose_at(t + h);
   }
+  // Each body's contacts of last step that pushed, for its first solve (one pass, not one per body).
+  pushed_by_.resize(bodies_.size());
+  for (auto& list : pushed_by_) list.clear();
+  for (std::size_t k = 0; k < body_contacts_.size(); ++k) {
+    const BodyContact& c = body_contacts_[k];
+    if (c.impulse <= 0) continue;
+    pushed_by_[c.body_a].push_back(static_cast<Index>(k));
+    if (c.body_b != c.body_a) pushed_by_[c.body_b].push_back(static_cast<Index>(k));
+  }
   for (Index b = 0; b < num_bodies(); ++b) {
     if (!active(b)) continue;
     scratch_[b].report = SolveReport{};
@@ -478,11 +487,22 @@ void ContactSolver::collide_bodies() {
     Real compliance = 0, rigid = 0, free_node = 0;
     int contacts = 0;
   };
-  std::map<std::pair<Index, Index>, PairState> pair_state;
+  // The touching of bodies in contact, sorted, and each contact's pair (an index: the rounds look a
+  // contact's pair up several times per round).
+  std::vector<std::pair<Index, Index>> touching;
+  touching.reserve(nc);
   const auto pair_of = [](const BodyContact& c) { return std::pair{std::min(c.body_a, c.body_b), std::max(c.body_a, c.body_b)}; };
+  for (const BodyContact& c : contacts) touching.push_back(pair_of(c));
+  std::sort(touching.begin(), touching.end());
+  touching.erase(std::unique(touching.begin(), touching.end()), touching.end());
+  std::vector<std::size_t> pair_index(nc);
+  for (std::size_t k = 0; k < nc; ++k)
+    pair_index[k] = static_cast<std::size_t>(std::lower_bound(touching.begin(), touching.end(), pair_of(contacts[k])) - touching.begin());
+  std::vector<PairState> pair_state(touching.size());
   const auto inverse_mass = [&](Index b) { return bodies_[b]->has_pinned_nodes() ? 0.0 : 1.0 / bodies_[b]->rest().total_mass; };
-  for (BodyContact& c : contacts) {
-    PairState& ps = pair_state[pair_of(c)];
+  for (std::size_t k = 0; k < nc; ++k) {
+    BodyContact& c = contacts[k];
+    PairState& ps = pair_state[pair_index[k]];
     ++ps.contacts;
     ps.free_node += inverse_effective_mass(c, view);
     const auto warm = warm_impulse_.find({c.body_a, c.node, c.body_b});
@@ -491,7 +511,9 @@ void ContactSolver::collide_bodies() {
       c.friction = warm->second.second - c.normal.dot(warm->second.second) * c.normal;  // tangential to today's normal
     }
   }
-  for (auto& [key, ps] : pair_state) {
+  for (std::size_t p = 0; p < touching.size(); ++p) {
+    PairState& ps = pair_state[p];
+    const auto& key = touching[p];
     ps.free_node /= ps.contacts;
     ps.rigid = ps.contacts * (inverse_mass(key.first) + inverse_mass(key.second));
     const auto last = pair_compliance_.find(key);
@@ -499,6 +521,7 @@ void ContactSolver::collide_bodies() {
     ps.compliance = std::clamp(ps.compliance, std::min(ps.rigid, ps.free_node), ps.free_node);
   }
   std::vector<Real> need(nc), vn(nc), delta(nc);
+  std::vector<std::pair<Real, Real>> secant;  // per pair: Σ Δvₙ, Σ ΔJ of a round
   const auto apply_impulses = [&] {
     for (Index b : bodies) scratch_[b].rhs = scratch_[b].rhs_free;
     for (const BodyContact& c : contacts) {
@@ -521,7 +544,8 @@ void ContactSolver::collide_bodies() {
   constexpr Real kTolerance = 1e-3;  // m/s of relative normal velocity
   for (int round = 0; round < settings_.solve_rounds && measure() > kTolerance; ++round) {
     for (std::size_t k = 0; k < nc; ++k) {
-      const Real total = std::max<Real>(0, contacts[k].impulse + need[k] / pair_state[pair_of(contacts[k])].compliance);
+      const Real compliance = pair_state[pair_index[k]].compliance;
+      const Real total = std::max<Real>(0, contacts[k].impulse + need[k] / compliance);
       delta[k] = total - contacts[k].impulse;
       contacts[k].impulse = total;
       // Coulomb friction inside the solves too: the tangential impulse that would stop the
@@ -529,26 +553,27 @@ void ContactSolver::collide_bodies() {
       BodyContact& c = contacts[k];
       const Vec3 u = relative_velocity(c, view);
       const Vec3 ut = u - c.normal.dot(u) * c.normal;
-      Vec3 jt = c.friction - ut / pair_state[pair_of(c)].compliance;
+      Vec3 jt = c.friction - ut / compliance;
       const Real limit = settings_.friction * total;
       if (jt.norm() > limit) jt *= limit / jt.norm();
       c.friction = jt;
     }
     apply_impulses();
-    std::map<std::pair<Index, Index>, std::pair<Real, Real>> response;  // Σ Δvₙ, Σ ΔJ
+    secant.assign(touching.size(), {0, 0});
     for (std::size_t k = 0; k < nc; ++k) {
-      auto& r = response[pair_of(contacts[k])];
+      auto& r = secant[pair_index[k]];
       r.first += relative_normal_velocity(contacts[k], view) - vn[k];
       r.second += delta[k];
     }
-    for (auto& [key, r] : response) {
-      PairState& ps = pair_state[key];
+    for (std::size_t p = 0; p < touching.size(); ++p) {
+      const auto& r = secant[p];
+      PairState& ps = pair_state[p];
       if (std::abs(r.second) > 0 && r.first / r.second > 0)
         ps.compliance = std::clamp(r.first / r.second, std::min(ps.rigid, ps.free_node), ps.free_node);
     }
   }
   pair_compliance_.clear();
-  for (const auto& [key, ps] : pair_state) pair_compliance_[key] = ps.compliance;
+  for (std::size_t p = 0; p < touching.size(); ++p) pair_compliance_.emplace_hint(pair_compliance_.end(), touching[p], pair_state[p].compliance);
   finish_obstacles();
   // What the solves left: node-level projected Gauss–Seidel from the impulses found (lands every
   // node on its triangle), then friction, then obstacles the impulses pushed nodes into.
@@ -562,16 +587,15 @@ void ContactSolver::collide_bodies() {
 }
 
 bool ContactSolver::add_last_contact_impulses(Index b, VecX& rhs) const {
-  bool any = false;
-  for (const BodyContact& c : body_contacts_) {
-    if (c.impulse <= 0 || (c.body_a != b && c.body_b != b)) continue;
+  if (static_cast<std::size_t>(b) >= pushed_by_.size()) return false;
+  for (const Index k : pushed_by_[b]) {
+    const BodyContact& c = body_contacts_[k];
     const Vec3 J = c.impulse * c.normal + c.friction;
     if (c.body_a == b) node(rhs, c.node) += J;
     if (c.body_b == b)
       for (int j = 0; j < 3; ++j) node(rhs, c.triangle[j]) -= c.weights[j] * J;
-    any = true;
   }
-  return any;
+  return !pushed_by_[b].empty();
 }
 
 void ContactSolver::drop_ended_support(const std::vector<char>& involved) {

@@ -186,6 +186,7 @@ class ContactSolver {
   ContactTimes times_;
   std::vector<ContactEvent> events_;
   std::vector<BodyContact> body_contacts_;
+  std::vector<std::vector<Index>> pushed_by_;  // per body: last step's body_contacts_ with an impulse on it (begin_step)
   std::map<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>> warm_impulse_;  // (body a, node, body b) → last step's normal and friction impulse
   std::map<std::pair<Index, Index>, Real> pair_compliance_;       // body pair → last step's compliance
   std::map<std::pair<Index, std::string>, long> touching_;  // live contacts: (body, obstacle/body name) → the body's step it last touched
