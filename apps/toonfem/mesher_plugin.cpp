@@ -16,8 +16,4 @@ class GmshMesher final : public MesherPlugin {
 }  // namespace
 }  // namespace toonfem::app
 
-TOONFEM_PLUGIN_ENTRY toonfem_mesher_plugin() {
-  static const toonfem::app::GmshMesher mesher;
-  static const toonfem::app::PluginInfo info{.version = TOONFEM_VERSION, .plugin = &mesher};
-  return &info;
-}
+TOONFEM_DEFINE_PLUGIN(toonfem_mesher_plugin, toonfem::app::GmshMesher)

@@ -62,24 +62,26 @@ Result<const void*> load(const std::string& file, const char* entry, const std::
   return Error{what + " is not installed: not found in " + (tried.empty() ? std::string("(no folder: /proc/self/exe is unreadable)") : tried)};
 }
 
+/// load() as the plugin's interface.
+template <class Plugin>
+Result<const Plugin*> load_as(const std::string& file, const char* entry, const std::string& needed_for) {
+  auto p = load(file, entry, needed_for);
+  if (!p) return p.take_error();
+  return static_cast<const Plugin*>(*p);
+}
+
 }  // namespace
 
 Result<const MesherPlugin*> mesher_plugin() {
-  auto p = load("libtoonfem_mesher_plugin.so", kMesherPluginEntry, "tetrahedralising surfaces with gmsh");
-  if (!p) return p.take_error();
-  return static_cast<const MesherPlugin*>(*p);
+  return load_as<MesherPlugin>("libtoonfem_mesher_plugin.so", kMesherPluginEntry, "tetrahedralising surfaces with gmsh");
 }
 
 Result<const RenderPlugin*> render_plugin() {
-  auto p = load("libtoonfem_render_plugin.so", kRenderPluginEntry, "rendering video, frames and time-lapse stills");
-  if (!p) return p.take_error();
-  return static_cast<const RenderPlugin*>(*p);
+  return load_as<RenderPlugin>("libtoonfem_render_plugin.so", kRenderPluginEntry, "rendering video, frames and time-lapse stills");
 }
 
 Result<const ViewerPlugin*> viewer_plugin() {
-  auto p = load("libtoonfem_viewer_plugin.so", kViewerPluginEntry, "the interactive viewer");
-  if (!p) return p.take_error();
-  return static_cast<const ViewerPlugin*>(*p);
+  return load_as<ViewerPlugin>("libtoonfem_viewer_plugin.so", kViewerPluginEntry, "the interactive viewer");
 }
 
 }  // namespace toonfem::app

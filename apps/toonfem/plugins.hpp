@@ -78,8 +78,16 @@ struct PluginInfo {
   const void* plugin = nullptr;  ///< a MesherPlugin, RenderPlugin or ViewerPlugin, per entry function
 };
 
-/// The entry functions, one per plugin (extern "C", so dlsym finds them by these names).
+/// The entry functions, one per plugin (extern "C", so dlsym finds them by these names):
+/// TOONFEM_DEFINE_PLUGIN(toonfem_render_plugin, Renderer) exports one returning this build's
+/// PluginInfo for a Renderer made on the first call.
 #define TOONFEM_PLUGIN_ENTRY extern "C" __attribute__((visibility("default"))) const toonfem::app::PluginInfo*
+#define TOONFEM_DEFINE_PLUGIN(entry, Type)                                                                   \
+  TOONFEM_PLUGIN_ENTRY entry() {                                                                             \
+    static const Type plugin;                                                                                \
+    static const toonfem::app::PluginInfo info{.version = TOONFEM_VERSION, .plugin = &plugin};               \
+    return &info;                                                                                            \
+  }
 constexpr const char* kMesherPluginEntry = "toonfem_mesher_plugin";
 constexpr const char* kRenderPluginEntry = "toonfem_render_plugin";
 constexpr const char* kViewerPluginEntry = "toonfem_viewer_plugin";

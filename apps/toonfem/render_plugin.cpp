@@ -30,8 +30,4 @@ class Renderer final : public RenderPlugin {
 }  // namespace
 }  // namespace toonfem::app
 
-TOONFEM_PLUGIN_ENTRY toonfem_render_plugin() {
-  static const toonfem::app::Renderer renderer;
-  static const toonfem::app::PluginInfo info{.version = TOONFEM_VERSION, .plugin = &renderer};
-  return &info;
-}
+TOONFEM_DEFINE_PLUGIN(toonfem_render_plugin, toonfem::app::Renderer)

@@ -480,8 +480,4 @@ class ViewerEntry final : public ViewerPlugin {
 }  // namespace
 }  // namespace toonfem::app
 
-TOONFEM_PLUGIN_ENTRY toonfem_viewer_plugin() {
-  static const toonfem::app::ViewerEntry viewer;
-  static const toonfem::app::PluginInfo info{.version = TOONFEM_VERSION, .plugin = &viewer};
-  return &info;
-}
+TOONFEM_DEFINE_PLUGIN(toonfem_viewer_plugin, toonfem::app::ViewerEntry)

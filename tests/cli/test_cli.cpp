@@ -26,8 +26,9 @@ struct Output {
   std::string text;  // stdout and stderr
 };
 
-Output run(const std::string& args) {
-  const std::string cmd = std::string(TOONFEM_EXE) + " " + args + " 2>&1";
+/// Runs an executable with args, stdout and stderr together.
+Output run_exe(const std::string& exe, const std::string& args) {
+  const std::string cmd = exe + " " + args + " 2>&1";
   Output out{-1, ""};
   FILE* pipe = popen(cmd.c_str(), "r");
   if (!pipe) return out;
@@ -37,6 +38,8 @@ Output run(const std::string& args) {
   out.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return out;
 }
+
+Output run(const std::string& args) { return run_exe(TOONFEM_EXE, args); }
 
 fs::path work() {
   const fs::path p = fs::path(TOONFEM_BINARY_DIR) / "test_cli";
@@ -542,16 +545,7 @@ TEST(Cli, AMissingPluginIsAnErrorNamingItAndRunNoRenderNeedsNone) {
   fs::create_directories(alone);
   const fs::path exe = alone / "toonfem";
   fs::copy_file(TOONFEM_EXE, exe);
-  auto run_alone = [&](const std::string& args) {
-    Output out{-1, ""};
-    FILE* pipe = popen((exe.string() + " " + args + " 2>&1").c_str(), "r");
-    if (!pipe) return out;
-    std::array<char, 4096> buf;
-    while (std::fgets(buf.data(), buf.size(), pipe)) out.text += buf.data();
-    const int status = pclose(pipe);
-    out.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    return out;
-  };
+  auto run_alone = [&](const std::string& args) { return run_exe(exe.string(), args); };
   const std::string scene = std::string(TOONFEM_SOURCE_DIR) + "/scenes/drop.json";
   const fs::path out = alone.parent_path() / "out";
   Output o = run_alone("run " + scene + " --duration 0.1 --no-render -q --out " + out.string());
