@@ -487,18 +487,18 @@ void ContactSolver::collide_bodies() {
     Real compliance = 0, rigid = 0, free_node = 0;
     int contacts = 0;
   };
-  // The touching of bodies in contact, sorted, and each contact's pair (an index: the rounds look a
+  // The pairs of bodies in contact, sorted, and each contact's pair (an index: the rounds look a
   // contact's pair up several times per round).
-  std::vector<std::pair<Index, Index>> touching;
-  touching.reserve(nc);
+  std::vector<std::pair<Index, Index>> body_pairs;
+  body_pairs.reserve(nc);
   const auto pair_of = [](const BodyContact& c) { return std::pair{std::min(c.body_a, c.body_b), std::max(c.body_a, c.body_b)}; };
-  for (const BodyContact& c : contacts) touching.push_back(pair_of(c));
-  std::sort(touching.begin(), touching.end());
-  touching.erase(std::unique(touching.begin(), touching.end()), touching.end());
+  for (const BodyContact& c : contacts) body_pairs.push_back(pair_of(c));
+  std::sort(body_pairs.begin(), body_pairs.end());
+  body_pairs.erase(std::unique(body_pairs.begin(), body_pairs.end()), body_pairs.end());
   std::vector<std::size_t> pair_index(nc);
   for (std::size_t k = 0; k < nc; ++k)
-    pair_index[k] = static_cast<std::size_t>(std::lower_bound(touching.begin(), touching.end(), pair_of(contacts[k])) - touching.begin());
-  std::vector<PairState> pair_state(touching.size());
+    pair_index[k] = static_cast<std::size_t>(std::lower_bound(body_pairs.begin(), body_pairs.end(), pair_of(contacts[k])) - body_pairs.begin());
+  std::vector<PairState> pair_state(body_pairs.size());
   const auto inverse_mass = [&](Index b) { return bodies_[b]->has_pinned_nodes() ? 0.0 : 1.0 / bodies_[b]->rest().total_mass; };
   for (std::size_t k = 0; k < nc; ++k) {
     BodyContact& c = contacts[k];
@@ -511,9 +511,9 @@ void ContactSolver::collide_bodies() {
       c.friction = warm->second.second - c.normal.dot(warm->second.second) * c.normal;  // tangential to today's normal
     }
   }
-  for (std::size_t p = 0; p < touching.size(); ++p) {
+  for (std::size_t p = 0; p < body_pairs.size(); ++p) {
     PairState& ps = pair_state[p];
-    const auto& key = touching[p];
+    const auto& key = body_pairs[p];
     ps.free_node /= ps.contacts;
     ps.rigid = ps.contacts * (inverse_mass(key.first) + inverse_mass(key.second));
     const auto last = pair_compliance_.find(key);
@@ -559,13 +559,13 @@ void ContactSolver::collide_bodies() {
       c.friction = jt;
     }
     apply_impulses();
-    secant.assign(touching.size(), {0, 0});
+    secant.assign(body_pairs.size(), {0, 0});
     for (std::size_t k = 0; k < nc; ++k) {
       auto& r = secant[pair_index[k]];
       r.first += relative_normal_velocity(contacts[k], view) - vn[k];
       r.second += delta[k];
     }
-    for (std::size_t p = 0; p < touching.size(); ++p) {
+    for (std::size_t p = 0; p < body_pairs.size(); ++p) {
       const auto& r = secant[p];
       PairState& ps = pair_state[p];
       if (std::abs(r.second) > 0 && r.first / r.second > 0)
@@ -573,7 +573,7 @@ void ContactSolver::collide_bodies() {
     }
   }
   pair_compliance_.clear();
-  for (std::size_t p = 0; p < touching.size(); ++p) pair_compliance_.emplace_hint(pair_compliance_.end(), touching[p], pair_state[p].compliance);
+  for (std::size_t p = 0; p < body_pairs.size(); ++p) pair_compliance_.emplace_hint(pair_compliance_.end(), body_pairs[p], pair_state[p].compliance);
   finish_obstacles();
   // What the solves left: node-level projected Gauss–Seidel from the impulses found (lands every
   // node on its triangle), then friction, then obstacles the impulses pushed nodes into.

@@ -268,12 +268,10 @@ std::vector<int> World::plan_substeps() const {
 void World::separate_deep_overlaps() {
   const Index nb = num_bodies();
   if (nb < 2 || !settings_.body_contact.enabled) return contact_.set_deep_pairs({});
-  std::vector<Sphere> spheres(nb);
+  std::vector<Sphere> spheres;
+  const auto pairs = touching_pairs(spheres);
   std::vector<Vec3> com(nb);
-  for (Index b = 0; b < nb; ++b) {
-    spheres[b] = contact_.tree(b).empty() ? Sphere{Vec3::Zero(), -1e30} : bounding_sphere(*bodies_[b]);
-    com[b] = bodies_[b]->center_of_mass();
-  }
+  for (Index b = 0; b < nb; ++b) com[b] = bodies_[b]->center_of_mass();
   // A pair becomes deep when a's centre of mass is inside b's closed surface by more than a quarter
   // of b's size (the radius of the sphere of its volume), and stays deep until the centre is out: a
   // centre near b's surface is a pile's ordinary deep contact, which the node contacts resolve, and
@@ -290,7 +288,7 @@ void World::separate_deep_overlaps() {
   across.normalize();
   std::vector<ContactSolver::DeepPair> deep;
   std::set<std::pair<Index, Index>> still;
-  for (const auto& [a, b] : broad_phase(spheres, std::vector<Real>(nb, 0))) {
+  for (const auto& [a, b] : pairs) {
     const Real depth = deep_pairs_.count({a, b}) ? 0 : 0.25;
     if (!inside(a, b, depth) && !inside(b, a, depth)) continue;
     still.insert({a, b});
@@ -544,7 +542,8 @@ Real World::body_penetration(Index i, Index j, const Sphere& ri, const Sphere& r
 
 std::vector<std::pair<Index, Index>> World::touching_pairs(std::vector<Sphere>& spheres) const {
   spheres.resize(bodies_.size());
-  for (std::size_t b = 0; b < bodies_.size(); ++b) spheres[b] = bounding_sphere(*bodies_[b]);
+  for (std::size_t b = 0; b < bodies_.size(); ++b)
+    spheres[b] = contact_.tree(static_cast<Index>(b)).empty() ? Sphere{Vec3::Zero(), -1e30} : bounding_sphere(*bodies_[b]);
   return broad_phase(spheres, std::vector<Real>(bodies_.size(), 0));
 }
 

@@ -156,7 +156,7 @@ class World {
   /// Body i's penetration from its last step's contact events: into the obstacles it touched at
   /// the step's end, and the deepest body–body contact's gap the contact solver measured at the
   /// step's start (the step before's end). A fraction of penetration()'s cost in a pile: a run's
-  /// per-step diagnostics use it; the end of a run checks every pair with penetration().
+  /// per-step diagnostics use it; the start and end of a run use penetrations().
   Real penetration_in_contact(Index i) const;
   /// penetration_in_contact() of every body, from one pass over the events (a per-body call reads
   /// every event: 1000 balls spent 18 ms per step on it).
@@ -202,7 +202,8 @@ class World {
   Real body_penetration(Index i, Index j, bool all_nodes = false) const;
   /// The same with the two bodies' bounding spheres given.
   Real body_penetration(Index i, Index j, const Sphere& ri, const Sphere& rj, bool all_nodes = false) const;
-  /// The pairs of bodies whose bounding spheres (filled in) meet, sorted.
+  /// The pairs of bodies with sphere trees whose bounding spheres (filled in; a body without a tree
+  /// gets one that meets nothing) meet, sorted.
   std::vector<std::pair<Index, Index>> touching_pairs(std::vector<Sphere>& spheres) const;
 
   // Per-body scratch of the step's phases 1–5, reused between steps (the solve's rhs and
