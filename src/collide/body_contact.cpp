@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "toonfem/collide/geometry.hpp"
 
@@ -103,6 +104,12 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
     const Vec3 vi = node(va, i);
     BodyContact best;
     bool found = false;
+    // The nearest point of b's triangles in reach: a node over an edge or a vertex of b (coarse
+    // round bodies rest vertex on vertex) touches no face, and a resting pair whose nodes all sit
+    // so would lose its support.
+    Index nearest_triangle = -1;
+    TrianglePoint nearest_point;
+    Real nearest_distance = std::numeric_limits<Real>::infinity();  // squared
     for (const Index lb : leaves) {
       const Sphere& sb = tree.sphere(lb);
       const Real leaf_reach = sb.radius + margin;
@@ -120,6 +127,15 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
         if (s0 < -depth_limit) continue;  // far behind: another part of b
         const Vec3 d = h * (vi - B.triangle_velocity[t]);
         const Real nd = n.dot(d);
+        if (!found && s0 * s0 < nearest_distance) {  // the plane is no farther than the triangle
+          const TrianglePoint cp = closest_point_on_triangle(p0, P0, node(xb, tri[1]), node(xb, tri[2]));
+          const Real dist = (p0 - cp.point).squaredNorm();
+          if (dist < nearest_distance) {
+            nearest_distance = dist;
+            nearest_point = cp;
+            nearest_triangle = t;
+          }
+        }
         if (s0 + nd >= settings.skin && s0 >= settings.skin) continue;  // ends in front, and starts in front
         Real toi = 0;
         Vec3 q = p0 - s0 * n;  // behind (or touching): its projection onto the face
@@ -139,6 +155,28 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
         best.gap = s0;
         best.toi = toi;
         found = true;
+      }
+    }
+    if (!found && nearest_triangle >= 0) {
+      // Against the nearest point: the distance to it, along the direction from it to the node,
+      // if the node is outside and reaches it within the step. (Also where the node crosses a face
+      // but each face's own motion carries the crossing point off it, sliding past an edge.)
+      const Real dist = std::sqrt(nearest_distance);
+      const Vec3 pn = tree.pseudo_normal(xb, nearest_triangle, static_cast<int>(nearest_point.feature));
+      const Tri& tri = triangles[nearest_triangle];
+      if (pn.dot(p0 - nearest_point.point) > 0 && dist > 0) {
+        const Vec3 n = (p0 - nearest_point.point) / dist;
+        Vec3 vb = Vec3::Zero();
+        for (int k = 0; k < 3; ++k) vb += nearest_point.weights[k] * Vec3(node(*B.v, tri[k]));
+        const Real nd = h * n.dot(vi - vb);
+        if (dist < settings.skin || dist + nd < settings.skin) {
+          best.triangle = tri;
+          best.weights = nearest_point.weights;
+          best.normal = n;
+          best.gap = dist;
+          best.toi = nd < 0 ? std::min<Real>(1, dist / -nd) : 0;
+          found = true;
+        }
       }
     }
     if (!found) continue;

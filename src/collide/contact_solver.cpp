@@ -449,7 +449,9 @@ void ContactSolver::collide_bodies() {
   std::vector<char> paired(nb, 0);
   for (const auto& [a, b] : pairs) paired[a] = paired[b] = 1;
   executor_->parallel_for(nb, [&](Index b) {
-    if (paired[b]) prepare_contact_body(view[b]);
+    if (!paired[b]) return;
+    prepare_contact_body(view[b]);
+    scratch_[b].v_narrow = scratch_[b].v_new;
   });
   // Narrow phase per pair in parallel (each writes its own list), response in pair order.
   std::vector<std::vector<BodyContact>> found(pairs.size());
@@ -574,6 +576,7 @@ void ContactSolver::collide_bodies() {
   }
   pair_compliance_.clear();
   for (std::size_t p = 0; p < body_pairs.size(); ++p) pair_compliance_.emplace_hint(pair_compliance_.end(), body_pairs[p], pair_state[p].compliance);
+  redetect_body_contacts(pairs, margins, paired, view);
   finish_obstacles();
   // What the solves left: node-level projected Gauss–Seidel from the impulses found (lands every
   // node on its triangle), then friction, then obstacles the impulses pushed nodes into.
@@ -584,6 +587,46 @@ void ContactSolver::collide_bodies() {
   warm_impulse_.clear();
   for (const BodyContact& c : contacts)
     if (c.impulse > 0 || c.gap < 0) warm_impulse_[{c.body_a, c.node, c.body_b}] = {c.impulse, c.friction};
+}
+
+void ContactSolver::redetect_body_contacts(const std::vector<std::pair<Index, Index>>& pairs, const std::vector<Real>& margins,
+                                           const std::vector<char>& paired, std::vector<ContactBody>& view) {
+  // The narrow phase predicted each node's motion with the velocities of the bodies' first
+  // solves; the rounds changed them (supports moved or withdrew, impacts arrived). Where a body's
+  // nodes now move differently by more than a millimetre over the step, its pairs are searched
+  // again at the final velocities, and nodes those drive into the other body join the contacts
+  // for the node-level pass to land them.
+  const Index nb = num_bodies();
+  std::vector<Real> change(nb, 0);  // largest change of a node's motion over the step, m
+  // (A body whose motion changed less keeps the triangle velocities of the narrow phase.)
+  executor_->parallel_for(nb, [&](Index b) {
+    if (!paired[b]) return;
+    const Scratch& s = scratch_[b];
+    change[b] = h_ * std::sqrt((s.v_new - s.v_narrow).reshaped(3, s.v_new.size() / 3).colwise().squaredNorm().maxCoeff());
+    if (change[b] > kRedetectMotion) prepare_contact_body(view[b]);
+  });
+  std::vector<std::pair<Index, Index>> again_pairs;
+  for (const auto& [a, b] : pairs)
+    if (change[a] + change[b] > kRedetectMotion) again_pairs.push_back({a, b});
+  if (again_pairs.empty()) return;
+  std::vector<std::vector<BodyContact>> again(again_pairs.size());
+  executor_->parallel_for(static_cast<Index>(again_pairs.size()), [&](Index k) {
+    const auto [a, b] = again_pairs[k];
+    find_body_contacts(a, view[a], margins[a], b, view[b], margins[b], h_, settings_, again[k]);
+  });
+  using Key = std::tuple<Index, Index, Index>;
+  std::vector<Key> known;
+  known.reserve(body_contacts_.size());
+  for (const BodyContact& c : body_contacts_) known.push_back({c.body_a, c.node, c.body_b});
+  std::sort(known.begin(), known.end());
+  const std::size_t before = body_contacts_.size();
+  for (const auto& found : again)
+    for (BodyContact c : found)
+      if (!std::binary_search(known.begin(), known.end(), Key{c.body_a, c.node, c.body_b})) {
+        c.approach = -relative_normal_velocity(c, view);
+        body_contacts_.push_back(c);
+      }
+  if (body_contacts_.size() > before) orient_deep_contacts();  // pairs separated from a deep start push along their line
 }
 
 bool ContactSolver::add_last_contact_impulses(Index b, VecX& rhs) const {
@@ -625,7 +668,19 @@ void ContactSolver::keep_deep_contacts(const std::vector<ContactBody>& view) {
     const Vec3 p = node(*view[a].x, i);
     NearestTriangle nt;
     const Real sd = trees_[b].signed_distance(xb, p, 2 * trees_[b].root().radius, &nt);
-    if (nt.triangle < 0 || sd >= settings_.skin) continue;
+    // A node a little in front stays too, while the support it gave last step would close its gap
+    // if it were withdrawn: the narrow phase predicts with the velocity that support gave, so a
+    // resting contact that hovers a fraction of a millimetre apart predicts separation, and
+    // dropping every such contact of a pair lets the two bodies fall into each other for a step.
+    // (Not for pairs being separated from a deep start: their contacts all push at the bounded
+    // speed, and a band would widen the set to nodes far from the overlap.)
+    const auto compliance = pair_compliance_.find({std::min(a, b), std::max(a, b)});
+    const bool deep = std::any_of(deep_pairs_.begin(), deep_pairs_.end(), [&](const DeepPair& p) {
+      return (p.a == a && p.b == b) || (p.a == b && p.b == a);
+    });
+    const Real band = 0.02 * std::min(trees_[a].root().radius, trees_[b].root().radius);  // a hover, not a gap
+    const Real support = compliance != pair_compliance_.end() && !deep ? std::min(band, h_ * impulse.first * compliance->second) : 0;
+    if (nt.triangle < 0 || sd >= settings_.skin + support) continue;
     const Tri& tri = trees_[b].triangles()[nt.triangle];
     BodyContact c;
     c.body_a = a;

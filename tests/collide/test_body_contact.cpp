@@ -140,10 +140,18 @@ TEST_P(BodyContactSolvers, FortyBallsPouredIntoABoxSettleWithoutPenetrating) {
   ASSERT_EQ(world.num_bodies(), 40);
   // 7 s: the last balls of the pile find their gaps by rolling and sliding (measured with the
   // split solver: a ball still slides into a gap at 0.15 m/s at 5 s, all below 4 mm/s at 7 s).
+  // The deepest node of any ball inside another, over every step: while they pour in (impacts at
+  // up to 2.5 m/s) and once they pile up (from 1.5 s). A resting contact whose nodes hover a
+  // fraction of a millimetre apart must keep its support, and nodes over the other ball's edges and
+  // vertices count (before: 23–27% of r while pouring, 9–15% piled; now about 2% with every solver).
+  Real pour = 0, piled = 0;
   for (int n = 0; n < 420; ++n) {
     const StepStatus s = world.step();
     ASSERT_FALSE(s.failed()) << s.message;
+    for (const Real d : world.penetrations()) (n < 90 ? pour : piled) = std::max(n < 90 ? pour : piled, d);
   }
+  EXPECT_LT(pour, 0.05 * r);
+  EXPECT_LT(piled, 0.03 * r);
   for (Index b = 0; b < world.num_bodies(); ++b) {
     ASSERT_TRUE(world.body(b).finite());
     EXPECT_LT(world.penetration(b), 0.01 * r) << world.body(b).name();

@@ -125,7 +125,14 @@ class ContactSolver {
     std::vector<char> landed;     // per node: landed on an obstacle after the solve
     std::vector<Real> solve_impulses;  // of the last solve, per velocity row
     bool warm_supported = false;  // this step's first solve had last step's body contact impulses
+    VecX v_narrow;                // v_new the body–body narrow phase predicted with
   };
+
+  /// After the secant rounds: the pairs whose bodies' motion changed since the narrow phase are
+  /// searched again at the final velocities; new contacts are appended to body_contacts_.
+  void redetect_body_contacts(const std::vector<std::pair<Index, Index>>& pairs, const std::vector<Real>& margins,
+                              const std::vector<char>& paired, std::vector<ContactBody>& view);
+  static constexpr Real kRedetectMotion = 1e-3;  ///< m over the step: smaller changes are not searched again
 
   /// Starts body b's contact set: nodes whose motion over the step reaches an obstacle.
   void find_contacts(Index b);
