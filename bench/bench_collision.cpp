@@ -2,8 +2,9 @@
 // GRS) and piles of 200 and 1000 spheres, at 1 and 2 threads: mean ms per step of the whole step,
 // the ratio to the paper's Table 1, the shares of the collision phase and its parts (refit, broad,
 // narrow, response), h = 1/60 s, E = 1e5 Pa. The spheres are poured into a box and timed once they
-// pile up, to 5 s: beside the times, the deepest penetration any step measured (per cent of the
-// radius) and the fastest node at 5 s (at rest: a few mm/s). Then sphere-tree build time and
+// pile up, to 5 s: beside the times, the deepest penetration of any node into another ball or an
+// obstacle (per cent of the radius) over the pour and over the timed steps, and the fastest node
+// at 5 s (at rest: a few mm/s). Then sphere-tree build time and
 // tightness for each construction method on the sphere and the bunny.
 //
 //   bench/run.sh   (runs this after the step benchmark), or build/release/bench/toonfem_bench_collision
@@ -66,10 +67,11 @@ int main() {
   const Real r = 0.15;
   auto ball = RestModel::create(gmsh_sphere(r, 107), kMaterial).value();
   std::printf("Piles per step (GRS, h = 1/60 s, spheres of %d tets, r = %.2f m, poured into a box; mean over the measured steps;\n"
-              "shares of the step's time; penetration: deepest of any step, %% of r; rest: fastest node at 5 s)\n",
+              "shares of the step's time; penetration: deepest of any step while pouring (to 1.5 s) and piled (timed steps), %% of r;\n"
+              " rest: fastest node at 5 s)\n",
               ball->num_tets(), r);
-  std::printf("%7s %3s %6s %9s %8s %8s %7s %6s %6s %7s %8s %8s %7s %8s\n", "spheres", "thr", "steps", "total_ms", "paper_ms",
-              "ratio", "collide", "refit", "broad", "narrow", "response", "contacts", "pen_%r", "rest_m/s");
+  std::printf("%7s %3s %6s %9s %8s %8s %7s %6s %6s %7s %8s %8s %8s %8s %8s\n", "spheres", "thr", "steps", "total_ms", "paper_ms",
+              "ratio", "collide", "refit", "broad", "narrow", "response", "contacts", "pour_%r", "piled_%r", "rest_m/s");
   struct Row {
     int n;
     double paper;  // Table 1, GRS total ms per step (2006 PC), where it has the row
@@ -81,10 +83,11 @@ int main() {
       const int warmup = 90;  // the pour: timed from when they pile up
       StepProfile sum;
       double contacts = 0;
-      Real penetration = 0;
+      Real pour = 0, piled = 0;
       for (int i = 0; i < kSteps; ++i) {
         world->step();
-        for (const Real d : world->penetrations_in_contact()) penetration = std::max(penetration, d);
+        Real& penetration = i < warmup ? pour : piled;
+        for (const Real d : world->penetrations()) penetration = std::max(penetration, d);
         if (i < warmup) continue;
         sum += world->last_profile();
         contacts += static_cast<double>(world->body_contacts().size());
@@ -100,8 +103,9 @@ int main() {
         std::printf(" %8.2f %8.3f", row.paper, p.total_ms / row.paper);
       else
         std::printf(" %8s %8s", "-", "-");
-      std::printf(" %6.0f%% %5.0f%% %5.0f%% %6.0f%% %7.0f%% %8.0f %7.2f %8.3f\n", share(p.collision_ms), share(p.refit_ms),
-                  share(p.broad_ms), share(p.narrow_ms), share(p.response_ms), contacts / measured, 100 * penetration / r, rest);
+      std::printf(" %6.0f%% %5.0f%% %5.0f%% %6.0f%% %7.0f%% %8.0f %8.2f %8.2f %8.3f\n", share(p.collision_ms), share(p.refit_ms),
+                  share(p.broad_ms), share(p.narrow_ms), share(p.response_ms), contacts / measured, 100 * pour / r, 100 * piled / r,
+                  rest);
       std::fflush(stdout);
     }
 
