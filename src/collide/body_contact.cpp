@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 
 #include "toonfem/collide/geometry.hpp"
 
@@ -109,7 +108,7 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
     // so would lose its support.
     Index nearest_triangle = -1;
     TrianglePoint nearest_point;
-    Real nearest_distance = std::numeric_limits<Real>::infinity();  // squared
+    Real nearest_distance = (settings.skin + margin) * (settings.skin + margin);  // squared; farther cannot be reached
     for (const Index lb : leaves) {
       const Sphere& sb = tree.sphere(lb);
       const Real leaf_reach = sb.radius + margin;

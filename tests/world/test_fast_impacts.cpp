@@ -110,31 +110,19 @@ TEST_P(FastImpact, HeadOnSoftBallsAtThreeTimesTheWaveSpeedNeitherSinkInNorLoseMo
   EXPECT_GT((w.body(1).center_of_mass() - w.body(0).center_of_mass()).norm(), 2 * kRadius);
 }
 
+// Every solver at every offset; split at 5 cm too: its passes diverged there (a node at 27 m/s,
+// tets to −0.28, a node 0.08 m deep) until nodes over the other ball's edges and pairs whose
+// motion the contact rounds changed were searched for contacts (docs/collision.md).
 std::vector<HeadOnCase> head_on_cases() {
   std::vector<HeadOnCase> out;
-  for (SolverKind k : {SolverKind::element, SolverKind::global, SolverKind::hybrid})
+  for (SolverKind k : test::kAllSolvers)
     for (Real offset : {0.0, 0.02, 0.05}) out.push_back({k, offset});
-  // split at a 5 cm offset: DISABLED_SplitAtAFiveCentimetreOffset below.
-  for (Real offset : {0.0, 0.02}) out.push_back({SolverKind::split, offset});
   return out;
 }
 
 INSTANTIATE_TEST_SUITE_P(SolversAndOffsets, FastImpact, ::testing::ValuesIn(head_on_cases()), [](const auto& info) {
   return std::string(to_string(info.param.solver)) + "_offset_" + std::to_string(std::lround(info.param.offset * 1000)) + "mm";
 });
-
-// Known defect: the split solver's passes diverge when the balls are compressed to a tenth of
-// their volume (18 sub-steps at this offset): a node reaches 27 m/s and tets invert (−0.28).
-TEST(FastImpactSplit, DISABLED_SplitAtAFiveCentimetreOffset) {
-  HeadOn rig(SolverKind::split, 0.05);
-  Real worst = 0;
-  for (int n = 0; n < 90; ++n) {
-    rig.world.step();
-    worst = std::max(worst, deepest(rig.world));
-  }
-  EXPECT_LT(worst, 0.1 * kRadius);
-  EXPECT_LT(fastest_node(rig.world), 21);
-}
 
 TEST(FastImpactSubsteps, WithoutSubstepsTheSameBallsSinkIntoEachOther) {
   // The control for the test above: it must be the sub-steps that keep the balls apart.
