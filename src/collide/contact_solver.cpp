@@ -675,9 +675,8 @@ void ContactSolver::keep_deep_contacts(const std::vector<ContactBody>& view) {
     // (Not for pairs being separated from a deep start: their contacts all push at the bounded
     // speed, and a band would widen the set to nodes far from the overlap.)
     const auto compliance = pair_compliance_.find({std::min(a, b), std::max(a, b)});
-    const bool deep = std::any_of(deep_pairs_.begin(), deep_pairs_.end(), [&](const DeepPair& p) {
-      return (p.a == a && p.b == b) || (p.a == b && p.b == a);
-    });
+    bool deep = false;
+    for (const DeepPair& d : deep_pairs_) deep = deep || (d.a == a && d.b == b) || (d.a == b && d.b == a);
     const Real band = 0.02 * std::min(trees_[a].root().radius, trees_[b].root().radius);  // a hover, not a gap
     const Real support = compliance != pair_compliance_.end() && !deep ? std::min(band, h_ * impulse.first * compliance->second) : 0;
     if (nt.triangle < 0 || sd >= settings_.skin + support) continue;
