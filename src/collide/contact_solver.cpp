@@ -5,7 +5,6 @@
 #include <cmath>
 #include <map>
 #include <optional>
-#include <set>
 #include <tuple>
 
 #include "toonfem/parallel/executor.hpp"
@@ -387,6 +386,23 @@ void ContactSolver::apply_obstacle_friction(Index b) {
   }
 }
 
+namespace {
+
+/// A body–body contact's identity: (body a, node, body b), as warm_impulse_ keys it.
+using ContactKey = std::tuple<Index, Index, Index>;
+
+ContactKey key_of(const BodyContact& c) { return {c.body_a, c.node, c.body_b}; }
+
+std::vector<ContactKey> sorted_keys(const std::vector<BodyContact>& contacts) {
+  std::vector<ContactKey> keys;
+  keys.reserve(contacts.size());
+  for (const BodyContact& c : contacts) keys.push_back(key_of(c));
+  std::sort(keys.begin(), keys.end());
+  return keys;
+}
+
+}  // namespace
+
 void ContactSolver::collide_active_bodies() {
   if (active_.empty()) return collide_bodies();
   // Contacts and warm starts of the bodies that sit this step out stay as their last step left them.
@@ -453,13 +469,8 @@ void ContactSolver::collide_bodies() {
     prepare_contact_body(view[b]);
     scratch_[b].v_narrow = scratch_[b].v_new;
   });
-  // Narrow phase per pair in parallel (each writes its own list), response in pair order.
-  std::vector<std::vector<BodyContact>> found(pairs.size());
-  executor_->parallel_for(static_cast<Index>(pairs.size()), [&](Index k) {
-    const auto [a, b] = pairs[k];
-    find_body_contacts(a, view[a], margins[a], b, view[b], margins[b], h_, settings_, found[k]);
-  });
-  for (auto& f : found) body_contacts_.insert(body_contacts_.end(), f.begin(), f.end());
+  // Narrow phase per pair in parallel, response in pair order.
+  for (const auto& f : find_pair_contacts(pairs, margins, view)) body_contacts_.insert(body_contacts_.end(), f.begin(), f.end());
   keep_deep_contacts(view);
   orient_deep_contacts();
   narrow.reset();
@@ -507,7 +518,7 @@ void ContactSolver::collide_bodies() {
     PairState& ps = pair_state[pair_index[k]];
     ++ps.contacts;
     ps.free_node += inverse_effective_mass(c, view);
-    const auto warm = warm_impulse_.find({c.body_a, c.node, c.body_b});
+    const auto warm = warm_impulse_.find(key_of(c));
     if (warm != warm_impulse_.end()) {
       c.impulse = warm->second.first;
       c.friction = warm->second.second - c.normal.dot(warm->second.second) * c.normal;  // tangential to today's normal
@@ -586,7 +597,18 @@ void ContactSolver::collide_bodies() {
   });
   warm_impulse_.clear();
   for (const BodyContact& c : contacts)
-    if (c.impulse > 0 || c.gap < 0) warm_impulse_[{c.body_a, c.node, c.body_b}] = {c.impulse, c.friction};
+    if (c.impulse > 0 || c.gap < 0) warm_impulse_[key_of(c)] = {c.impulse, c.friction};
+}
+
+std::vector<std::vector<BodyContact>> ContactSolver::find_pair_contacts(const std::vector<std::pair<Index, Index>>& pairs,
+                                                                       const std::vector<Real>& margins,
+                                                                       const std::vector<ContactBody>& view) const {
+  std::vector<std::vector<BodyContact>> found(pairs.size());  // each pair writes its own list
+  executor_->parallel_for(static_cast<Index>(pairs.size()), [&](Index k) {
+    const auto [a, b] = pairs[k];
+    find_body_contacts(a, view[a], margins[a], b, view[b], margins[b], h_, settings_, found[k]);
+  });
+  return found;
 }
 
 void ContactSolver::redetect_body_contacts(const std::vector<std::pair<Index, Index>>& pairs, const std::vector<Real>& margins,
@@ -609,20 +631,12 @@ void ContactSolver::redetect_body_contacts(const std::vector<std::pair<Index, In
   for (const auto& [a, b] : pairs)
     if (change[a] + change[b] > kRedetectMotion) again_pairs.push_back({a, b});
   if (again_pairs.empty()) return;
-  std::vector<std::vector<BodyContact>> again(again_pairs.size());
-  executor_->parallel_for(static_cast<Index>(again_pairs.size()), [&](Index k) {
-    const auto [a, b] = again_pairs[k];
-    find_body_contacts(a, view[a], margins[a], b, view[b], margins[b], h_, settings_, again[k]);
-  });
-  using Key = std::tuple<Index, Index, Index>;
-  std::vector<Key> known;
-  known.reserve(body_contacts_.size());
-  for (const BodyContact& c : body_contacts_) known.push_back({c.body_a, c.node, c.body_b});
-  std::sort(known.begin(), known.end());
+  const auto again = find_pair_contacts(again_pairs, margins, view);
+  const std::vector<ContactKey> known = sorted_keys(body_contacts_);
   const std::size_t before = body_contacts_.size();
   for (const auto& found : again)
     for (BodyContact c : found)
-      if (!std::binary_search(known.begin(), known.end(), Key{c.body_a, c.node, c.body_b})) {
+      if (!std::binary_search(known.begin(), known.end(), key_of(c))) {
         c.approach = -relative_normal_velocity(c, view);
         body_contacts_.push_back(c);
       }
@@ -657,11 +671,10 @@ void ContactSolver::keep_deep_contacts(const std::vector<ContactBody>& view) {
   // A node that was in contact last step and is not found now may have been pushed deeper than the
   // narrow phase looks behind a face (soft bodies in a pile, hard impacts): find it by the signed
   // distance to the other body's surface and keep pushing it out.
-  std::set<std::tuple<Index, Index, Index>> found;
-  for (const BodyContact& c : body_contacts_) found.insert({c.body_a, c.node, c.body_b});
+  const std::vector<ContactKey> found = sorted_keys(body_contacts_);
   for (const auto& [key, impulse] : warm_impulse_) {
     const auto [a, i, b] = key;
-    if (found.count(key) || a >= num_bodies() || b >= num_bodies() || !active(a) || !active(b) || trees_[b].empty() ||
+    if (std::binary_search(found.begin(), found.end(), key) || a >= num_bodies() || b >= num_bodies() || !active(a) || !active(b) || trees_[b].empty() ||
         !trees_[b].closed())
       continue;
     const VecX& xb = *view[b].x;

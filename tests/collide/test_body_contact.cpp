@@ -148,7 +148,8 @@ TEST_P(BodyContactSolvers, FortyBallsPouredIntoABoxSettleWithoutPenetrating) {
   for (int n = 0; n < 420; ++n) {
     const StepStatus s = world.step();
     ASSERT_FALSE(s.failed()) << s.message;
-    for (const Real d : world.penetrations()) (n < 90 ? pour : piled) = std::max(n < 90 ? pour : piled, d);
+    Real& deepest = n < 90 ? pour : piled;
+    for (const Real d : world.penetrations()) deepest = std::max(deepest, d);
   }
   EXPECT_LT(pour, 0.05 * r);
   EXPECT_LT(piled, 0.03 * r);

@@ -128,6 +128,10 @@ class ContactSolver {
     VecX v_narrow;                // v_new the body–body narrow phase predicted with
   };
 
+  /// The narrow phase of each pair, in parallel: one list per pair, ordered as find_body_contacts orders it.
+  std::vector<std::vector<BodyContact>> find_pair_contacts(const std::vector<std::pair<Index, Index>>& pairs,
+                                                           const std::vector<Real>& margins,
+                                                           const std::vector<ContactBody>& view) const;
   /// After the secant rounds: the pairs whose bodies' motion changed since the narrow phase are
   /// searched again at the final velocities; new contacts are appended to body_contacts_.
   void redetect_body_contacts(const std::vector<std::pair<Index, Index>>& pairs, const std::vector<Real>& margins,
