@@ -82,22 +82,24 @@ void CapacitanceSolver::solve(const NodeCholesky& F, const Mat3& Q, const VecX& 
                               std::vector<Real>* impulses, NodeCholesky::Workspace& w) {
   // v₀ = F⁻¹ Qᵀ b is kept while b and Q stay the same (the active-set passes of one step re-solve
   // with the same right-hand side and another contact set).
-  const bool reuse = b.size() == b_last_.size() && b == b_last_ && Q == Q_last_ && v0_.size() == b.size() && &F == factor_last_;
+  // Close to it when only a few nodes of b changed (solve_rotated updates v₀ by their columns).
+  const bool partial = b.size() == b_last_.size() && Q == Q_last_ && v0_.size() == b.size() && &F == factor_last_;
+  const bool reuse = partial && b == b_last_;
+  solve_rotated(F, [&](Index, const Vec3& u, bool transposed) { return transposed ? Vec3(Q.transpose() * u) : Vec3(Q * u); }, reuse,
+                partial, b, c, v, impulses, w);
   b_last_ = b;
   Q_last_ = Q;
-  solve_rotated(F, [&](Index, const Vec3& u, bool transposed) { return transposed ? Vec3(Q.transpose() * u) : Vec3(Q * u); }, reuse, b,
-                c, v, impulses, w);
 }
 
 void CapacitanceSolver::solve(const NodeCholesky& F, const std::vector<Mat3>& Q, const VecX& b, const VelocityConstraints& c,
                               VecX& v, std::vector<Real>* impulses, NodeCholesky::Workspace& w) {
   b_last_.resize(0);  // per-node rotations: nothing to reuse
   solve_rotated(F, [&](Index i, const Vec3& u, bool transposed) { return transposed ? Vec3(Q[i].transpose() * u) : Vec3(Q[i] * u); },
-                false, b, c, v, impulses, w);
+                false, false, b, c, v, impulses, w);
 }
 
 template <class Rotate>
-void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, const VecX& b,
+void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, bool partial, const VecX& b,
                                       const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses,
                                       NodeCholesky::Workspace& w) {
   const int width = F.structure() == NodeCholesky::Structure::block ? 9 : 1;
@@ -110,6 +112,39 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
   ++calls_;
   const Index n = F.num_nodes();
   const bool any_fixed = c.any_fixed();
+  const bool shared = F.shares_inverse_columns();
+  // F⁻¹ (eₖ ⊗ u), node k's column block applied to u, added to y (a shared small factor's kept
+  // columns: a few hundred multiply-adds against a solve's pass over the whole factor).
+  const Index dofs = 3 * n;
+  const auto add_column = [&](Index k, const Vec3& u, VecX& y) {
+    const Real* X = F.inverse_column(k, w);
+    Real* out = y.data();
+    if (width == 1) {
+      for (Index j = 0; j < n; ++j)
+        for (int d = 0; d < 3; ++d) out[3 * j + d] += X[j] * u[d];
+    } else {
+      const Real *x0 = X, *x1 = X + dofs, *x2 = X + 2 * dofs;
+      for (Index r = 0; r < dofs; ++r) out[r] += x0[r] * u[0] + x1[r] * u[1] + x2[r] * u[2];
+    }
+  };
+  if (!reuse && shared && partial) {
+    // The same system as the last call with a right-hand side changed at a few nodes (impulses of
+    // other bodies' contacts between the rounds of a step): v₀ moves by their columns.
+    changed_.clear();
+    // Worth it while the columns cost less than a solve: 9n multiply-adds per node against 18
+    // per entry of the block factor (3n and 6 for a scalar one).
+    const std::size_t most = static_cast<std::size_t>(2 * F.factor_entries() / std::max<Index>(n, 1));
+    for (Index i = 0; i < n && changed_.size() <= most; ++i)
+      if (!(any_fixed && c.fixed_nodes[i]) && b.segment<3>(3 * i) != b_last_.segment<3>(3 * i)) changed_.push_back(i);
+    if (changed_.size() <= most) {
+      for (Index i : changed_) {
+        const Vec3 u = rotate(i, Vec3(b.segment<3>(3 * i)), true);
+        add_column(i, u - b_body_.segment<3>(3 * i), v0_);
+        b_body_.segment<3>(3 * i) = u;
+      }
+      reuse = true;
+    }
+  }
   if (!reuse) {
     b_body_.resize(b.size());
     for (Index i = 0; i < n; ++i)
@@ -123,23 +158,26 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = rotate(i, Vec3(v0_.segment<3>(3 * i)), false);
     return;
   }
-  const bool shared = F.shares_inverse_columns();
-  std::vector<int> slots(shared ? 0 : m);
-  std::vector<Vec3> normals(m);  // in the factor's frame
-  Eigen::VectorXd residual(m);
+  std::vector<int>& slots = slots_;
+  std::vector<Vec3>& normals = normals_;  // in the factor's frame
+  Eigen::VectorXd& residual = residual_;
+  slots.resize(shared ? 0 : m);
+  normals.resize(m);
+  residual.resize(m);
   for (std::size_t a = 0; a < m; ++a) {
     const NormalConstraint& k = c.normals[a];
     if (!shared) slots[a] = slot(F, k.node, w);
     normals[a] = rotate(k.node, k.normal, true);
     residual[a] = k.velocity - normals[a].dot(v0_.segment<3>(3 * k.node));
   }
-  Eigen::MatrixXd D(m, m);
+  Eigen::MatrixXd& D = D_;
+  D.resize(m, m);
   if (shared) {
     // (F⁻¹)_{ij} from the column blocks kept with the factor for every body that shares it. The
     // computed inverse is symmetric up to round-off only, so both of its estimates of a block
     // enter: node j's column at row i and node i's column at row j.
-    const Eigen::Index dofs = 3 * n;
-    std::vector<const Real*> X(m);
+    std::vector<const Real*>& X = columns_;
+    X.resize(m);
     for (std::size_t a = 0; a < m; ++a) X[a] = F.inverse_column(c.normals[a].node, w);
     using Block = Eigen::Map<const Mat3, 0, Eigen::OuterStride<>>;  // rows 3i … 3i + 2 of a node's columns
     for (std::size_t a = 0; a < m; ++a)
@@ -159,11 +197,23 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
         D(a, b2) = D(b2, a) = d;
       }
   }
-  const Eigen::VectorXd lambda = D.ldlt().solve(residual);
-  VecX rhs = b_body_;
-  for (std::size_t a = 0; a < m; ++a) rhs.segment<3>(3 * c.normals[a].node) += lambda[a] * normals[a];
-  VecX vb;
-  F.solve(rhs, vb, w);
+  ldlt_.compute(D);
+  lambda_ = ldlt_.solve(residual);
+  const Eigen::VectorXd& lambda = lambda_;
+  VecX& vb = vb_;
+  if (shared) {
+    vb = v0_;  // v = v₀ + F⁻¹ Cᵀλ, from the constrained nodes' columns (a node's rows together)
+    for (std::size_t a = 0; a < m;) {
+      const Index k = c.normals[a].node;
+      Vec3 u = Vec3::Zero();
+      for (; a < m && c.normals[a].node == k; ++a) u += lambda[a] * normals[a];
+      add_column(k, u, vb);
+    }
+  } else {
+    rhs_ = b_body_;
+    for (std::size_t a = 0; a < m; ++a) rhs_.segment<3>(3 * c.normals[a].node) += lambda[a] * normals[a];
+    F.solve(rhs_, vb, w);
+  }
   for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = rotate(i, Vec3(vb.segment<3>(3 * i)), false);
   // Exactly on the constraint (round-off of the dense solve aside).
   for (std::size_t a = 0; a < m; ++a) {

@@ -15,6 +15,7 @@
 // (6.7 KB per ball in a 200-ball pile after a second, growing in steps of 2x to 74 KB at 32 nodes).
 #pragma once
 
+#include <Eigen/Cholesky>
 #include <unordered_map>
 #include <vector>
 
@@ -41,7 +42,8 @@ class CapacitanceSolver {
   int slot(const NodeCholesky& F, Index k, NodeCholesky::Workspace& w);
   /// The body of both solves: rotate(i, u, transposed) applies node i's rotation.
   template <class Rotate>
-  void solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, const VecX& b, const VelocityConstraints& c,
+  /// reuse: b, F and the rotation are the last call's (v₀ stands); partial: F and the rotation are.
+  void solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, bool partial, const VecX& b, const VelocityConstraints& c,
                      VecX& v, std::vector<Real>* impulses, NodeCholesky::Workspace& w);
   void grow(int capacity);
   Real* block(int s, int t) { return &Z_[(static_cast<std::size_t>(s) * capacity_ + t) * width_]; }
@@ -55,6 +57,15 @@ class CapacitanceSolver {
   long calls_ = 0;
   int computed_ = 0;
   VecX b_body_, v0_, b_last_;
+  std::vector<Index> changed_;         ///< nodes whose right-hand side changed since the last call
+  // Scratch of one solve, kept for its storage.
+  std::vector<int> slots_;
+  std::vector<Vec3> normals_;
+  std::vector<const Real*> columns_;
+  Eigen::VectorXd residual_, lambda_;
+  Eigen::MatrixXd D_;
+  Eigen::LDLT<Eigen::MatrixXd> ldlt_;
+  VecX vb_, rhs_;
   Mat3 Q_last_ = Mat3::Zero();
   const NodeCholesky* factor_last_ = nullptr;
 };

@@ -291,7 +291,12 @@ class GlobalRotationSolver final : public DeformableSolver {
   SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
     SolveReport r;
     if (c.normals.empty()) {
-      grs_.solve(rhs, v);
+      // A free body goes through the contact solver's cache too: a contact solve that follows in
+      // the step with this right-hand side, or one changed at a few nodes, starts from this solve.
+      if (grs_.free_body() && !c.any_fixed())
+        grs_.solve_constrained(rhs, c, v, nullptr);
+      else
+        grs_.solve(rhs, v);
       // Removes the spurious torque of a single rotation.
       if (grs_.free_body())
         detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, f_in_, rhs, v);

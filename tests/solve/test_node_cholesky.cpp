@@ -3,9 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/SparseCholesky>
+#include <unsupported/Eigen/KroneckerProduct>
 #include <random>
 #include <thread>
 
+#include "solve/capacitance.hpp"
 #include "solve/node_cholesky.hpp"
 #include "test_util.hpp"
 #include "toonfem/fem/tet_kernels.hpp"
@@ -136,6 +138,70 @@ TEST(NodeCholesky, SharedInverseColumnsAreTheSolvesOfUnitVectorsComputedOnceForA
   EXPECT_FALSE((*f)->shares_inverse_columns());
   NodeCholesky::Workspace w;
   EXPECT_EQ((*f)->inverse_column(0, w), nullptr);
+}
+
+TEST(CapacitanceSolver, ContactSolvesMatchTheDenseSystemAsTheRightHandSideChangesAtAFewNodesOrAll) {
+  // G v = b + Cᵀλ, C v = c with G = Q F Qᵀ, solved as the contact rounds of a step do: a first
+  // solve, then right-hand sides changed at a few nodes (other bodies' impulses) under another
+  // contact set, then one changed everywhere (the next step). Each against the dense saddle-point
+  // system, for a small factor that keeps its inverse columns (the updates read them) and a larger
+  // one that does not (solves), block and scalar.
+  std::mt19937 rng(11);
+  const Mat3 Q = test::random_rotation(rng);
+  int paths[2] = {0, 0};  // factors without and with kept columns
+  for (Index tets : {80, 1620})
+    for (auto structure : {NodeCholesky::Structure::block, NodeCholesky::Structure::scalar}) {
+      const bool block = structure == NodeCholesky::Structure::block;
+      auto rest = test::sphere_model(0.5, tets);
+      const Index n = rest->num_nodes();
+      const SparseMatrix A = block ? block_system(*rest, 1e-3) : scalar_system(*rest, 1e-3);
+      auto f = NodeCholesky::factor(A, structure);
+      ASSERT_TRUE(f) << f.error().message();
+      ++paths[(*f)->shares_inverse_columns()];
+      Eigen::MatrixXd F = Eigen::MatrixXd(A);
+      if (!block) F = Eigen::kroneckerProduct(F, Mat3::Identity()).eval();
+      Eigen::MatrixXd Qb = Eigen::MatrixXd::Zero(3 * n, 3 * n);
+      for (Index i = 0; i < n; ++i) Qb.block<3, 3>(3 * i, 3 * i) = Q;
+      const Eigen::MatrixXd G = Qb * F * Qb.transpose();
+      detail::CapacitanceSolver solver;
+      NodeCholesky::Workspace w;
+      VecX b = test::random_perturbation(3 * n, 1.0, rng), v;
+      std::uniform_int_distribution<Index> pick(0, n - 1);
+      for (int call = 0; call < 6; ++call) {
+        if (call == 5) {
+          b = test::random_perturbation(3 * n, 1.0, rng);  // all of it
+        } else if (call > 0) {
+          for (int k = 0; k < 3; ++k) node(b, pick(rng)) += Vec3::Random();  // a few nodes
+        }
+        VelocityConstraints c;
+        for (int k = 0; k < 2 + call; ++k) {
+          const Index i = pick(rng);
+          bool taken = false;
+          for (const NormalConstraint& r : c.normals) taken = taken || r.node == i;
+          if (taken) continue;
+          const Mat3 frame = test::random_rotation(rng);
+          for (int row = 0; row < (k % 3 == 0 ? 3 : 1); ++row) c.normals.push_back({i, frame.col(row), 0.1 * row - 0.2});
+        }
+        std::vector<Real> impulses;
+        solver.solve(**f, Q, b, c, v, &impulses, w);
+        const Index m = static_cast<Index>(c.normals.size());
+        Eigen::MatrixXd K = Eigen::MatrixXd::Zero(3 * n + m, 3 * n + m);
+        VecX r = VecX::Zero(3 * n + m);
+        K.topLeftCorner(3 * n, 3 * n) = G;
+        r.head(3 * n) = b;
+        for (Index a = 0; a < m; ++a) {
+          K.block<3, 1>(3 * c.normals[a].node, 3 * n + a) = -c.normals[a].normal;
+          K.block<1, 3>(3 * n + a, 3 * c.normals[a].node) = c.normals[a].normal.transpose();
+          r[3 * n + a] = c.normals[a].velocity;
+        }
+        const VecX ref = K.partialPivLu().solve(r);
+        EXPECT_LT((v - ref.head(3 * n)).norm(), 1e-9 * ref.head(3 * n).norm()) << tets << " " << block << " call " << call;
+        ASSERT_EQ(impulses.size(), static_cast<std::size_t>(m));
+        for (Index a = 0; a < m; ++a) EXPECT_NEAR(impulses[a], ref[3 * n + a], 1e-8 * ref.tail(m).cwiseAbs().maxCoeff()) << a;
+      }
+    }
+  EXPECT_GT(paths[0], 0);
+  EXPECT_GT(paths[1], 0);
 }
 
 TEST(NodeCholesky, IndefiniteMatrixIsAnErrorNotAFactor) {
