@@ -442,21 +442,21 @@ void ContactSolver::collide_bodies() {
   std::vector<Real> margins(nb);
   std::vector<ContactBody> view(nb);
   auto refit = std::make_optional<PhaseTimer>(times_.refit_ms);
-  for (Index b = 0; b < nb; ++b) {
+  executor_->parallel_for(nb, [&](Index b) {
     Body& body = *bodies_[b];
     Scratch& s = scratch_[b];
     view[b] = {&body.x, &s.v_new, &s.v_keep, &body.rest().mass, &body.fixed, &trees_[b]};
     if (trees_[b].empty() || !active(b)) {
       roots[b] = {Vec3::Zero(), -1e30};  // never overlaps
       margins[b] = 0;
-      continue;
+      return;
     }
     trees_[b].refit(body.x);
     roots[b] = trees_[b].root();
     Real vmax = 0;
     for (Index i : trees_[b].vertices()) vmax = std::max(vmax, Vec3(node(s.v_new, i)).norm());
     margins[b] = h_ * vmax + settings_.skin;
-  }
+  });
   refit.reset();
   auto broad = std::make_optional<PhaseTimer>(times_.broad_ms);
   const auto pairs = broad_phase(roots, margins);
@@ -533,7 +533,7 @@ void ContactSolver::collide_bodies() {
     ps.compliance = last != pair_compliance_.end() ? last->second : ps.rigid;
     ps.compliance = std::clamp(ps.compliance, std::min(ps.rigid, ps.free_node), ps.free_node);
   }
-  std::vector<Real> need(nc), vn(nc), delta(nc);
+  std::vector<Real> need(nc), vn(nc), delta(nc), dvn(nc);
   std::vector<std::pair<Real, Real>> secant;  // per pair: Σ Δvₙ, Σ ΔJ of a round
   const auto apply_impulses = [&] {
     for (Index b : bodies) scratch_[b].rhs = scratch_[b].rhs_free;
@@ -544,19 +544,28 @@ void ContactSolver::collide_bodies() {
     }
     executor_->parallel_for(static_cast<Index>(bodies.size()), [&](Index k) { resolve_with_contact_impulses(bodies[k]); });
   };
+  // The per-contact loops of the rounds run over fixed chunks of the contacts (each writes its own
+  // entries); what they add up is summed in contact order afterwards.
+  constexpr Index kContactGrain = 128;
+  const auto for_contacts = [&](const auto& fn) {
+    for_chunks(executor_, static_cast<Index>(nc), kContactGrain, [&](Index begin, Index end, Index) {
+      for (Index k = begin; k < end; ++k) fn(static_cast<std::size_t>(k));
+    });
+  };
   const auto measure = [&] {
-    Real worst = 0;
-    for (std::size_t k = 0; k < nc; ++k) {
+    for_contacts([&](std::size_t k) {
       vn[k] = relative_normal_velocity(contacts[k], view);
       need[k] = contact_target(contacts[k], h_, settings_) - vn[k];
+    });
+    Real worst = 0;
+    for (std::size_t k = 0; k < nc; ++k)
       if (need[k] > 0 || contacts[k].impulse > 0) worst = std::max(worst, std::abs(need[k]));
-    }
     return worst;
   };
   if (std::any_of(contacts.begin(), contacts.end(), [](const BodyContact& c) { return c.impulse > 0; })) apply_impulses();
   constexpr Real kTolerance = 1e-3;  // m/s of relative normal velocity
   for (int round = 0; round < settings_.solve_rounds && measure() > kTolerance; ++round) {
-    for (std::size_t k = 0; k < nc; ++k) {
+    for_contacts([&](std::size_t k) {
       const Real compliance = pair_state[pair_index[k]].compliance;
       const Real total = std::max<Real>(0, contacts[k].impulse + need[k] / compliance);
       delta[k] = total - contacts[k].impulse;
@@ -570,12 +579,13 @@ void ContactSolver::collide_bodies() {
       const Real limit = settings_.friction * total;
       if (jt.norm() > limit) jt *= limit / jt.norm();
       c.friction = jt;
-    }
+    });
     apply_impulses();
     secant.assign(body_pairs.size(), {0, 0});
+    for_contacts([&](std::size_t k) { dvn[k] = relative_normal_velocity(contacts[k], view) - vn[k]; });
     for (std::size_t k = 0; k < nc; ++k) {
       auto& r = secant[pair_index[k]];
-      r.first += relative_normal_velocity(contacts[k], view) - vn[k];
+      r.first += dvn[k];
       r.second += delta[k];
     }
     for (std::size_t p = 0; p < body_pairs.size(); ++p) {

@@ -26,18 +26,24 @@ class SerialExecutor final : public Executor {
   int threads() const override { return 1; }
 };
 
-/// A loop is published as one 64-bit word, (job number << 32 | next index): threads claim indices
-/// by compare-and-swap on it, so a claim can only succeed for the loop it was read for, and the
-/// caller waits for the indices to be *done* (a count), not for every worker to have looked. On a
-/// machine shared with other work a worker may not run for a whole time slice; the caller then
-/// does the loop alone instead of waiting for it (with a wait for all workers, two threads ran
-/// several times slower than one). Workers spin about kSpin pauses (tens of microseconds: a step
-/// of a small scene starts many loops of that length, and waking a sleeping thread through a
-/// condition variable costs more than the work), then block on the word itself.
+/// A loop is published as one 64-bit word, (job number << 32 | next index). Each thread then owns a
+/// contiguous block of the indices, the same block of a loop of the same length every time: a
+/// body's data stays in one core's cache across the dozen loops of a step (with indices handed
+/// out one by one as they came, two threads gained 1.1x on a 200-ball pile; with blocks, 1.3x).
+/// A thread takes its block's indices from the front; one that has run out takes others' from
+/// the back (work stealing), so uneven loops still balance. A block is a 64-bit word (loop tag,
+/// begin, end) changed by compare-and-swap, so a claim only succeeds for the loop it was read
+/// for; loops longer than a block word can hold claim the next index from the loop word itself.
+/// The caller waits for the indices to be *done* (a count), not for every worker to have looked:
+/// on a machine shared with other work a worker may not run for a whole time slice, and the
+/// caller then does the loop alone (with a wait for all workers, two threads ran several times
+/// slower than one). Workers spin about kSpin pauses (tens of microseconds: a step of a small
+/// scene starts many loops of that length, and waking a sleeping thread through a condition
+/// variable costs more than the work), then block on the loop word itself.
 class ThreadPoolExecutor final : public Executor {
  public:
-  explicit ThreadPoolExecutor(int threads) {
-    for (int t = 1; t < threads; ++t) workers_.emplace_back([this] { work_loop(); });
+  explicit ThreadPoolExecutor(int threads) : blocks_(std::make_unique<Block[]>(threads)) {
+    for (int t = 1; t < threads; ++t) workers_.emplace_back([this, t] { work_loop(t); });
   }
   ~ThreadPoolExecutor() override {
     stop_.store(true, std::memory_order_relaxed);
@@ -54,10 +60,14 @@ class ThreadPoolExecutor final : public Executor {
     count_.store(n, std::memory_order_relaxed);
     done_.store(0, std::memory_order_relaxed);
     const std::uint64_t job = (state_.load(std::memory_order_relaxed) >> 32) + 1;
-    state_.store(job << 32, std::memory_order_release);  // publishes job_, count_ and done_
+    if (n <= kMaxBlocked) {
+      const Index T = threads();
+      for (Index t = 0; t < T; ++t) blocks_[t].word.store(pack(job, n * t / T, n * (t + 1) / T), std::memory_order_relaxed);
+    }
+    state_.store(job << 32, std::memory_order_release);  // publishes job_, count_, done_ and the blocks
     state_.notify_all();
     t_inside_loop = true;
-    run_indices(job);
+    run_indices(job, 0);
     t_inside_loop = false;
     for (int spins = 0;; ++spins) {
       const Index finished = done_.load(std::memory_order_acquire);
@@ -71,9 +81,51 @@ class ThreadPoolExecutor final : public Executor {
  private:
   static constexpr int kSpin = 20000;
   static constexpr std::uint64_t kOneJob = std::uint64_t(1) << 32;
+  // A block word: the loop's tag (its job number, modulo 2^24) and the block's [begin, end).
+  static constexpr int kIndexBits = 20;
+  static constexpr Index kMaxBlocked = (Index(1) << kIndexBits) - 1;
+  static constexpr std::uint64_t kIndexMask = (std::uint64_t(1) << kIndexBits) - 1;
+  static std::uint64_t pack(std::uint64_t job, Index begin, Index end) {
+    return (job << (2 * kIndexBits)) | (static_cast<std::uint64_t>(begin) << kIndexBits) | static_cast<std::uint64_t>(end);
+  }
+  static std::uint64_t tag(std::uint64_t job) { return job & ((std::uint64_t(1) << (64 - 2 * kIndexBits)) - 1); }
+  struct alignas(64) Block {
+    std::atomic<std::uint64_t> word{0};
+  };
 
-  /// Claims and runs indices of loop `job` until none is left (or another loop has started).
-  void run_indices(std::uint64_t job) {
+  /// Takes an index of loop `job` from block t: its front (own block) or back (stealing); −1 if
+  /// the block is empty or belongs to another loop.
+  Index claim(Index t, std::uint64_t job, bool front) {
+    std::atomic<std::uint64_t>& word = blocks_[t].word;
+    std::uint64_t w = word.load(std::memory_order_acquire);
+    for (;;) {
+      if ((w >> (2 * kIndexBits)) != tag(job)) return -1;
+      const Index begin = static_cast<Index>((w >> kIndexBits) & kIndexMask), end = static_cast<Index>(w & kIndexMask);
+      if (begin >= end) return -1;
+      const std::uint64_t next = front ? pack(tag(job), begin + 1, end) : pack(tag(job), begin, end - 1);
+      if (word.compare_exchange_weak(w, next, std::memory_order_acq_rel, std::memory_order_acquire)) return front ? begin : end - 1;
+    }
+  }
+
+  /// Runs indices of loop `job` as thread `me` until none is left (or another loop has started).
+  void run_indices(std::uint64_t job, int me) {
+    const std::uint64_t s = state_.load(std::memory_order_acquire);
+    if ((s >> 32) != job) return;
+    const auto* fn = job_.load(std::memory_order_relaxed);
+    const Index n = count_.load(std::memory_order_relaxed);
+    if (n > kMaxBlocked) return run_claimed_indices(job);
+    const auto run = [&](Index i) {
+      (*fn)(i);
+      if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == n) done_.notify_one();
+    };
+    for (Index i; (i = claim(me, job, true)) >= 0;) run(i);
+    const Index T = threads();
+    for (Index k = 1; k < T; ++k)
+      for (Index i; (i = claim((me + k) % T, job, false)) >= 0;) run(i);
+  }
+
+  /// The same for a loop too long for block words: the next index is claimed from the loop word.
+  void run_claimed_indices(std::uint64_t job) {
     for (;;) {
       std::uint64_t s = state_.load(std::memory_order_acquire);
       if ((s >> 32) != job) return;
@@ -87,7 +139,7 @@ class ThreadPoolExecutor final : public Executor {
       if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == n) done_.notify_one();
     }
   }
-  void work_loop() {
+  void work_loop(int me) {
     t_inside_loop = true;
     std::uint64_t seen = 0;
     for (;;) {
@@ -103,10 +155,11 @@ class ThreadPoolExecutor final : public Executor {
       }
       seen = job;
       if (stop_.load(std::memory_order_relaxed)) return;
-      run_indices(job);
+      run_indices(job, me);
     }
   }
 
+  std::unique_ptr<Block[]> blocks_;  ///< per thread (0: the caller)
   std::vector<std::thread> workers_;
   std::atomic<const std::function<void(Index)>*> job_{nullptr};
   std::atomic<Index> count_{0};
