@@ -114,14 +114,14 @@ class ThreadPoolExecutor final : public Executor {
     const auto* fn = job_.load(std::memory_order_relaxed);
     const Index n = count_.load(std::memory_order_relaxed);
     if (n > kMaxBlocked) return run_claimed_indices(job);
-    const auto run = [&](Index i) {
-      (*fn)(i);
-      if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == n) done_.notify_one();
-    };
-    for (Index i; (i = claim(me, job, true)) >= 0;) run(i);
+    // The indices run are counted once at the end (a shared counter bumped per index moves its
+    // cache line between the cores at every index).
+    Index ran = 0;
+    for (Index i; (i = claim(me, job, true)) >= 0; ++ran) (*fn)(i);
     const Index T = threads();
     for (Index k = 1; k < T; ++k)
-      for (Index i; (i = claim((me + k) % T, job, false)) >= 0;) run(i);
+      for (Index i; (i = claim((me + k) % T, job, false)) >= 0; ++ran) (*fn)(i);
+    if (ran > 0 && done_.fetch_add(ran, std::memory_order_acq_rel) + ran == n) done_.notify_one();
   }
 
   /// The same for a loop too long for block words: the next index is claimed from the loop word.
