@@ -114,6 +114,38 @@ TEST_P(BodyContactSolvers, AStackOfThreeSoftBodiesRestsOnTheGround) {
   EXPECT_LT(largest_penetration(world), 1e-3);
 }
 
+TEST_P(BodyContactSolvers, ABoxRestsOnAThinBodyWithLargeTrianglesPinnedOrLying) {
+  // A 0.2 m slab of 0.5 m cells: a node of the box above it lies behind the slab's bottom face
+  // too, within the reach of that face's leaf, and counted as 0.3 m deep inside until the inside
+  // of the slab was asked: the box was driven down into the slab at the separation speed.
+  for (const bool pinned : {true, false}) {
+    World world;
+    Material stiff;
+    stiff.young_modulus = 1e7;
+    Body& slab = world.add_body("slab", test::rest_model(make_box_mesh_cells(Vec3(4, 0.2, 1), {8, 1, 2}), stiff),
+                                SolverSettings{SolverKind::global});
+    Real top = 0.1;
+    if (pinned) {
+      slab.fixed.assign(slab.num_nodes(), 1);
+    } else {
+      world.add_plane(GroundPlane{});
+      slab.place(Mat3::Identity(), Vec3(0, 0.1, 0));
+      top = 0.2;
+    }
+    Body& box = world.add_body("box", test::rest_model(make_box_mesh_cells(Vec3::Constant(0.2), {2, 2, 2}), stiff), solver());
+    box.place(Mat3::Identity(), Vec3(-1.2, top + 0.1 + 1e-3, 0));
+    Real fastest = 0;
+    for (int n = 0; n < 60; ++n) {
+      ASSERT_FALSE(world.step().failed()) << n;
+      fastest = std::max(fastest, box.v.cwiseAbs().maxCoeff());
+    }
+    EXPECT_NEAR(box.center_of_mass().y(), top + 0.1, 2e-3) << (pinned ? "pinned" : "lying");
+    EXPECT_LT(fastest, 0.5) << (pinned ? "pinned" : "lying");  // a 1 mm drop: nothing faster than the landing
+    EXPECT_LT(box.v.cwiseAbs().maxCoeff(), 1e-2) << (pinned ? "pinned" : "lying");
+    EXPECT_LT(largest_penetration(world), 1e-3) << (pinned ? "pinned" : "lying");
+  }
+}
+
 TEST_P(BodyContactSolvers, FortyBallsPouredIntoABoxSettleWithoutPenetrating) {
   World world;
   world.add_plane(GroundPlane{});
