@@ -112,11 +112,9 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
     // body with large faces lies behind its far face too, within the leaf's reach (a box resting
     // on a slab of 0.5 m triangles was pushed down through it by its bottom face). Asked once per
     // node, of the first face it lies behind by more than the skin.
-    // A node just outside, behind the plane of a face next to the one it is over (coarse round
-    // bodies), keeps that face as a contact at its true distance if it could reach the surface in
-    // the step: it no longer counts as inside.
+    // A node found outside takes no face it lies behind: what it touches is the nearest point
+    // of the surface (below), with that point's own normal, not the far face's.
     enum class Inside { unknown, yes, no } inside = Inside::unknown;
-    Real outside_distance = 0;
     Real nearest_distance = (settings.skin + margin) * (settings.skin + margin);  // squared; farther cannot be reached
     for (const Index lb : leaves) {
       const Sphere& sb = tree.sphere(lb);
@@ -155,23 +153,17 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
         Vec3 w = barycentric(q, P0, node(xb, tri[1]), node(xb, tri[2]));
         constexpr Real kEdge = 1e-3;
         if (w.minCoeff() < -kEdge) continue;
-        Real gap = s0;
         if (s0 < -settings.skin && tree.closed()) {
-          if (inside == Inside::unknown) {
-            outside_distance = tree.signed_distance(xb, p0, 2 * -s0 + settings.skin);
-            inside = outside_distance < 0 ? Inside::yes : Inside::no;
-          }
-          if (inside == Inside::no) {
-            if (outside_distance > settings.skin + margin) continue;
-            gap = outside_distance;
-          }
+          if (inside == Inside::unknown)
+            inside = tree.signed_distance(xb, p0, 2 * -s0 + settings.skin) < 0 ? Inside::yes : Inside::no;
+          if (inside == Inside::no) continue;
         }
         w = w.cwiseMax(0);
         w /= w.sum();
         best.triangle = tri;
         best.weights = w;
         best.normal = n;
-        best.gap = gap;
+        best.gap = s0;
         best.toi = toi;
         found = true;
       }

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "test_util.hpp"
+#include "toonfem/collide/geometry.hpp"
 #include "toonfem/collide/obstacle.hpp"
 
 namespace toonfem {
@@ -280,6 +281,76 @@ TEST(BodyContact, ManyBodiesAreDeterministicForAnyThreadCount) {
   const VecX threaded = run(make_thread_pool_executor(2));
   EXPECT_EQ((serial - again).cwiseAbs().maxCoeff(), 0.0);
   EXPECT_EQ((serial - threaded).cwiseAbs().maxCoeff(), 0.0);
+}
+
+/// Triangles wound so that their normals point away from the centre of the nodes (convex shapes).
+std::vector<Tri> outward(const VecX& x, std::vector<Tri> tris) {
+  Vec3 c = Vec3::Zero();
+  for (Index i = 0; i < x.size() / 3; ++i) c += node(x, i);
+  c /= static_cast<Real>(x.size() / 3);
+  for (Tri& t : tris) {
+    const Vec3 a = node(x, t[0]), b = node(x, t[1]), d = node(x, t[2]);
+    if (triangle_normal(a, b, d).dot((a + b + d) / 3 - c) < 0) std::swap(t[1], t[2]);
+  }
+  return tris;
+}
+
+TEST(BodyContact, ANodeJustAboveAThinBodyTouchesItsNearFaceAndNeverItsFarOne) {
+  // A 4 × 0.2 × 1 m slab of 12 triangles, its bottom listed before its top or after it, and a
+  // small tet whose lowest node is just above the top: lying behind the bottom face (within its
+  // leaf's reach) is no contact with it, whatever the order the faces are met in.
+  VecX xb(24);
+  const auto corner = [](int i, int j, int k) { return 4 * i + 2 * j + k; };
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 2; ++j)
+      for (int k = 0; k < 2; ++k) node(xb, corner(i, j, k)) = Vec3(i ? 2 : -2, j ? 0.1 : -0.1, k ? 0.5 : -0.5);
+  const auto quad = [&](std::vector<Tri>& t, int a, int b, int c, int d) {
+    t.push_back({a, b, c});
+    t.push_back({a, c, d});
+  };
+  for (const bool bottom_first : {true, false}) {
+    std::vector<Tri> tris;
+    const auto top = [&] { quad(tris, corner(0, 1, 0), corner(1, 1, 0), corner(1, 1, 1), corner(0, 1, 1)); };
+    const auto bottom = [&] { quad(tris, corner(0, 0, 0), corner(1, 0, 0), corner(1, 0, 1), corner(0, 0, 1)); };
+    if (bottom_first) bottom(); else top();
+    if (bottom_first) top(); else bottom();
+    quad(tris, corner(0, 0, 0), corner(1, 0, 0), corner(1, 1, 0), corner(0, 1, 0));
+    quad(tris, corner(0, 0, 1), corner(1, 0, 1), corner(1, 1, 1), corner(0, 1, 1));
+    quad(tris, corner(0, 0, 0), corner(0, 1, 0), corner(0, 1, 1), corner(0, 0, 1));
+    quad(tris, corner(1, 0, 0), corner(1, 1, 0), corner(1, 1, 1), corner(1, 0, 1));
+    auto slab = SphereTree::build(xb, outward(xb, tris));
+    ASSERT_TRUE(slab);
+    ASSERT_TRUE(slab->closed());
+    struct Case {
+      Real height, speed;  // of the tet's lowest node above the top face, m; its velocity along y, m/s
+      bool touches;
+    };
+    for (const Case& k : {Case{5e-5, 0, true}, Case{2e-3, -0.5, true}, Case{2e-4, 0, false}, Case{0.05, 0, false}}) {
+      const Real y = 0.1 + k.height;
+      VecX xa(12);
+      xa << 0.3, y, 0.1, 0.31, y + 0.01, 0.1, 0.3, y + 0.01, 0.11, 0.29, y + 0.01, 0.09;
+      auto tet = SphereTree::build(xa, outward(xa, {{0, 1, 2}, {0, 1, 3}, {0, 2, 3}, {1, 2, 3}}));
+      ASSERT_TRUE(tet);
+      VecX va = VecX::Zero(12), vb = VecX::Zero(24), ma = VecX::Ones(4), mb = VecX::Ones(8);
+      for (Index i = 0; i < 4; ++i) va[3 * i + 1] = k.speed;
+      std::vector<char> none;
+      ContactBody A{&xa, &va, &va, &ma, &none, &*tet}, B{&xb, &vb, &vb, &mb, &none, &*slab};
+      prepare_contact_body(A);
+      prepare_contact_body(B);
+      const BodyContactSettings settings;
+      const Real h = 1.0 / 60;
+      std::vector<BodyContact> out;
+      find_body_contacts(0, A, settings.skin + h * std::abs(k.speed), 1, B, settings.skin, h, settings, out);
+      bool lowest = false;
+      for (const BodyContact& c : out) {
+        if (c.body_a != 0) continue;
+        EXPECT_GT(c.normal.y(), 0.99) << "node " << c.node << " at " << k.height << " m, bottom first " << bottom_first;
+        EXPECT_GE(c.gap, 0) << "node " << c.node << " at " << k.height << " m";
+        lowest = lowest || c.node == 0;
+      }
+      EXPECT_EQ(lowest, k.touches) << k.height << " m, " << k.speed << " m/s, bottom first " << bottom_first;
+    }
+  }
 }
 
 TEST(BodyContact, SettingsAreValidated) {
