@@ -22,11 +22,17 @@ void prepare_contact_body(ContactBody& body) {
   const auto& tris = body.tree->triangles();
   body.triangle_normal.resize(tris.size());
   body.triangle_velocity.resize(tris.size());
+  body.vertex_normal.assign(static_cast<std::size_t>(body.x->size() / 3), Vec3::Zero());
   for (std::size_t t = 0; t < tris.size(); ++t) {
     const Tri& tri = tris[t];
-    body.triangle_normal[t] = triangle_normal(node(*body.x, tri[0]), node(*body.x, tri[1]), node(*body.x, tri[2]));
+    const Vec3 a = node(*body.x, tri[0]), b = node(*body.x, tri[1]), c = node(*body.x, tri[2]);
+    body.triangle_normal[t] = triangle_normal(a, b, c);
     body.triangle_velocity[t] = (node(*body.v, tri[0]) + node(*body.v, tri[1]) + node(*body.v, tri[2])) / 3;
+    const Vec3 area = (b - a).cross(c - a);  // twice the area, along the normal
+    for (int k = 0; k < 3; ++k) body.vertex_normal[tri[k]] += area;
   }
+  for (Vec3& n : body.vertex_normal)
+    if (!n.isZero(0)) n.normalize();
 }
 
 std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& margins) {
@@ -53,6 +59,18 @@ namespace {
 
 /// Whether a contact at (gap, toi) is a better choice than `best` for the same node: the earliest
 /// crossing from in front, else the shallowest behind.
+/// Whether a node whose surface around it faces na can touch a face (or point) of the other body
+/// whose outward normal is n: the two surfaces must face each other. A node of a flat surface lies
+/// in the plane of the bottom of a body sliding on it, on the bottom edge of its front face: the
+/// front face, side-on to the flat surface, caught the nodes it came to and stopped the slide in
+/// one step (a box sliding at 3 m/s on a slab body hopped, 9 times its weight in one step).
+/// Asked of nodes in front by more than the skin: a node on the surface or behind it (touching,
+/// penetrating, two coincident bodies) keeps every face.
+bool facing(const Vec3& na, const Vec3& n) {
+  constexpr Real kSideOn = 0.1;  // cos 84°
+  return na.isZero(0) || na.dot(n) < -kSideOn;
+}
+
 bool better_contact(Real gap, Real toi, const BodyContact& best) {
   const bool front = gap >= 0, best_front = best.gap >= 0;
   if (front != best_front) return front;
@@ -101,6 +119,7 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
     const Vec3 p0 = node(xa, i);
     if ((p0 - region.center).squaredNorm() > reach * reach) continue;
     const Vec3 vi = node(va, i);
+    const Vec3& na = A.vertex_normal[i];
     BodyContact best;
     bool found = false;
     // The nearest point of b's triangles in reach: a node over an edge or a vertex of b (coarse
@@ -143,6 +162,7 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
           }
         }
         if (s0 + nd >= settings.skin && s0 >= settings.skin) continue;  // ends in front, and starts in front
+        if (s0 > settings.skin && !facing(na, n)) continue;  // in front of a face side-on to a's surface here
         Real toi = 0;
         Vec3 q = p0 - s0 * n;  // behind (or touching): its projection onto the face
         if (s0 > 0 && nd < 0) {
@@ -175,7 +195,7 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
       const Real dist = std::sqrt(nearest_distance);
       const Vec3 pn = tree.pseudo_normal(xb, nearest_triangle, static_cast<int>(nearest_point.feature));
       const Tri& tri = triangles[nearest_triangle];
-      if (pn.dot(p0 - nearest_point.point) > 0 && dist > 0) {
+      if (pn.dot(p0 - nearest_point.point) > 0 && dist > 0 && (dist <= settings.skin || facing(na, Vec3((p0 - nearest_point.point) / dist)))) {
         const Vec3 n = (p0 - nearest_point.point) / dist;
         Vec3 vb = Vec3::Zero();
         for (int k = 0; k < 3; ++k) vb += nearest_point.weights[k] * Vec3(node(*B.v, tri[k]));

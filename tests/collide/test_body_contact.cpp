@@ -147,6 +147,51 @@ TEST_P(BodyContactSolvers, ABoxRestsOnAThinBodyWithLargeTrianglesPinnedOrLying) 
   }
 }
 
+TEST_P(BodyContactSolvers, ABoxSlidingOnAnotherBodyBrakesAtMuGAndStops) {
+  // Body–body Coulomb friction (μ = 0.3) on a pinned slab of 0.1 m cells: the slab's nodes lie in
+  // the plane of the box's bottom, on the bottom edge of its front face. That face once caught
+  // them and stopped a 3 m/s slide within a step (the box hopped, 9 times its weight).
+  struct Slide {
+    Real deceleration, velocity, hop, creep;
+  };
+  const auto slide = [&](Real v0) {
+    World world;
+    Material stiff;
+    stiff.young_modulus = 1e7;
+    Body& slab = world.add_body("slab", test::rest_model(make_box_mesh_cells(Vec3(4, 0.2, 1), {40, 2, 10}), stiff),
+                                SolverSettings{SolverKind::global});
+    slab.fixed.assign(slab.num_nodes(), 1);
+    Body& box = world.add_body("box", test::rest_model(make_box_mesh_cells(Vec3::Constant(0.2), {2, 2, 2}), stiff), solver());
+    box.place(Mat3::Identity(), Vec3(-1.2, 0.201, 0));
+    for (int n = 0; n < 30; ++n) EXPECT_FALSE(world.step().failed());  // settle
+    box.set_rigid_velocity(Vec3(v0, 0, 0), Vec3::Zero());
+    Slide s{0, 0, 0, 0};
+    Real v_early = 0, x_half = 0;
+    for (int n = 1; n <= 60; ++n) {
+      EXPECT_FALSE(world.step().failed());
+      s.hop = std::max(s.hop, std::abs(box.com_velocity().y()));
+      if (n == 6) v_early = box.com_velocity().x();
+      if (n == 30) {
+        s.velocity = box.com_velocity().x();
+        s.deceleration = (v_early - s.velocity) / (24.0 / 60);
+        x_half = box.center_of_mass().x();
+      }
+    }
+    s.creep = std::abs(box.center_of_mass().x() - x_half);
+    return s;
+  };
+  const Real mu_g = 0.3 * 9.81;
+  const Slide fast = slide(3);
+  EXPECT_NEAR(fast.deceleration, mu_g, 0.03 * mu_g);
+  EXPECT_NEAR(fast.velocity, 3 - mu_g * 0.5, 0.1);
+  EXPECT_LT(fast.hop, 0.02);  // m/s: it slides, it does not hop
+  // Stops within 0.17 s, then stays: it creeps by less than a millimetre, its centre left
+  // vibrating at 1–3 mm/s around the gripping nodes (measured).
+  const Slide slow = slide(0.5);
+  EXPECT_LT(std::abs(slow.velocity), 5e-3);
+  EXPECT_LT(slow.creep, 1e-3);
+}
+
 TEST_P(BodyContactSolvers, FortyBallsPouredIntoABoxSettleWithoutPenetrating) {
   World world;
   world.add_plane(GroundPlane{});

@@ -49,9 +49,11 @@ struct ContactBody {
   /// Per tree triangle at x: unit normal and the mean velocity of its nodes (set by
   /// prepare_contact_body; the narrow phase reads them many times).
   std::vector<Vec3> triangle_normal, triangle_velocity;
+  /// Per node: the unit area-weighted normal of the tree triangles around it (zero off the surface).
+  std::vector<Vec3> vertex_normal;
 };
 
-/// Fills the body's per-triangle normals and velocities from x and v.
+/// Fills the body's per-triangle normals and velocities and its vertex normals from x and v.
 void prepare_contact_body(ContactBody& body);
 
 /// Node `node` of body a against the point Σ wₖ x[tri[k]] of body b's surface.
