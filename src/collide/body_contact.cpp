@@ -57,8 +57,6 @@ std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& root
 
 namespace {
 
-/// Whether a contact at (gap, toi) is a better choice than `best` for the same node: the earliest
-/// crossing from in front, else the shallowest behind.
 /// Whether a node whose surface around it faces na can touch a face (or point) of the other body
 /// whose outward normal is n: the two surfaces must face each other. A node of a flat surface lies
 /// in the plane of the bottom of a body sliding on it, on the bottom edge of its front face: the
@@ -71,6 +69,8 @@ bool facing(const Vec3& na, const Vec3& n) {
   return na.isZero(0) || na.dot(n) < -kSideOn;
 }
 
+/// Whether a contact at (gap, toi) is a better choice than `best` for the same node: the earliest
+/// crossing from in front, else the shallowest behind.
 bool better_contact(Real gap, Real toi, const BodyContact& best) {
   const bool front = gap >= 0, best_front = best.gap >= 0;
   if (front != best_front) return front;
@@ -130,9 +130,8 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
     // Behind a face is inside b only if the node is inside b's closed surface: a node above a thin
     // body with large faces lies behind its far face too, within the leaf's reach (a box resting
     // on a slab of 0.5 m triangles was pushed down through it by its bottom face). Asked once per
-    // node, of the first face it lies behind by more than the skin.
-    // A node found outside takes no face it lies behind: what it touches is the nearest point
-    // of the surface (below), with that point's own normal, not the far face's.
+    // node, of the first face it lies behind by more than the skin; a node found outside takes no
+    // face it lies behind, only the nearest point of the surface (below) with its own normal.
     enum class Inside { unknown, yes, no } inside = Inside::unknown;
     Real nearest_distance = (settings.skin + margin) * (settings.skin + margin);  // squared; farther cannot be reached
     for (const Index lb : leaves) {
@@ -195,8 +194,8 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
       const Real dist = std::sqrt(nearest_distance);
       const Vec3 pn = tree.pseudo_normal(xb, nearest_triangle, static_cast<int>(nearest_point.feature));
       const Tri& tri = triangles[nearest_triangle];
-      if (pn.dot(p0 - nearest_point.point) > 0 && dist > 0 && (dist <= settings.skin || facing(na, Vec3((p0 - nearest_point.point) / dist)))) {
-        const Vec3 n = (p0 - nearest_point.point) / dist;
+      const Vec3 n = dist > 0 ? Vec3((p0 - nearest_point.point) / dist) : Vec3::Zero();
+      if (pn.dot(p0 - nearest_point.point) > 0 && dist > 0 && (dist <= settings.skin || facing(na, n))) {
         Vec3 vb = Vec3::Zero();
         for (int k = 0; k < 3; ++k) vb += nearest_point.weights[k] * Vec3(node(*B.v, tri[k]));
         const Real nd = h * n.dot(vi - vb);

@@ -62,7 +62,7 @@ class ThreadPoolExecutor final : public Executor {
     const std::uint64_t job = (state_.load(std::memory_order_relaxed) >> 32) + 1;
     if (n <= kMaxBlocked) {
       const Index T = threads();
-      for (Index t = 0; t < T; ++t) blocks_[t].word.store(pack(job, n * t / T, n * (t + 1) / T), std::memory_order_relaxed);
+      for (Index t = 0; t < T; ++t) blocks_[t].word.store(pack(tag(job), n * t / T, n * (t + 1) / T), std::memory_order_relaxed);
     }
     state_.store(job << 32, std::memory_order_release);  // publishes job_, count_, done_ and the blocks
     state_.notify_all();

@@ -1,7 +1,5 @@
 #include "solve/capacitance.hpp"
 
-#include <Eigen/Cholesky>
-
 namespace toonfem::detail {
 namespace {
 constexpr long kKeepUnused = 30;  // calls a node's blocks are kept after it left the contact set

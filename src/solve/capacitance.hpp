@@ -40,9 +40,9 @@ class CapacitanceSolver {
  private:
   /// The slot of node k in the cached Delassus blocks, computing F⁻¹'s column block at k if new.
   int slot(const NodeCholesky& F, Index k, NodeCholesky::Workspace& w);
-  /// The body of both solves: rotate(i, u, transposed) applies node i's rotation.
+  /// The body of both solves: rotate(i, u, transposed) applies node i's rotation. reuse: b, F and
+  /// the rotation are the last call's (v₀ stands); partial: F and the rotation are.
   template <class Rotate>
-  /// reuse: b, F and the rotation are the last call's (v₀ stands); partial: F and the rotation are.
   void solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, bool partial, const VecX& b, const VelocityConstraints& c,
                      VecX& v, std::vector<Real>* impulses, NodeCholesky::Workspace& w);
   void grow(int capacity);
