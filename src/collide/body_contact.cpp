@@ -287,21 +287,24 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
     apply(c, l, impulse, *bodies[c.body_a].v, *bodies[c.body_b].v);
     apply(c, l, impulse, *bodies[c.body_a].v_keep, *bodies[c.body_b].v_keep);
   };
-  for (int it = 0; it < s.iterations; ++it) {
-    for (std::size_t k = 0; k < contacts.size(); ++k) {
-      BodyContact& c = contacts[k];
-      const Lever& l = levers[k];
-      if (!(l.inv_eff > 0)) continue;
-      const Real target = contact_target(c, h, s);
-      const Real vn = relative_normal_velocity(c, bodies);
-      const Real total = std::max<Real>(0, c.impulse + (target - vn) / l.inv_eff);
-      const Real delta = total - c.impulse;
-      if (delta == 0) continue;
-      c.impulse = total;
-      apply_both(c, l, delta * c.normal);
-    }
-  }
-  // Coulomb friction on the relative tangential velocity, then restitution (kept velocity only).
+  const auto normal_sweeps = [&](bool only_push) {
+    for (int it = 0; it < s.iterations; ++it)
+      for (std::size_t k = 0; k < contacts.size(); ++k) {
+        BodyContact& c = contacts[k];
+        const Lever& l = levers[k];
+        if (!(l.inv_eff > 0)) continue;
+        const Real target = contact_target(c, h, s);
+        const Real vn = relative_normal_velocity(c, bodies);
+        if (only_push && vn >= target) continue;
+        const Real total = std::max<Real>(0, c.impulse + (target - vn) / l.inv_eff);
+        const Real delta = total - c.impulse;
+        if (delta == 0) continue;
+        c.impulse = total;
+        apply_both(c, l, delta * c.normal);
+      }
+  };
+  normal_sweeps(false);
+  // Coulomb friction on the relative tangential velocity.
   for (std::size_t k = 0; k < contacts.size(); ++k) {
     BodyContact& c = contacts[k];
     const Lever& l = levers[k];
@@ -314,6 +317,18 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
       const Real jt = std::min(ut_norm / l.inv_eff, std::max<Real>(0, s.friction * c.impulse - c.friction.norm()));
       apply_both(c, l, -jt * ut / ut_norm);
     }
+  }
+  // The friction impulses moved triangle vertices that other contacts lean on, along those
+  // contacts' normals (curved surfaces): the contacts they left approaching faster than their
+  // target are pushed again, and none is pulled (sweeping every contact again made a head-on
+  // impact's contact impulses fight, 1.27 times its momentum change). Without this the friction
+  // of a pile's impacts left nodes up to 1.8% of a ball's radius inside their neighbours.
+  normal_sweeps(true);
+  // Restitution (kept velocity only).
+  for (std::size_t k = 0; k < contacts.size(); ++k) {
+    BodyContact& c = contacts[k];
+    const Lever& l = levers[k];
+    if (!(l.inv_eff > 0) || c.impulse <= 0) continue;
     if (s.restitution > 0 && c.approach > 0)
       apply(c, l, (s.restitution * c.approach / l.inv_eff) * c.normal, *bodies[c.body_a].v_keep, *bodies[c.body_b].v_keep);
   }

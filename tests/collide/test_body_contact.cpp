@@ -420,5 +420,49 @@ TEST(BodyContact, BroadPhaseFindsExactlyTheOverlappingPairs) {
   EXPECT_EQ(grown.size(), 3u);  // 1–2 now overlap
 }
 
+// The node-level pass lands every contact even where friction at one contact moves the triangle
+// another contact leans on along that contact's normal (curved surfaces, a pile's impacts): a node
+// of a slides fast over b's triangle while a second node of a meets the same triangle on a
+// slanted normal; the first contact's friction drags the triangle into the second node.
+TEST(BodyContact, NoContactIsLeftApproachingAfterTheFrictionOfItsNeighbours) {
+  VecX xa(6), va(6), xb(9), vb(9);
+  xa << 0.1, 0, 0.1, 0.2, 0, 0.2;
+  xb << 0, 0, 0, 1, 0, 0, 0, 0, 1;
+  const VecX ma = VecX::Constant(2, 1.0), mb = VecX::Constant(3, 1.0);
+  const std::vector<char> free_a(2, 0), free_b(3, 0);
+  for (const Real slide : {1.0, 5.0, 20.0})
+    for (const Real lean : {0.3, 0.6, 0.9}) {
+      va << slide, -1, 0, 0, -0.1, 0;
+      vb.setZero();
+      VecX keep_a = va, keep_b = vb;
+      std::vector<ContactBody> bodies(2);
+      bodies[0] = {&xa, &va, &keep_a, &ma, &free_a, nullptr};
+      bodies[1] = {&xb, &vb, &keep_b, &mb, &free_b, nullptr};
+      std::vector<BodyContact> contacts(2);
+      for (int k = 0; k < 2; ++k) {
+        contacts[k].body_a = 0;
+        contacts[k].node = k;
+        contacts[k].body_b = 1;
+        contacts[k].triangle = {0, 1, 2};
+        contacts[k].weights = Vec3::Constant(1.0 / 3);
+        contacts[k].gap = 0;
+      }
+      contacts[0].normal = Vec3::UnitY();
+      contacts[1].normal = Vec3(lean, std::sqrt(1 - lean * lean), 0);  // the triangle's drag in +x closes it
+      const BodyContactSettings settings;
+      const Real h = 1.0 / 60;
+      resolve_body_contacts(contacts, bodies, h, settings);
+      for (const BodyContact& c : contacts) {
+        EXPECT_GE(relative_normal_velocity(c, bodies), contact_target(c, h, settings) - 1e-9)
+            << "slide " << slide << " m/s, lean " << lean << ", contact of node " << c.node;
+        EXPECT_GE(c.impulse, 0);
+      }
+      // Friction still acted: the sliding node was slowed, within the cone of its contact.
+      const Real slowed = slide - va[0];
+      EXPECT_GT(slowed, 0) << "slide " << slide;
+      EXPECT_LE(slowed, settings.friction * contacts[0].impulse / ma[0] * (1 + 1e-9) + 1e-12) << "slide " << slide;
+    }
+}
+
 }  // namespace
 }  // namespace toonfem

@@ -178,6 +178,41 @@ TEST_P(Dynamics, ABoxSticksOnASlopeBelowItsFrictionAngleAndSlidesAtCoulombsRateA
   }
 }
 
+// A ball set rolling on frictional ground (sticking contacts, the contact node changing every few
+// steps on the faceted surface) never gains energy and keeps its tets the right way out, soft or
+// stiff. (At E = 1e8 a 0.15 m ball rolling at 10 rad/s explodes with element, global and hybrid:
+// docs/collision.md, Limits.)
+TEST_P(Dynamics, ABallRollingOnFrictionalGroundNeverGainsEnergy) {
+  for (const Real E : {1e5, 1e7}) {
+    Material m;
+    m.young_modulus = E;
+    const auto model = test::sphere_model(0.15, 107, m);
+    for (const Real turn : {0.0, 0.7}) {
+      World world;
+      world.add_plane(GroundPlane{});
+      Body& b = world.add_body("ball", model, SolverSettings{GetParam()});
+      b.place(Eigen::AngleAxis<Real>(turn, Vec3(0.3, 1, 0.2).normalized()).toRotationMatrix(), Vec3(0, 0.1505, 0));
+      const Vec3 c = b.center_of_mass(), v(1.5, 0, 0), omega = Vec3::UnitY().cross(v) / 0.15;  // rolling
+      for (Index i = 0; i < b.num_nodes(); ++i) node(b.v, i) = v + omega.cross(Vec3(node(b.x, i)) - c);
+      const auto energy = [&] {
+        Real e = b.rest().total_mass * 9.81 * b.center_of_mass().y();
+        for (Index i = 0; i < b.num_nodes(); ++i) e += 0.5 * b.rest().mass[i] * Vec3(node(b.v, i)).squaredNorm();
+        return e;
+      };
+      const Real start = energy();
+      Real most = start, smallest = 1;
+      for (int n = 0; n < 120; ++n) {
+        ASSERT_FALSE(world.step().failed());
+        most = std::max(most, energy());
+        smallest = std::min(smallest, b.min_volume_ratio());
+      }
+      EXPECT_LT(most, 1.01 * start) << "E " << E << ", turn " << turn;
+      EXPECT_GT(smallest, 0.5) << "E " << E << ", turn " << turn;
+      EXPECT_GT(b.center_of_mass().x(), 0.5) << "it rolled: E " << E << ", turn " << turn;
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Solvers, Dynamics, ::testing::ValuesIn(kAllSolvers),
                          [](const auto& info) { return std::string(to_string(info.param)); });
 

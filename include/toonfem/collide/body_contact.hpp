@@ -92,8 +92,9 @@ Real contact_target(const BodyContact& contact, Real h, const BodyContactSetting
 Real inverse_effective_mass(const BodyContact& contact, const std::vector<ContactBody>& bodies);
 
 /// Projected Gauss–Seidel response of all contacts (in order; deterministic), warm-started from
-/// the impulses already in the contacts (already applied to the velocities), then friction and
-/// restitution. Impulses are stored in the contacts.
+/// the impulses already in the contacts (already applied to the velocities), then friction, then
+/// sweeps that push the contacts the friction left approaching (it moved triangle vertices they
+/// lean on), then restitution. Impulses are stored in the contacts.
 void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<ContactBody>& bodies, Real h,
                            const BodyContactSettings& settings);
 
