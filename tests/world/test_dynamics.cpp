@@ -192,13 +192,9 @@ TEST_P(Dynamics, ABallRollingOnFrictionalGroundNeverGainsEnergy) {
       world.add_plane(GroundPlane{});
       Body& b = world.add_body("ball", model, SolverSettings{GetParam()});
       b.place(Eigen::AngleAxis<Real>(turn, Vec3(0.3, 1, 0.2).normalized()).toRotationMatrix(), Vec3(0, 0.1505, 0));
-      const Vec3 c = b.center_of_mass(), v(1.5, 0, 0), omega = Vec3::UnitY().cross(v) / 0.15;  // rolling
-      for (Index i = 0; i < b.num_nodes(); ++i) node(b.v, i) = v + omega.cross(Vec3(node(b.x, i)) - c);
-      const auto energy = [&] {
-        Real e = b.rest().total_mass * 9.81 * b.center_of_mass().y();
-        for (Index i = 0; i < b.num_nodes(); ++i) e += 0.5 * b.rest().mass[i] * Vec3(node(b.v, i)).squaredNorm();
-        return e;
-      };
+      const Vec3 v(1.5, 0, 0);
+      b.set_rigid_velocity(v, Vec3::UnitY().cross(v) / 0.15);  // rolling
+      const auto energy = [&] { return b.kinetic_energy() + b.gravity_potential(world.settings().gravity); };
       const Real start = energy();
       Real most = start, smallest = 1;
       for (int n = 0; n < 120; ++n) {
