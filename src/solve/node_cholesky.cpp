@@ -102,6 +102,16 @@ cholmod_sparse view(const SparseMatrix& A, bool pattern = false) {
 }
 
 Result<CscFactor> factor_with_cholmod(const SparseMatrix& A, NodeCholesky::Structure structure, const FactorOptions& o) {
+  // One factorisation at a time in the process. CHOLMOD as Debian ships it (built with OpenMP, on
+  // the serial OpenBLAS) is not safe to call from two threads at once, even with a cholmod_common
+  // each: four threads factoring sphere systems crashed in 8 of 10 runs
+  // (`NodeCholesky.FactorisationsFromSeveralThreadsAtOnceMatchALoneOne`), and three bodies of
+  // different rest models, factored at their first step on two threads of the world's pool, got
+  // wrong factors in 1 to 11 of 60 runs (`Dynamics.SameInputGivesBitIdenticalStatesWithAnyThreadCount`).
+  // Which of the libraries races was not pinned down. Bodies of one rest model share one factor
+  // anyway (SharedSolverData), so this serialises only distinct rest models' first steps.
+  static std::mutex one_at_a_time;
+  const std::lock_guard lock(one_at_a_time);
   Cholmod cm;
   std::vector<int> given;
   if (structure == NodeCholesky::Structure::block) {

@@ -46,6 +46,46 @@ SparseMatrix block_system(const RestModel& rest, Real c) {
   return A;
 }
 
+// Factorisations run from several threads at once (bodies of different rest models factor at
+// their first step on the world's thread pool) give exactly the factor of a lone call: calls into
+// CHOLMOD from two threads at once gave wrong factors before they were serialised.
+TEST(NodeCholesky, FactorisationsFromSeveralThreadsAtOnceMatchALoneOne) {
+  std::vector<SparseMatrix> systems;
+  for (Index tets : {156, 384}) {
+    const auto rest = test::sphere_model(0.3, tets);
+    systems.push_back(block_system(*rest, 1e3));
+    systems.push_back(scalar_system(*rest, 1e3));
+  }
+  const auto structure = [](std::size_t k) { return k % 2 == 0 ? NodeCholesky::Structure::block : NodeCholesky::Structure::scalar; };
+  const auto solve_with = [&](std::size_t k) {
+    auto f = NodeCholesky::factor(systems[k], structure(k));
+    VecX x;
+    if (!f) return x;
+    const Index n = systems[k].rows() / (structure(k) == NodeCholesky::Structure::block ? 3 : 1);
+    const VecX b = VecX::LinSpaced(3 * n, -1.0, 1.0);
+    NodeCholesky::Workspace w;
+    (*f)->solve(b, x, w);
+    return x;
+  };
+  std::vector<VecX> alone;
+  for (std::size_t k = 0; k < systems.size(); ++k) alone.push_back(solve_with(k));
+  constexpr int kThreads = 4, kRounds = 10;
+  std::vector<std::vector<VecX>> got(kThreads);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t)
+    threads.emplace_back([&, t] {
+      for (int r = 0; r < kRounds; ++r)
+        for (std::size_t k = 0; k < systems.size(); ++k) got[t].push_back(solve_with((k + t) % systems.size()));
+    });
+  for (std::thread& t : threads) t.join();
+  for (int t = 0; t < kThreads; ++t)
+    for (std::size_t m = 0; m < got[t].size(); ++m) {
+      const std::size_t k = (m % systems.size() + t) % systems.size();
+      ASSERT_GT(alone[k].size(), 0);
+      EXPECT_EQ(got[t][m], alone[k]) << "thread " << t << ", call " << m << ", system " << k;
+    }
+}
+
 TEST(NodeCholesky, ScalarSolveMatchesReferenceOnAllThreeCoordinates) {
   for (Index tets : {80, 1620, 8000}) {
     auto rest = test::sphere_model(0.5, tets);
