@@ -87,13 +87,7 @@ Real smoothstep(Real u) {
 namespace {
 
 /// Angular velocity of the body about its centre of mass, from its angular momentum.
-Vec3 angular_velocity(const Body& body, const Vec3& c) {
-  Vec3 L = Vec3::Zero();
-  const Vec3 vc = body.com_velocity();
-  for (Index i = 0; i < body.num_nodes(); ++i)
-    L += body.rest().mass[i] * Vec3(node(body.x, i) - c).cross(Vec3(node(body.v, i) - vc));
-  return inertia_about(body.rest().mass, body.x, c).completeOrthogonalDecomposition().solve(L);
-}
+Vec3 angular_velocity(const Body& body) { return rigid_motion(body.rest().mass, body.x, body.v).spin; }
 
 bool squashes_with(const SquashStretchSettings& p, const std::string& name) {
   return std::find(p.squash_with.begin(), p.squash_with.end(), name) != p.squash_with.end();
@@ -153,7 +147,7 @@ bool start_squash(const SquashStretchSettings& p, const std::vector<SquashContac
   // would add e × the impact speed every time (a squashable pile throws its balls out of the box);
   // pressed from both sides there is nothing to bounce off.
   st.control_rebound = obstacle && !two_sided;
-  st.spin = angular_velocity(body, body.center_of_mass());
+  st.spin = angular_velocity(body);
   st.guard = st.control_rebound;
   st.frame_velocity = vs;
   st.impact_center = c_in;
@@ -243,7 +237,7 @@ bool update_squash(const SquashStretchSettings& p, const SquashTiming& keyed_tim
   set_control_stretch(body, stretch_matrix(st.normal, st.current));
   // Momentum control: uniform forces for the normal velocity, and the held spin.
   const Real dvn = st.control_rebound ? outgoing - un : 0.0;
-  const Vec3 dw = p.hold_spin ? Vec3(st.spin - angular_velocity(body, c)) : Vec3::Zero();
+  const Vec3 dw = p.hold_spin ? Vec3(st.spin - angular_velocity(body)) : Vec3::Zero();
   for (Index i = 0; i < body.num_nodes(); ++i) {
     const Real m = body.rest().mass[i];
     node(f, i) += (m / h) * (dvn * st.normal + dw.cross(Vec3(node(body.x, i) - c)));

@@ -1,5 +1,7 @@
 #include "toonfem/math/mass_properties.hpp"
 
+#include <Eigen/QR>
+
 namespace toonfem {
 
 Vec3 mass_center(const VecX& mass, const VecX& x) {
@@ -15,6 +17,40 @@ Mat3 inertia_about(const VecX& mass, const VecX& x, const Vec3& c) {
     I += mass[i] * (r.squaredNorm() * Mat3::Identity() - r * r.transpose());
   }
   return I;
+}
+
+namespace {
+
+/// weight(i) turns the i-th 3-vector of `per_node` into a momentum.
+template <class Weight>
+RigidMotion rigid_motion_impl(const VecX& mass, const VecX& x, const VecX& per_node, Weight weight) {
+  RigidMotion m;
+  m.center = mass_center(mass, x);
+  Vec3 p = Vec3::Zero(), L = Vec3::Zero();
+  for (Eigen::Index i = 0; i < mass.size(); ++i) {
+    const Vec3 pi = weight(i) * per_node.segment<3>(3 * i);
+    p += pi;
+    L += Vec3(x.segment<3>(3 * i) - m.center).cross(pi);
+  }
+  m.velocity = p / mass.sum();
+  m.inertia = inertia_about(mass, x, m.center);
+  m.spin = m.inertia.completeOrthogonalDecomposition().solve(L);
+  return m;
+}
+
+}  // namespace
+
+Mat3 RigidMotion::turn(Real t) const {
+  const Real angle = t * spin.norm();
+  return angle > 0 ? Mat3(Eigen::AngleAxis<Real>(angle, spin.normalized())) : Mat3::Identity();
+}
+
+RigidMotion rigid_motion(const VecX& mass, const VecX& x, const VecX& v) {
+  return rigid_motion_impl(mass, x, v, [&](Eigen::Index i) { return mass[i]; });
+}
+
+RigidMotion rigid_motion_of_momenta(const VecX& mass, const VecX& x, const VecX& p) {
+  return rigid_motion_impl(mass, x, p, [](Eigen::Index) { return 1.0; });
 }
 
 }  // namespace toonfem

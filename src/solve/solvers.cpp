@@ -327,21 +327,12 @@ class GlobalRotationSolver final : public DeformableSolver {
 /// carries x along it for a step of h exactly: x + h u = c + h v_c + exp(h [ω]×)(x − c) (a linear
 /// ω × r would stretch a spinning body radially by √(1 + (ω h)²) in its prediction).
 void rigid_part(const RestModel& rest, const VecX& x, const VecX& v, Real h, VecX& u) {
-  const Index n = rest.num_nodes();
-  const Vec3 c = mass_center(rest.mass, x);
-  Vec3 p = Vec3::Zero(), L = Vec3::Zero();
-  for (Index i = 0; i < n; ++i) {
-    p += rest.mass[i] * node(v, i);
-    L += rest.mass[i] * Vec3(node(x, i) - c).cross(Vec3(node(v, i)));
-  }
-  const Vec3 vc = p / rest.total_mass;
-  const Vec3 w = inertia_about(rest.mass, x, c).completeOrthogonalDecomposition().solve(L);
-  const Real angle = h * w.norm();
-  const Mat3 Q = angle > 0 ? Mat3(Eigen::AngleAxis<Real>(angle, w.normalized())) : Mat3::Identity();
+  const RigidMotion m = rigid_motion(rest.mass, x, v);
+  const Mat3 Q = m.turn(h);
   u.resize(v.size());
-  for (Index i = 0; i < n; ++i) {
-    const Vec3 r = node(x, i) - c;
-    node(u, i) = vc + (Q * r - r) / h;
+  for (Index i = 0; i < rest.num_nodes(); ++i) {
+    const Vec3 r = node(x, i) - m.center;
+    node(u, i) = m.velocity + (Q * r - r) / h;
   }
 }
 
