@@ -1,7 +1,9 @@
 // The contact solver (collide/contact_solver.hpp): phase 6 of the step, moved out of World.
 #include "toonfem/collide/contact_solver.hpp"
 
+#include <Eigen/QR>
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <map>
 #include <optional>
@@ -288,6 +290,11 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
   auto& hits = s.hits;
   auto& slot = s.slot;
   s.landed.assign(body.num_nodes(), 0);
+  s.bounded = !body.has_pinned_nodes();
+  if (s.bounded) {
+    s.predicted = rigid_motion_of_momenta(body.rest().mass, body.x, s.rhs);
+    s.inertia_inverse = s.predicted.inertia.completeOrthogonalDecomposition().pseudoInverse();
+  }
   // Active set: a contact whose normal impulse pulls (adhesion) is released and not taken back
   // within the step, which rules out cycling; every node the new solution drives into an obstacle
   // is added; solve again while the set changes (a few passes at most).
@@ -326,7 +333,23 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
     hits.resize(kept);
     if (!need_solve) break;
   }
-  // Whatever the passes left crossing an obstacle lands on it (position correction, no bounce).
+  // Nodes the passes left crossing an obstacle (released ones, or ones the last solve drove in)
+  // join as frictionless contacts of one more solve: landing them one by one moves single nodes of
+  // the body, which in a stiff body is elastic energy (a 0.04 m/s landing put 23 J into a 14 kg
+  // ball at E = 1e9 Pa, which then exploded); the solve moves the body instead.
+  check_reachable_obstacles(b);
+  bool crossing = false;
+  for_each_near_node(s, [&](Index o, Index i) {
+    if (slot[i] >= 0 && !s.released[i]) return;
+    const auto c = node_contact(b, o, i);
+    if (!c) return;
+    crossing = true;
+    slot[i] = static_cast<Index>(hits.size());
+    hits.push_back(Scratch::Hit{*c, o});  // frictionless: sliding, no push
+    s.released[i] = 0;
+  });
+  if (crossing) resolve_under_contacts(b);
+  // Whatever that solve left crossing lands on the obstacle (position correction, no bounce).
   check_reachable_obstacles(b);
   for_each_near_node(s, [&](Index o, Index i) {
     if (slot[i] >= 0 && !s.released[i]) return;
@@ -346,11 +369,13 @@ bool ContactSolver::update_friction(Index b, Scratch::Hit& hit) const {
   if (!(mu > 0)) return false;
   const ObstacleContact& c = hit.contact;
   const Real bound = mu * std::max<Real>(hit.lambda, 0);
+  // What a sliding contact pushes with: μ λ, at most what stops the node were the body rigid.
+  const Real push = std::min(bound, friction_limit(b, c));
   if (hit.sticking) {
     const Real jt = hit.tangential.norm();
     if (jt <= bound * (1 + 1e-9)) return false;
-    hit.sticking = false;  // leaves the cone: slides, pushed back by μ λ along the grip
-    hit.friction = hit.tangential * (bound / jt);
+    hit.sticking = false;  // leaves the cone: slides, pushed back along the grip
+    hit.friction = hit.tangential * (push / jt);
     return true;
   }
   const Vec3 u = Vec3(node(scratch_[b].v_new, c.node)) - c.surface_velocity;
@@ -363,10 +388,22 @@ bool ContactSolver::update_friction(Index b, Scratch::Hit& hit) const {
     hit.friction.setZero();
     return true;
   }
-  const Vec3 next = -bound * ut / ut_norm;
+  const Vec3 next = -push * ut / ut_norm;
   const bool changed = (next - hit.friction).norm() > 1e-3 * std::max(bound, hit.friction.norm()) + 1e-12;
   hit.friction = next;
   return changed;
+}
+
+Real ContactSolver::friction_limit(Index b, const ObstacleContact& c) const {
+  const Scratch& s = scratch_[b];
+  if (!s.bounded) return std::numeric_limits<Real>::infinity();
+  const Body& body = *bodies_[b];
+  const Vec3 u = Vec3(node(s.rhs, c.node)) / body.rest().mass[c.node] - c.surface_velocity;
+  const Vec3 ut = u - c.normal * c.normal.dot(u);
+  if (!(ut.norm() > 0)) return u.norm() * body.rest().total_mass;  // no slip predicted: no direction, bound by the body's mass
+  const Vec3 rt = Vec3(node(body.x, c.node) - s.predicted.center).cross(ut.normalized());
+  const Real effective_mass = 1 / (1 / body.rest().total_mass + rt.dot(s.inertia_inverse * rt));
+  return effective_mass * u.norm();
 }
 
 void ContactSolver::apply_obstacle_friction(Index b) {

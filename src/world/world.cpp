@@ -6,8 +6,10 @@
 #include "world/energy_monitor.hpp"
 #include "toonfem/control/body_control.hpp"
 #include "toonfem/control/deformation_control.hpp"
+#include "toonfem/math/mass_properties.hpp"
 #include "world/phase_timer.hpp"
 
+#include <Eigen/QR>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -28,6 +30,51 @@ Sphere bounding_sphere(const Body& body) {
 /// The radius of the sphere of a body's rest volume, m: its size for contact decisions.
 Real volume_radius(const Body& body) {
   return std::cbrt(3 * body.rest().total_mass / (4 * std::numbers::pi * body.rest().material.density));
+}
+
+/// The bar wave speed √(E/ρ) of a body's material, m/s.
+Real wave_speed(const Body& body) {
+  const Material& m = body.rest().material;
+  return std::sqrt(m.young_modulus / m.density);
+}
+
+/// Whether phase 7 turns body b's rigid part exactly (advance_turning): a free body of a solver
+/// that takes its rotations at x(n) (element, global, hybrid; split predicts the rigid motion),
+/// stiff on the scale of the step: its elastic wave crosses it within h (c h ≥ its radius).
+bool turns_exactly(const Body& body, Real h) {
+  return body.solver().kind() != SolverKind::split && !body.has_pinned_nodes() && wave_speed(body) * h >= volume_radius(body);
+}
+
+/// Phase 7 with the rigid part turned exactly. x(n+1) = x(n) + h v carries a spin along tangents
+/// and stretches the body radially by √(1 + (ω h)²) every step, elastic energy of about
+/// (c h / r)² (ω h)² / 4 of the spin's kinetic energy (c the wave speed, r the radius): 3% of the
+/// volume and hundreds of joules in a stiff ball rolling at 10 rad/s, which then explodes. So with c,
+/// v_c and ω the rigid motion of v_new about x(n) and Q = exp(h [ω]×), x(n+1) = x(n) + h v_new +
+/// (Q − I − h [ω]×)(x(n) − c). The kept velocities turn with the body, v̄ + Q (v − v̄) (kinetic
+/// energy and linear momentum unchanged), and their angular momentum about the centre is restored
+/// exactly (Q L ≠ L off a principal axis). Turning the velocities leaves an energy error of order
+/// h ω times the deformation velocity, so soft bodies (c h < r, the stretch small) keep the
+/// linear update: measured over 400 undamped steps of a spinning 0.5 m ball, the exact turn cuts
+/// the worst step's energy gain from 7.7e-3 to 4e-8 at rest shape and E = 1e5 Pa (and from 0.67 to
+/// 4e-8 at 1e7), but raises it from 7e-5 to 6e-4 in a ball stretched 30% at 1e5 Pa.
+void advance_turning(Body& body, const VecX& v_new, const VecX& v_keep, Real h) {
+  const VecX& mass = body.rest().mass;
+  const RigidMotion step = rigid_motion(mass, body.x, v_new);
+  const Mat3 Q = step.turn(h);
+  if (Q == Mat3::Identity()) {
+    body.x += h * v_new;
+    body.v = v_keep;
+    return;
+  }
+  const RigidMotion kept = rigid_motion(mass, body.x, v_keep);
+  for (Index i = 0; i < body.num_nodes(); ++i) {
+    const Vec3 r = node(body.x, i) - step.center;
+    node(body.x, i) += h * node(v_new, i) + Q * r - r - h * step.spin.cross(r);
+  }
+  for (Index i = 0; i < body.num_nodes(); ++i) node(body.v, i) = kept.velocity + Q * (Vec3(node(v_keep, i)) - kept.velocity);
+  const RigidMotion turned = rigid_motion(mass, body.x, body.v);
+  const Vec3 dw = turned.inertia.completeOrthogonalDecomposition().solve(kept.inertia * kept.spin - turned.inertia * turned.spin);
+  for (Index i = 0; i < body.num_nodes(); ++i) node(body.v, i) += dw.cross(Vec3(node(body.x, i)) - turned.center);
 }
 
 }  // namespace
@@ -248,14 +295,10 @@ std::vector<int> World::plan_substeps() const {
     const bool impact = last_substeps_.size() == static_cast<std::size_t>(nb) && (last_substeps_[a] > 1 || last_substeps_[b] > 1);
     const Real closing = centres + (impact ? spread[a] + spread[b] : 0);
     const Real radius = std::min(size[a], size[b]);
-    const auto wave_speed = [&](Index i) {
-      const Material& m = bodies_[i]->rest().material;
-      return std::sqrt(m.young_modulus / m.density);
-    };
     const Real motion = h * closing;
     int n = 1;
     const Real gap = d.norm() - roots[a].radius - roots[b].radius;  // bounding spheres: at most
-    if (radius > 0 && gap < motion && (motion > radius || closing > std::min(wave_speed(a), wave_speed(b))))
+    if (radius > 0 && gap < motion && (motion > radius || closing > std::min(wave_speed(*bodies_[a]), wave_speed(*bodies_[b]))))
       n = static_cast<int>(std::min<Real>(ss.max_substeps, std::ceil(motion / (ss.motion_fraction * radius))));
     const Index ra = find(a), rb = find(b);
     parent[ra] = rb;
@@ -416,8 +459,12 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
       if (!on(b)) return;
       Body& body = *bodies_[b];
       const ContactBodyStep& c = contact_.body_step(b);
-      body.x += h * c.v_new;
-      body.v = c.v_keep;
+      if (turns_exactly(body, h)) {
+        advance_turning(body, c.v_new, c.v_keep, h);
+      } else {
+        body.x += h * c.v_new;
+        body.v = c.v_keep;
+      }
     });
     for (Index b = 0; b < nb; ++b) {
       if (!on(b)) continue;

@@ -101,6 +101,33 @@ TEST_P(Dynamics, EnergyNeverGrowsWithoutDampingOrInput) {
   EXPECT_LT(ratio, 0.9);
 }
 
+TEST_P(Dynamics, AStiffBallSpinningFreelyKeepsItsShapeAndItsEnergy) {
+  // E = 1e7 Pa, 0.5 m, 10 rad/s, undamped: x + h v would stretch it radially by √(1 + (ω h)²) per
+  // step (a worst step gain of 0.67 of its energy, measured); phase 7 turns it exactly. Split
+  // predicts the rotation in its own solve and still gains up to 0.7% in a step (docs/model.md).
+  Material m;
+  m.young_modulus = 1e7;
+  m.mass_damping = 0;
+  m.stiffness_damping = 0;
+  World world(WorldSettings{Vec3::Zero(), 1.0 / 60});
+  Body& body = world.add_body("ball", test::sphere_model(0.5, 384, m), SolverSettings{GetParam()});
+  body.set_rigid_velocity(Vec3(0.5, 0, 0), Vec3(0, 3, 10));
+  const Real start = world.total_energy();
+  Real previous = start, worst = 0, most_elastic = 0;
+  for (int n = 0; n < 120; ++n) {
+    ASSERT_FALSE(world.step().failed());
+    const Real e = world.total_energy();
+    worst = std::max(worst, (e - previous) / previous);
+    previous = e;
+    most_elastic = std::max(most_elastic, body.elastic_energy());
+  }
+  const bool split = GetParam() == SolverKind::split;
+  EXPECT_LT(worst, split ? 1e-2 : 1e-6);
+  EXPECT_LT(most_elastic, (split ? 1e-1 : 1e-6) * start);
+  // Off a principal axis the restored angular momentum moves a little energy (3.8e-5 in 120 steps).
+  EXPECT_NEAR(previous / start, 1.0, split ? 2e-2 : 1e-4);
+}
+
 TEST_P(Dynamics, CrushedFlatSphereRecoversItsRestVolume) {
   World world(WorldSettings{Vec3::Zero(), 1.0 / 60});
   auto rest = test::sphere_model(0.5, 384);
@@ -183,18 +210,25 @@ TEST_P(Dynamics, ABoxSticksOnASlopeBelowItsFrictionAngleAndSlidesAtCoulombsRateA
 // stiff. (At E = 1e8 a 0.15 m ball rolling at 10 rad/s explodes with element, global and hybrid:
 // docs/collision.md, Limits.)
 TEST_P(Dynamics, ABallRollingOnFrictionalGroundNeverGainsEnergy) {
-  for (const Real E : {1e5, 1e7}) {
+  // E = 1e8 Pa: element, global and hybrid exploded in 4-7 of 8 orientations before phase 7 turned
+  // stiff bodies exactly and friction was bounded by the body's effective mass (docs/collision.md).
+  for (const Real E : {1e5, 1e7, 1e8}) {
     Material m;
     m.young_modulus = E;
     const auto model = test::sphere_model(0.15, 107, m);
-    for (const Real turn : {0.0, 0.7}) {
+    for (const Real turn : {0.0, 0.7, 1.5, 2.1}) {
       World world;
       world.add_plane(GroundPlane{});
       Body& b = world.add_body("ball", model, SolverSettings{GetParam()});
       b.place(Eigen::AngleAxis<Real>(turn, Vec3(0.3, 1, 0.2).normalized()).toRotationMatrix(), Vec3(0, 0.1505, 0));
       const Vec3 v(1.5, 0, 0);
       b.set_rigid_velocity(v, Vec3::UnitY().cross(v) / 0.15);  // rolling
-      const auto energy = [&] { return b.kinetic_energy() + b.gravity_potential(world.settings().gravity); };
+      // Split keeps a stiff rolling ball compressed by 1.6% (50 J at E = 1e7 Pa, 190 J at 1e8, steady,
+      // not growing: docs/collision.md, Limits), so its elastic energy is left out.
+      const bool elastic = GetParam() != SolverKind::split;
+      const auto energy = [&] {
+        return b.kinetic_energy() + (elastic ? b.elastic_energy() : 0.0) + b.gravity_potential(world.settings().gravity);
+      };
       const Real start = energy();
       Real most = start, smallest = 1;
       for (int n = 0; n < 120; ++n) {
