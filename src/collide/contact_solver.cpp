@@ -66,6 +66,7 @@ void ContactSolver::begin_step(std::span<const Obstacle> obstacles, Real t, Real
 
 void ContactSolver::first_solve(Index b) {
   Scratch& s = scratch_[b];
+  s.limit_ready = false;
   // Last step's contact impulses from other bodies enter this solve too: a box resting on
   // another is then solved supported, as it will be once this step's contacts are found (phase
   // 6 replaces them by this step's and re-solves; it drops them where the contact ended).
@@ -290,10 +291,15 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
   auto& hits = s.hits;
   auto& slot = s.slot;
   s.landed.assign(body.num_nodes(), 0);
-  s.bounded = !body.has_pinned_nodes();
-  if (s.bounded) {
-    s.predicted = rigid_motion_of_momenta(body.rest().mass, body.x, s.rhs);
-    s.inertia_inverse = s.predicted.inertia.completeOrthogonalDecomposition().pseudoInverse();
+  if (!s.limit_ready) {  // once per step, from the step's rhs before any contact impulse
+    s.limit_ready = true;
+    s.bounded = !body.has_pinned_nodes() &&
+                std::any_of(s.near.begin(), s.near.end(), [&](Index o) { return obstacles_[o].friction > 0; });
+    if (s.bounded) {
+      s.predicted = rigid_motion_of_momenta(body.rest().mass, body.x, s.rhs_free);
+      const Mat3& I = s.predicted.inertia;
+      s.inertia_inverse = I.determinant() > 0 ? Mat3(I.inverse()) : Mat3(I.completeOrthogonalDecomposition().pseudoInverse());
+    }
   }
   // Active set: a contact whose normal impulse pulls (adhesion) is released and not taken back
   // within the step, which rules out cycling; every node the new solution drives into an obstacle
@@ -398,7 +404,7 @@ Real ContactSolver::friction_limit(Index b, const ObstacleContact& c) const {
   const Scratch& s = scratch_[b];
   if (!s.bounded) return std::numeric_limits<Real>::infinity();
   const Body& body = *bodies_[b];
-  const Vec3 u = Vec3(node(s.rhs, c.node)) / body.rest().mass[c.node] - c.surface_velocity;
+  const Vec3 u = Vec3(node(s.rhs_free, c.node)) / body.rest().mass[c.node] - c.surface_velocity;
   const Vec3 ut = u - c.normal * c.normal.dot(u);
   if (!(ut.norm() > 0)) return u.norm() * body.rest().total_mass;  // no slip predicted: no direction, bound by the body's mass
   const Vec3 rt = Vec3(node(body.x, c.node) - s.predicted.center).cross(ut.normalized());

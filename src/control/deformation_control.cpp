@@ -60,7 +60,7 @@ void remove_net_torque(const VecX& mass, const VecX& x, VecX& f) {
   const Vec3 c = mass_center(mass, x);
   Vec3 tau = Vec3::Zero();
   for (Index i = 0; i < n; ++i) tau += Vec3(node(x, i) - c).cross(Vec3(node(f, i)));
-  const Vec3 omega = inertia_about(mass, x, c).completeOrthogonalDecomposition().solve(tau);
+  const Vec3 omega = spin_of(inertia_about(mass, x, c), tau);
   for (Index i = 0; i < n; ++i) node(f, i) -= mass[i] * omega.cross(Vec3(node(x, i) - c));
 }
 

@@ -19,6 +19,12 @@ Mat3 inertia_about(const VecX& mass, const VecX& x, const Vec3& c) {
   return I;
 }
 
+Vec3 spin_of(const Mat3& inertia, const Vec3& L) {
+  const Real scale = inertia.trace() / 3;
+  if (inertia.determinant() > 1e-9 * scale * scale * scale) return inertia.inverse() * L;
+  return inertia.completeOrthogonalDecomposition().solve(L);
+}
+
 namespace {
 
 /// weight(i) turns the i-th 3-vector of `per_node` into a momentum.
@@ -34,7 +40,7 @@ RigidMotion rigid_motion_impl(const VecX& mass, const VecX& x, const VecX& per_n
   }
   m.velocity = p / mass.sum();
   m.inertia = inertia_about(mass, x, m.center);
-  m.spin = m.inertia.completeOrthogonalDecomposition().solve(L);
+  m.spin = spin_of(m.inertia, L);
   return m;
 }
 

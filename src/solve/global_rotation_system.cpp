@@ -20,7 +20,7 @@ void restore_angular_momentum(const VecX& mass, const VecX& x, const Vec3& targe
   const Vec3 c = mass_center(mass, x);
   // A rigid spin about the centre of mass carries no linear momentum and deforms nothing.
   // A body with all nodes on a line has a singular inertia tensor; the pseudo-inverse handles it.
-  const Vec3 dw = inertia_about(mass, x, c).completeOrthogonalDecomposition().solve(target - L);
+  const Vec3 dw = spin_of(inertia_about(mass, x, c), target - L);
   for (Index i = 0; i < n; ++i) node(v, i) += dw.cross(Vec3(node(x, i) - c));
 }
 

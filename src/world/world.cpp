@@ -73,7 +73,7 @@ void advance_turning(Body& body, const VecX& v_new, const VecX& v_keep, Real h) 
   }
   for (Index i = 0; i < body.num_nodes(); ++i) node(body.v, i) = kept.velocity + Q * (Vec3(node(v_keep, i)) - kept.velocity);
   const RigidMotion turned = rigid_motion(mass, body.x, body.v);
-  const Vec3 dw = turned.inertia.completeOrthogonalDecomposition().solve(kept.inertia * kept.spin - turned.inertia * turned.spin);
+  const Vec3 dw = spin_of(turned.inertia, kept.inertia * kept.spin - turned.inertia * turned.spin);
   for (Index i = 0; i < body.num_nodes(); ++i) node(body.v, i) += dw.cross(Vec3(node(body.x, i)) - turned.center);
 }
 

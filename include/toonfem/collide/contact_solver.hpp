@@ -127,11 +127,13 @@ class ContactSolver {
     std::vector<Real> solve_impulses;  // of the last solve, per velocity row
     bool warm_supported = false;  // this step's first solve had last step's body contact impulses
     VecX v_narrow;                // v_new the body–body narrow phase predicted with
-    // The bound on friction impulses (friction_limit): the rigid motion of M⁻¹ rhs and the
-    // inverse inertia about its centre; bounded is false for a pinned body (no bound).
+    // The bound on friction impulses (friction_limit), set once per step: the rigid motion of
+    // M⁻¹ rhs_free and the inverse inertia about its centre; bounded is false for a pinned body,
+    // or one near no obstacle with friction (no bound).
     RigidMotion predicted;
     Mat3 inertia_inverse = Mat3::Zero();
     bool bounded = false;
+    bool limit_ready = false;
   };
 
   /// The narrow phase of each pair, in parallel: one list per pair, ordered as find_body_contacts orders it.
@@ -166,8 +168,8 @@ class ContactSolver {
   /// One active-set update of a contact's friction from the last solve; true if it changed.
   bool update_friction(Index b, Scratch::Hit& hit) const;
   /// The largest tangential impulse friction can usefully give at contact c of body b along the
-  /// slip: the impulse that stops the node's predicted velocity relative to the obstacle (M⁻¹ rhs,
-  /// before contacts) were the body rigid. A rigid body's effective mass at a point bounds a
+  /// slip: the impulse that stops the node's predicted velocity relative to the obstacle (M⁻¹ of
+  /// the step's rhs before contact impulses) were the body rigid. A rigid body's effective mass at a point bounds a
   /// deformable one's, so this never holds back friction a body can take; it stops a sliding
   /// contact from pushing with μ λ of a normal impulse that stiff constraints inflated. N s.
   Real friction_limit(Index b, const ObstacleContact& c) const;

@@ -12,6 +12,10 @@ Vec3 mass_center(const VecX& mass, const VecX& x);
 /// Σ mᵢ (|rᵢ|² I − rᵢ rᵢᵀ), rᵢ = xᵢ − c.
 Mat3 inertia_about(const VecX& mass, const VecX& x, const Vec3& c);
 
+/// The spin ω with I ω = L: by the closed-form inverse where I is well conditioned, else the
+/// least-squares solution (point masses on a line).
+Vec3 spin_of(const Mat3& inertia, const Vec3& L);
+
 /// The rigid motion of point masses that carries their linear and angular momentum: the centre of
 /// mass, its velocity, and the spin ω with I ω = L about the centre (I the inertia there).
 struct RigidMotion {
