@@ -40,23 +40,20 @@ Real wave_speed(const Body& body) {
 
 /// Whether phase 7 turns body b's rigid part exactly (advance_turning): a free body of a solver
 /// that takes its rotations at x(n) (element, global, hybrid; split predicts the rigid motion),
-/// stiff on the scale of the step: its elastic wave crosses it within h (c h ≥ its radius).
+/// stiff on the scale of the step: its elastic wave crosses it within h (c h ≥ its radius). Soft
+/// bodies keep x + h v: for a body that deforms while it spins, turning the velocities errs by
+/// about h ω times the deformation velocity, more than the linear update's stretch costs there.
 bool turns_exactly(const Body& body, Real h) {
   return body.solver().kind() != SolverKind::split && !body.has_pinned_nodes() && wave_speed(body) * h >= volume_radius(body);
 }
 
-/// Phase 7 with the rigid part turned exactly. x(n+1) = x(n) + h v carries a spin along tangents
-/// and stretches the body radially by √(1 + (ω h)²) every step, elastic energy of about
-/// (c h / r)² (ω h)² / 4 of the spin's kinetic energy (c the wave speed, r the radius): 3% of the
-/// volume and hundreds of joules in a stiff ball rolling at 10 rad/s, which then explodes. So with c,
-/// v_c and ω the rigid motion of v_new about x(n) and Q = exp(h [ω]×), x(n+1) = x(n) + h v_new +
-/// (Q − I − h [ω]×)(x(n) − c). The kept velocities turn with the body, v̄ + Q (v − v̄) (kinetic
-/// energy and linear momentum unchanged), and their angular momentum about the centre is restored
-/// exactly (Q L ≠ L off a principal axis). Turning the velocities leaves an energy error of order
-/// h ω times the deformation velocity, so soft bodies (c h < r, the stretch small) keep the
-/// linear update: measured over 400 undamped steps of a spinning 0.5 m ball, the exact turn cuts
-/// the worst step's energy gain from 7.7e-3 to 4e-8 at rest shape and E = 1e5 Pa (and from 0.67 to
-/// 4e-8 at 1e7), but raises it from 7e-5 to 6e-4 in a ball stretched 30% at 1e5 Pa.
+/// Phase 7 with the rigid part turned exactly (docs/model.md, "Stiff spinning bodies turn
+/// exactly"). x + h v carries a spin along tangents and stretches the body radially by
+/// √(1 + (ω h)²) per step: hundreds of joules in a stiff ball rolling at 10 rad/s, which then
+/// explodes. With c, v_c and ω the rigid motion of v_new about x(n) and Q = exp(h [ω]×),
+/// x(n+1) = x(n) + h v_new + (Q − I − h [ω]×)(x(n) − c); the kept velocities turn with the body,
+/// v̄ + Q (v − v̄) (kinetic energy and linear momentum unchanged), and their angular momentum about
+/// the centre is restored exactly (Q L ≠ L off a principal axis).
 void advance_turning(Body& body, const VecX& v_new, const VecX& v_keep, Real h) {
   const VecX& mass = body.rest().mass;
   const RigidMotion step = rigid_motion(mass, body.x, v_new);
