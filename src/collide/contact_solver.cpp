@@ -1,7 +1,6 @@
 // The contact solver (collide/contact_solver.hpp): phase 6 of the step, moved out of World.
 #include "toonfem/collide/contact_solver.hpp"
 
-#include <Eigen/QR>
 #include <algorithm>
 #include <limits>
 #include <cmath>
@@ -295,11 +294,7 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
     s.limit_ready = true;
     s.bounded = !body.has_pinned_nodes() &&
                 std::any_of(s.near.begin(), s.near.end(), [&](Index o) { return obstacles_[o].friction > 0; });
-    if (s.bounded) {
-      s.predicted = rigid_motion_of_momenta(body.rest().mass, body.x, s.rhs_free);
-      const Mat3& I = s.predicted.inertia;
-      s.inertia_inverse = I.determinant() > 0 ? Mat3(I.inverse()) : Mat3(I.completeOrthogonalDecomposition().pseudoInverse());
-    }
+    if (s.bounded) s.predicted = rigid_motion_of_momenta(body.rest().mass, body.x, s.rhs_free);
   }
   // Active set: a contact whose normal impulse pulls (adhesion) is released and not taken back
   // within the step, which rules out cycling; every node the new solution drives into an obstacle
@@ -354,7 +349,8 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
     hits.push_back(Scratch::Hit{*c, o});  // frictionless: sliding, no push
     s.released[i] = 0;
   });
-  if (crossing) resolve_under_contacts(b);
+  if (!crossing) return;  // then nothing is left to land either
+  resolve_under_contacts(b);
   // Whatever that solve left crossing lands on the obstacle (position correction, no bounce).
   check_reachable_obstacles(b);
   for_each_near_node(s, [&](Index o, Index i) {
@@ -408,7 +404,7 @@ Real ContactSolver::friction_limit(Index b, const ObstacleContact& c) const {
   const Vec3 ut = u - c.normal * c.normal.dot(u);
   if (!(ut.norm() > 0)) return u.norm() * body.rest().total_mass;  // no slip predicted: no direction, bound by the body's mass
   const Vec3 rt = Vec3(node(body.x, c.node) - s.predicted.center).cross(ut.normalized());
-  const Real effective_mass = 1 / (1 / body.rest().total_mass + rt.dot(s.inertia_inverse * rt));
+  const Real effective_mass = 1 / (1 / body.rest().total_mass + rt.dot(spin_of(s.predicted.inertia, rt)));
   return effective_mass * u.norm();
 }
 

@@ -128,10 +128,9 @@ class ContactSolver {
     bool warm_supported = false;  // this step's first solve had last step's body contact impulses
     VecX v_narrow;                // v_new the body–body narrow phase predicted with
     // The bound on friction impulses (friction_limit), set once per step: the rigid motion of
-    // M⁻¹ rhs_free and the inverse inertia about its centre; bounded is false for a pinned body,
-    // or one near no obstacle with friction (no bound).
+    // M⁻¹ rhs_free (its centre and inertia); bounded is false for a pinned body, or one near no
+    // obstacle with friction (no bound).
     RigidMotion predicted;
-    Mat3 inertia_inverse = Mat3::Zero();
     bool bounded = false;
     bool limit_ready = false;
   };
