@@ -46,6 +46,16 @@ endif()
 target_compile_options(toonfem_tests PRIVATE ${TOONFEM_WARNINGS})
 gtest_discover_tests(toonfem_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
+# Heap allocations per step (its own binary: it interposes malloc; not with the sanitizers, which do too).
+if(NOT TOONFEM_SANITIZE AND NOT TOONFEM_TEST_SUBSET)
+  add_executable(toonfem_allocation_tests test_main.cpp world/test_allocation.cpp)
+  target_link_libraries(toonfem_allocation_tests PRIVATE toonfem::core GTest::gtest)
+  target_include_directories(toonfem_allocation_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
+  target_compile_definitions(toonfem_allocation_tests PRIVATE TOONFEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TOONFEM_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  target_compile_options(toonfem_allocation_tests PRIVATE ${TOONFEM_WARNINGS})
+  gtest_discover_tests(toonfem_allocation_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endif()
+
 # The command line, end to end: exit codes and outputs.
 if(TOONFEM_BUILD_APPS)
   find_package(nlohmann_json 3 REQUIRED)

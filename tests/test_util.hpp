@@ -2,6 +2,7 @@
 #pragma once
 
 #include <random>
+#include <string>
 
 #include "toonfem/fem/rest_model.hpp"
 #include "toonfem/mesh/primitives.hpp"
@@ -30,6 +31,19 @@ inline VecX random_perturbation(Eigen::Index size, Real amplitude, std::mt19937&
   VecX d(size);
   for (Eigen::Index i = 0; i < size; ++i) d[i] = u(rng);
   return d;
+}
+
+/// Four walls 3 m high around the square |x|, |z| < half on the ground (a box to pour a pile into).
+inline void add_box_walls(World& world, Real half) {
+  for (int side = 0; side < 4; ++side) {
+    Obstacle wall;
+    wall.name = "wall" + std::to_string(side);
+    const bool along_x = side < 2;
+    const Real sign = side % 2 ? 1 : -1;
+    wall.shape = BoxShape{along_x ? Vec3(0.05, 1.5, half + 0.1) : Vec3(half + 0.1, 1.5, 0.05)};
+    wall.pose.position = along_x ? Vec3(sign * (half + 0.05), 1.5, 0) : Vec3(0, 1.5, sign * (half + 0.05));
+    world.add_obstacle(wall);
+  }
 }
 
 inline constexpr SolverKind kAllSolvers[] = {SolverKind::element, SolverKind::global, SolverKind::hybrid, SolverKind::split};

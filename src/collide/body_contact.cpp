@@ -36,23 +36,31 @@ void prepare_contact_body(ContactBody& body) {
 }
 
 std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& margins) {
-  const Index n = static_cast<Index>(roots.size());
-  std::vector<Index> order(n);
-  for (Index i = 0; i < n; ++i) order[i] = i;
-  const auto lo = [&](Index i) { return roots[i].center.x() - roots[i].radius - margins[i]; };
-  const auto hi = [&](Index i) { return roots[i].center.x() + roots[i].radius + margins[i]; };
-  std::sort(order.begin(), order.end(), [&](Index a, Index b) { return lo(a) < lo(b) || (lo(a) == lo(b) && a < b); });
   std::vector<std::pair<Index, Index>> pairs;
+  std::vector<Index> order;
+  broad_phase(roots, margins, pairs, order);
+  return pairs;
+}
+
+void broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& margins, std::vector<std::pair<Index, Index>>& pairs,
+                 std::vector<Index>& order) {
+  const Index n = static_cast<Index>(roots.size());
+  order.resize(n);
+  for (Index i = 0; i < n; ++i) order[i] = i;
+  const auto margin = [&](Index i) { return margins.empty() ? 0.0 : margins[i]; };
+  const auto lo = [&](Index i) { return roots[i].center.x() - roots[i].radius - margin(i); };
+  const auto hi = [&](Index i) { return roots[i].center.x() + roots[i].radius + margin(i); };
+  std::sort(order.begin(), order.end(), [&](Index a, Index b) { return lo(a) < lo(b) || (lo(a) == lo(b) && a < b); });
+  pairs.clear();
   for (Index k = 0; k < n; ++k) {
     const Index i = order[k];
     for (Index m = k + 1; m < n && lo(order[m]) <= hi(i); ++m) {
       const Index j = order[m];
-      const Real r = roots[i].radius + margins[i] + roots[j].radius + margins[j];
+      const Real r = roots[i].radius + margin(i) + roots[j].radius + margin(j);
       if ((roots[i].center - roots[j].center).squaredNorm() <= r * r) pairs.push_back({std::min(i, j), std::max(i, j)});
     }
   }
   std::sort(pairs.begin(), pairs.end());
-  return pairs;
 }
 
 namespace {
@@ -276,7 +284,8 @@ Real inverse_effective_mass(const BodyContact& c, const std::vector<ContactBody>
 
 void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<ContactBody>& bodies, Real h,
                            const BodyContactSettings& s) {
-  std::vector<Lever> levers(contacts.size());
+  thread_local std::vector<Lever> levers;  // the storage stays: a step allocates nothing here once it has grown
+  levers.resize(contacts.size());
   for (std::size_t k = 0; k < contacts.size(); ++k) {
     BodyContact& c = contacts[k];
     levers[k] = lever(c, bodies);

@@ -181,8 +181,9 @@ void ContactSolver::find_contacts(Index b) {
   find_reachable_obstacles(b);
   // Last step's contacts that still touch (within a contact skin) start the set too: a resting
   // body then keeps one stable set and needs a single solve per step.
-  std::vector<Scratch::Hit> previous;
+  std::vector<Scratch::Hit>& previous = s.previous_hits;  // last step's; s.hits is refilled
   previous.swap(s.hits);
+  s.hits.clear();
   s.slot.assign(body.num_nodes(), -1);
   s.released.assign(body.num_nodes(), 0);
   for (const Scratch::Hit& old : previous) {
@@ -241,9 +242,11 @@ std::pair<Vec3, Vec3> tangents(const Vec3& n) {
 
 }  // namespace
 
-VelocityConstraints ContactSolver::contact_constraints(Index b) const {
-  const Scratch& s = scratch_[b];
-  VelocityConstraints c{bodies_[b]->fixed, {}};
+const VelocityConstraints& ContactSolver::contact_constraints(Index b) {
+  Scratch& s = scratch_[b];
+  VelocityConstraints& c = s.constraints;  // refilled in place: no allocation once it has grown
+  c.fixed_nodes.assign(bodies_[b]->fixed.begin(), bodies_[b]->fixed.end());
+  c.normals.clear();
   for (const Scratch::Hit& hit : s.hits) {
     const ObstacleContact& k = hit.contact;
     c.normals.push_back({k.node, k.normal, k.landing});
@@ -257,7 +260,7 @@ VelocityConstraints ContactSolver::contact_constraints(Index b) const {
 
 void ContactSolver::resolve_under_contacts(Index b) {
   Scratch& s = scratch_[b];
-  const VelocityConstraints c = contact_constraints(b);
+  const VelocityConstraints& c = contact_constraints(b);
   // Sliding contacts push against their slip with μ λ (λ from the previous solve).
   const bool sliding = std::any_of(s.hits.begin(), s.hits.end(), [](const Scratch::Hit& h) { return !h.friction.isZero(0); });
   if (sliding) {
@@ -432,12 +435,10 @@ using ContactKey = std::tuple<Index, Index, Index>;
 
 ContactKey key_of(const BodyContact& c) { return {c.body_a, c.node, c.body_b}; }
 
-std::vector<ContactKey> sorted_keys(const std::vector<BodyContact>& contacts) {
-  std::vector<ContactKey> keys;
-  keys.reserve(contacts.size());
+void sorted_keys(const std::vector<BodyContact>& contacts, std::vector<ContactKey>& keys) {
+  keys.clear();
   for (const BodyContact& c : contacts) keys.push_back(key_of(c));
   std::sort(keys.begin(), keys.end());
-  return keys;
 }
 
 }  // namespace
@@ -446,26 +447,29 @@ void ContactSolver::collide_active_bodies() {
   if (active_.empty()) return collide_bodies();
   // Contacts and warm starts of the bodies that sit this step out stay as their last step left them.
   const auto idle = [&](Index a, Index b) { return !active(a) || !active(b); };
-  std::vector<BodyContact> kept;
+  kept_contacts_.clear();
   for (const BodyContact& c : body_contacts_)
-    if (idle(c.body_a, c.body_b)) kept.push_back(c);
+    if (idle(c.body_a, c.body_b)) kept_contacts_.push_back(c);
   std::erase_if(body_contacts_, [&](const BodyContact& c) { return idle(c.body_a, c.body_b); });
-  std::map<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>> kept_warm;
-  for (const auto& [key, w] : warm_impulse_)
-    if (idle(std::get<0>(key), std::get<2>(key))) kept_warm.emplace(key, w);
-  std::erase_if(warm_impulse_, [&](const auto& e) { return idle(std::get<0>(e.first), std::get<2>(e.first)); });
-  std::map<std::pair<Index, Index>, Real> kept_compliance;
-  for (const auto& [key, w] : pair_compliance_)
-    if (idle(key.first, key.second)) kept_compliance.emplace(key, w);
+  kept_warm_.clear();
+  for (const auto& e : warm_impulse_.items)
+    if (idle(std::get<0>(e.first), std::get<2>(e.first))) kept_warm_.push_back(e);
+  std::erase_if(warm_impulse_.items, [&](const auto& e) { return idle(std::get<0>(e.first), std::get<2>(e.first)); });
+  kept_compliance_.clear();
+  for (const auto& e : pair_compliance_.items)
+    if (idle(e.first.first, e.first.second)) kept_compliance_.push_back(e);
   collide_bodies();
-  body_contacts_.insert(body_contacts_.end(), kept.begin(), kept.end());
-  warm_impulse_.merge(kept_warm);
-  pair_compliance_.merge(kept_compliance);
+  body_contacts_.insert(body_contacts_.end(), kept_contacts_.begin(), kept_contacts_.end());
+  // The kept entries are idle bodies', the step's are active ones': no key is in both.
+  warm_impulse_.items.insert(warm_impulse_.items.end(), kept_warm_.begin(), kept_warm_.end());
+  warm_impulse_.sort();
+  pair_compliance_.items.insert(pair_compliance_.items.end(), kept_compliance_.begin(), kept_compliance_.end());
+  pair_compliance_.sort();
 }
 
 void ContactSolver::collide_bodies() {
   body_contacts_.clear();
-  if (num_bodies() < 2) warm_impulse_.clear();
+  if (num_bodies() < 2) warm_impulse_.items.clear();
   const Index nb = num_bodies();
   const auto finish_obstacles = [&] {
     executor_->parallel_for(nb, [&](Index b) {
@@ -474,17 +478,23 @@ void ContactSolver::collide_bodies() {
   };
   if (!settings_.enabled || nb < 2) {
     PhaseTimer response(times_.response_ms);
-    drop_ended_support(std::vector<char>(nb, 0));
+    work_.involved.assign(nb, 0);
+    drop_ended_support(work_.involved);
     return finish_obstacles();
   }
-  std::vector<Sphere> roots(nb);
-  std::vector<Real> margins(nb);
-  std::vector<ContactBody> view(nb);
+  // The step's scratch lives in work_ (no allocation once it has grown).
+  std::vector<Sphere>& roots = work_.roots;
+  std::vector<Real>& margins = work_.margins;
+  std::vector<ContactBody>& view = work_.view;
+  roots.resize(nb);
+  margins.resize(nb);
+  view.resize(nb);  // each keeps its per-triangle storage
   auto refit = std::make_optional<PhaseTimer>(times_.refit_ms);
   executor_->parallel_for(nb, [&](Index b) {
     Body& body = *bodies_[b];
     Scratch& s = scratch_[b];
-    view[b] = {&body.x, &s.v_new, &s.v_keep, &body.rest().mass, &body.fixed, &trees_[b]};
+    ContactBody& cb = view[b];
+    cb.x = &body.x, cb.v = &s.v_new, cb.v_keep = &s.v_keep, cb.mass = &body.rest().mass, cb.fixed = &body.fixed, cb.tree = &trees_[b];
     if (trees_[b].empty() || !active(b)) {
       roots[b] = {Vec3::Zero(), -1e30};  // never overlaps
       margins[b] = 0;
@@ -498,10 +508,12 @@ void ContactSolver::collide_bodies() {
   });
   refit.reset();
   auto broad = std::make_optional<PhaseTimer>(times_.broad_ms);
-  const auto pairs = broad_phase(roots, margins);
+  broad_phase(roots, margins, work_.pairs, work_.order);
+  const std::vector<std::pair<Index, Index>>& pairs = work_.pairs;
   broad.reset();
   auto narrow = std::make_optional<PhaseTimer>(times_.narrow_ms);
-  std::vector<char> paired(nb, 0);
+  std::vector<char>& paired = work_.paired;
+  paired.assign(nb, 0);
   for (const auto& [a, b] : pairs) paired[a] = paired[b] = 1;
   executor_->parallel_for(nb, [&](Index b) {
     if (!paired[b]) return;
@@ -515,7 +527,8 @@ void ContactSolver::collide_bodies() {
   narrow.reset();
   PhaseTimer response(times_.response_ms);
   if (body_contacts_.empty()) {
-    drop_ended_support(std::vector<char>(nb, 0));
+    work_.involved.assign(nb, 0);
+    drop_ended_support(work_.involved);
     return finish_obstacles();
   }
   auto& contacts = body_contacts_;
@@ -528,39 +541,38 @@ void ContactSolver::collide_bodies() {
   // its pair's compliance (relative normal velocity per unit impulse of every contact of the
   // pair): first the rigid estimate N (1/M_a + 1/M_b), then the pair's measured response
   // (a secant on the pair's collective mode), bounded by the rigid and the free-node values.
-  std::vector<char> involved(nb, 0);
+  std::vector<char>& involved = work_.involved;
+  involved.assign(nb, 0);
   for (const BodyContact& c : contacts) involved[c.body_a] = involved[c.body_b] = 1;
   drop_ended_support(involved);
-  std::vector<Index> bodies;
+  std::vector<Index>& bodies = work_.bodies;
+  bodies.clear();
   for (Index b = 0; b < nb; ++b)
     if (involved[b]) bodies.push_back(b);
   const std::size_t nc = contacts.size();
-  struct PairState {
-    Real compliance = 0, rigid = 0, free_node = 0;
-    int contacts = 0;
-  };
   // The pairs of bodies in contact, sorted, and each contact's pair (an index: the rounds look a
   // contact's pair up several times per round).
-  std::vector<std::pair<Index, Index>> body_pairs;
-  body_pairs.reserve(nc);
+  std::vector<std::pair<Index, Index>>& body_pairs = work_.body_pairs;
+  body_pairs.clear();
   const auto pair_of = [](const BodyContact& c) { return std::pair{std::min(c.body_a, c.body_b), std::max(c.body_a, c.body_b)}; };
   for (const BodyContact& c : contacts) body_pairs.push_back(pair_of(c));
   std::sort(body_pairs.begin(), body_pairs.end());
   body_pairs.erase(std::unique(body_pairs.begin(), body_pairs.end()), body_pairs.end());
-  std::vector<std::size_t> pair_index(nc);
+  std::vector<std::size_t>& pair_index = work_.pair_index;
+  pair_index.resize(nc);
   for (std::size_t k = 0; k < nc; ++k)
     pair_index[k] = static_cast<std::size_t>(std::lower_bound(body_pairs.begin(), body_pairs.end(), pair_of(contacts[k])) - body_pairs.begin());
-  std::vector<PairState> pair_state(body_pairs.size());
+  std::vector<PairState>& pair_state = work_.pair_state;
+  pair_state.assign(body_pairs.size(), PairState{});
   const auto inverse_mass = [&](Index b) { return bodies_[b]->has_pinned_nodes() ? 0.0 : 1.0 / bodies_[b]->rest().total_mass; };
   for (std::size_t k = 0; k < nc; ++k) {
     BodyContact& c = contacts[k];
     PairState& ps = pair_state[pair_index[k]];
     ++ps.contacts;
     ps.free_node += inverse_effective_mass(c, view);
-    const auto warm = warm_impulse_.find(key_of(c));
-    if (warm != warm_impulse_.end()) {
-      c.impulse = warm->second.first;
-      c.friction = warm->second.second - c.normal.dot(warm->second.second) * c.normal;  // tangential to today's normal
+    if (const auto* warm = warm_impulse_.find(key_of(c))) {
+      c.impulse = warm->first;
+      c.friction = warm->second - c.normal.dot(warm->second) * c.normal;  // tangential to today's normal
     }
   }
   for (std::size_t p = 0; p < body_pairs.size(); ++p) {
@@ -568,12 +580,13 @@ void ContactSolver::collide_bodies() {
     const auto& key = body_pairs[p];
     ps.free_node /= ps.contacts;
     ps.rigid = ps.contacts * (inverse_mass(key.first) + inverse_mass(key.second));
-    const auto last = pair_compliance_.find(key);
-    ps.compliance = last != pair_compliance_.end() ? last->second : ps.rigid;
+    const Real* last = pair_compliance_.find(key);
+    ps.compliance = last ? *last : ps.rigid;
     ps.compliance = std::clamp(ps.compliance, std::min(ps.rigid, ps.free_node), ps.free_node);
   }
-  std::vector<Real> need(nc), vn(nc), delta(nc), dvn(nc);
-  std::vector<std::pair<Real, Real>> secant;  // per pair: Σ Δvₙ, Σ ΔJ of a round
+  std::vector<Real>&need = work_.need, &vn = work_.vn, &delta = work_.delta, &dvn = work_.dvn;
+  need.resize(nc), vn.resize(nc), delta.resize(nc), dvn.resize(nc);
+  std::vector<std::pair<Real, Real>>& secant = work_.secant;  // per pair: Σ Δvₙ, Σ ΔJ of a round
   const auto apply_impulses = [&] {
     for (Index b : bodies) scratch_[b].rhs = scratch_[b].rhs_free;
     for (const BodyContact& c : contacts) {
@@ -634,8 +647,8 @@ void ContactSolver::collide_bodies() {
         ps.compliance = std::clamp(r.first / r.second, std::min(ps.rigid, ps.free_node), ps.free_node);
     }
   }
-  pair_compliance_.clear();
-  for (std::size_t p = 0; p < body_pairs.size(); ++p) pair_compliance_.emplace_hint(pair_compliance_.end(), body_pairs[p], pair_state[p].compliance);
+  pair_compliance_.items.clear();  // body_pairs is sorted and unique
+  for (std::size_t p = 0; p < body_pairs.size(); ++p) pair_compliance_.items.emplace_back(body_pairs[p], pair_state[p].compliance);
   redetect_body_contacts(pairs, margins, paired, view);
   finish_obstacles();
   // What the solves left: node-level projected Gauss–Seidel from the impulses found (lands every
@@ -644,19 +657,23 @@ void ContactSolver::collide_bodies() {
   executor_->parallel_for(nb, [&](Index b) {
     if (active(b)) land_on_obstacles(b);
   });
-  warm_impulse_.clear();
+  warm_impulse_.items.clear();
   for (const BodyContact& c : contacts)
-    if (c.impulse > 0 || c.gap < 0) warm_impulse_[key_of(c)] = {c.impulse, c.friction};
+    if (c.impulse > 0 || c.gap < 0) warm_impulse_.items.push_back({key_of(c), {c.impulse, c.friction}});
+  warm_impulse_.sort();
 }
 
-std::vector<std::vector<BodyContact>> ContactSolver::find_pair_contacts(const std::vector<std::pair<Index, Index>>& pairs,
-                                                                       const std::vector<Real>& margins,
-                                                                       const std::vector<ContactBody>& view) const {
-  std::vector<std::vector<BodyContact>> found(pairs.size());  // each pair writes its own list
+const std::vector<std::vector<BodyContact>>& ContactSolver::find_pair_contacts(const std::vector<std::pair<Index, Index>>& pairs,
+                                                                              const std::vector<Real>& margins,
+                                                                              const std::vector<ContactBody>& view) {
+  std::vector<std::vector<BodyContact>>& found = work_.found;  // each pair writes its own list
+  if (found.size() < pairs.size()) found.resize(pairs.size());
   executor_->parallel_for(static_cast<Index>(pairs.size()), [&](Index k) {
     const auto [a, b] = pairs[k];
+    found[k].clear();
     find_body_contacts(a, view[a], margins[a], b, view[b], margins[b], h_, settings_, found[k]);
   });
+  for (std::size_t k = pairs.size(); k < found.size(); ++k) found[k].clear();  // lists past this call's pairs are empty
   return found;
 }
 
@@ -668,7 +685,8 @@ void ContactSolver::redetect_body_contacts(const std::vector<std::pair<Index, In
   // again at the final velocities, and nodes those drive into the other body join the contacts
   // for the node-level pass to land them.
   const Index nb = num_bodies();
-  std::vector<Real> change(nb, 0);  // largest change of a node's motion over the step, m
+  std::vector<Real>& change = work_.change;  // largest change of a node's motion over the step, m
+  change.assign(nb, 0);
   // (A body whose motion changed less keeps the triangle velocities of the narrow phase.)
   executor_->parallel_for(nb, [&](Index b) {
     if (!paired[b]) return;
@@ -676,12 +694,14 @@ void ContactSolver::redetect_body_contacts(const std::vector<std::pair<Index, In
     change[b] = h_ * std::sqrt((s.v_new - s.v_narrow).reshaped(3, s.v_new.size() / 3).colwise().squaredNorm().maxCoeff());
     if (change[b] > kRedetectMotion) prepare_contact_body(view[b]);
   });
-  std::vector<std::pair<Index, Index>> again_pairs;
+  std::vector<std::pair<Index, Index>>& again_pairs = work_.again_pairs;
+  again_pairs.clear();
   for (const auto& [a, b] : pairs)
     if (change[a] + change[b] > kRedetectMotion) again_pairs.push_back({a, b});
   if (again_pairs.empty()) return;
-  const auto again = find_pair_contacts(again_pairs, margins, view);
-  const std::vector<ContactKey> known = sorted_keys(body_contacts_);
+  const auto& again = find_pair_contacts(again_pairs, margins, view);
+  std::vector<ContactKey>& known = keys_found_;
+  sorted_keys(body_contacts_, known);
   const std::size_t before = body_contacts_.size();
   for (const auto& found : again)
     for (BodyContact c : found)
@@ -705,7 +725,8 @@ bool ContactSolver::add_last_contact_impulses(Index b, VecX& rhs) const {
 }
 
 void ContactSolver::drop_ended_support(const std::vector<char>& involved) {
-  std::vector<Index> ended;
+  std::vector<Index>& ended = work_.ended;
+  ended.clear();
   for (Index b = 0; b < num_bodies(); ++b)
     if (scratch_[b].warm_supported && !involved[b] && active(b)) ended.push_back(b);
   executor_->parallel_for(static_cast<Index>(ended.size()), [&](Index k) {
@@ -720,8 +741,9 @@ void ContactSolver::keep_deep_contacts(const std::vector<ContactBody>& view) {
   // A node that was in contact last step and is not found now may have been pushed deeper than the
   // narrow phase looks behind a face (soft bodies in a pile, hard impacts): find it by the signed
   // distance to the other body's surface and keep pushing it out.
-  const std::vector<ContactKey> found = sorted_keys(body_contacts_);
-  for (const auto& [key, impulse] : warm_impulse_) {
+  std::vector<ContactKey>& found = keys_found_;
+  sorted_keys(body_contacts_, found);
+  for (const auto& [key, impulse] : warm_impulse_.items) {
     const auto [a, i, b] = key;
     if (std::binary_search(found.begin(), found.end(), key) || a >= num_bodies() || b >= num_bodies() || !active(a) || !active(b) || trees_[b].empty() ||
         !trees_[b].closed())
@@ -736,11 +758,11 @@ void ContactSolver::keep_deep_contacts(const std::vector<ContactBody>& view) {
     // dropping every such contact of a pair lets the two bodies fall into each other for a step.
     // (Not for pairs being separated from a deep start: their contacts all push at the bounded
     // speed, and a band would widen the set to nodes far from the overlap.)
-    const auto compliance = pair_compliance_.find({std::min(a, b), std::max(a, b)});
+    const Real* compliance = pair_compliance_.find({std::min(a, b), std::max(a, b)});
     bool deep = false;
     for (const DeepPair& d : deep_pairs_) deep = deep || (d.a == a && d.b == b) || (d.a == b && d.b == a);
     const Real band = 0.02 * std::min(trees_[a].root().radius, trees_[b].root().radius);  // a hover, not a gap
-    const Real support = compliance != pair_compliance_.end() && !deep ? std::min(band, h_ * impulse.first * compliance->second) : 0;
+    const Real support = compliance && !deep ? std::min(band, h_ * impulse.first * *compliance) : 0;
     if (nt.triangle < 0 || sd >= settings_.skin + support) continue;
     const Tri& tri = trees_[b].triangles()[nt.triangle];
     BodyContact c;
@@ -793,7 +815,8 @@ void ContactSolver::collect_events() {
   for (Index b = 0; b < num_bodies(); ++b) {
     if (!active(b)) continue;
     const Scratch& s = scratch_[b];
-    std::vector<ContactEvent> events(obstacles_.size());
+    std::vector<ContactEvent>& events = body_events_;
+    events.assign(obstacles_.size(), ContactEvent{});
     for (std::size_t k = 0; k < s.hits.size(); ++k) {
       const ObstacleContact& c = s.hits[k].contact;
       ContactEvent& ev = events[s.hits[k].obstacle];
@@ -815,22 +838,33 @@ void ContactSolver::collect_events() {
       events_.push_back(ev);
     }
   }
-  // Body–body: both bodies get an event with the other as the obstacle.
-  std::map<std::pair<Index, Index>, ContactEvent> pair_events;
-  for (const BodyContact& c : body_contacts_) {
+  // Body–body: both bodies get an event with the other as the obstacle. Each contact's two sides
+  // (self, other, contact), sorted, are summed per (self, other) in contact order.
+  std::vector<std::array<Index, 3>>& sides = pair_sides_;
+  sides.clear();
+  for (std::size_t k = 0; k < body_contacts_.size(); ++k) {
+    const BodyContact& c = body_contacts_[k];
     if (c.impulse <= 0 || !active(c.body_a) || !active(c.body_b)) continue;  // a candidate that never pushed; kept ones
     const Index lo = std::min(c.body_a, c.body_b), hi = std::max(c.body_a, c.body_b);
-    // Normal towards the body `lo`.
-    const Vec3 n = c.body_a == lo ? c.normal : Vec3(-c.normal);
-    for (const auto& [self, other, sign] : {std::tuple{lo, hi, 1.0}, std::tuple{hi, lo, -1.0}}) {
-      ContactEvent& ev = pair_events[{self, other}];
-      ev.point += node(bodies_[c.body_a]->x, c.node);
-      ev.normal += sign * (c.impulse + 1e-9) * n;  // impulse-weighted: the middle of a patch carries it
-      ev.approach_speed = std::max(ev.approach_speed, c.approach);
-      ev.impulse += c.impulse;
-      ev.max_penetration = std::max(ev.max_penetration, std::max<Real>(0, -c.gap));
-      ++ev.nodes;
-    }
+    sides.push_back({lo, hi, static_cast<Index>(k)});
+    sides.push_back({hi, lo, static_cast<Index>(k)});
+  }
+  std::sort(sides.begin(), sides.end());
+  std::vector<std::pair<std::pair<Index, Index>, ContactEvent>>& pair_events = pair_events_;
+  pair_events.clear();
+  for (const auto& [self, other, k] : sides) {
+    const BodyContact& c = body_contacts_[k];
+    if (pair_events.empty() || pair_events.back().first != std::pair{self, other}) pair_events.push_back({{self, other}, ContactEvent{}});
+    ContactEvent& ev = pair_events.back().second;
+    // Normal towards the body with the lower index.
+    const Vec3 n = c.body_a == std::min(self, other) ? c.normal : Vec3(-c.normal);
+    const Real sign = self < other ? 1.0 : -1.0;
+    ev.point += node(bodies_[c.body_a]->x, c.node);
+    ev.normal += sign * (c.impulse + 1e-9) * n;  // impulse-weighted: the middle of a patch carries it
+    ev.approach_speed = std::max(ev.approach_speed, c.approach);
+    ev.impulse += c.impulse;
+    ev.max_penetration = std::max(ev.max_penetration, std::max<Real>(0, -c.gap));
+    ++ev.nodes;
   }
   for (auto& [key, ev] : pair_events) {
     ev.body = key.first;

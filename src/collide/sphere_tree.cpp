@@ -206,6 +206,17 @@ Result<SphereTree> SphereTree::build(const VecX& x, std::vector<Tri> triangles, 
 
 void SphereTree::refit(const VecX& x) {
   const Structure& st = *structure_;
+  // The spheres depend on the surface vertices only: unchanged since the last refit (a step's
+  // contact phase refits what the end of the last step already fitted), nothing to do.
+  bool same = fitted_.size() == st.vertices.size() && spheres_.size() == st.nodes.size();
+  if (fitted_.size() != st.vertices.size()) fitted_.resize(st.vertices.size());
+  for (std::size_t k = 0; k < st.vertices.size(); ++k) {
+    const Vec3 p = node(x, st.vertices[k]);
+    if (same && p == fitted_[k]) continue;
+    same = false;
+    fitted_[k] = p;
+  }
+  if (same) return;
   spheres_.resize(st.nodes.size());
   for (std::size_t i = st.nodes.size(); i-- > 0;) {  // children have larger indices than parents
     const Node& nd = st.nodes[i];
@@ -240,7 +251,8 @@ NearestTriangle SphereTree::nearest(const VecX& x, const Vec3& p, Real max_dista
   NearestTriangle best;
   if (empty()) return best;
   Real best_d = max_distance;
-  std::vector<std::pair<Real, Index>> stack{{0, 0}};
+  thread_local std::vector<std::pair<Real, Index>> stack;  // storage kept: queries allocate nothing once it has grown
+  stack.assign(1, {0, 0});
   while (!stack.empty()) {
     const auto [bound, i] = stack.back();
     stack.pop_back();

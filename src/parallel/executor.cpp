@@ -20,7 +20,7 @@ thread_local bool t_inside_loop = false;
 
 class SerialExecutor final : public Executor {
  public:
-  void parallel_for(Index n, const std::function<void(Index)>& fn) override {
+  void parallel_for(Index n, IndexFn fn) override {
     for (Index i = 0; i < n; ++i) fn(i);
   }
   int threads() const override { return 1; }
@@ -51,7 +51,7 @@ class ThreadPoolExecutor final : public Executor {
     state_.notify_all();
     for (auto& w : workers_) w.join();
   }
-  void parallel_for(Index n, const std::function<void(Index)>& fn) override {
+  void parallel_for(Index n, IndexFn fn) override {
     if (n <= 1 || t_inside_loop) {
       for (Index i = 0; i < n; ++i) fn(i);
       return;
@@ -161,7 +161,7 @@ class ThreadPoolExecutor final : public Executor {
 
   std::unique_ptr<Block[]> blocks_;  ///< per thread (0: the caller)
   std::vector<std::thread> workers_;
-  std::atomic<const std::function<void(Index)>*> job_{nullptr};
+  std::atomic<const IndexFn*> job_{nullptr};
   std::atomic<Index> count_{0};
   std::atomic<Index> done_{0};
   std::atomic<std::uint64_t> state_{0};

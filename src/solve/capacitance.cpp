@@ -103,6 +103,7 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
   const int width = F.structure() == NodeCholesky::Structure::block ? 9 : 1;
   if (&F != factor_last_ || width != width_) {
     reset();
+    factored_ = false;
     width_ = width;
     factor_last_ = &F;
     reuse = false;
@@ -158,19 +159,29 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
   }
   std::vector<int>& slots = slots_;
   std::vector<Vec3>& normals = normals_;  // in the factor's frame
-  Eigen::VectorXd& residual = residual_;
+  // The dense m × m system on storage kept between calls (Eigen's resize would reallocate).
+  residual_.resize(m);
+  dense_.resize(m * m);
+  Eigen::Map<Eigen::VectorXd> residual(residual_.data(), static_cast<Index>(m));
   slots.resize(shared ? 0 : m);
   normals.resize(m);
-  residual.resize(m);
   for (std::size_t a = 0; a < m; ++a) {
     const NormalConstraint& k = c.normals[a];
     if (!shared) slots[a] = slot(F, k.node, w);
     normals[a] = rotate(k.node, k.normal, true);
     residual[a] = k.velocity - normals[a].dot(v0_.segment<3>(3 * k.node));
   }
-  Eigen::MatrixXd& D = D_;
-  D.resize(m, m);
-  if (shared) {
+  Eigen::Map<Eigen::MatrixXd> D(dense_.data(), static_cast<Index>(m), static_cast<Index>(m));
+  // The same rows on the same factor and rotation as the last call (the contact phase's re-solves
+  // of a body with other bodies' impulses): D and its Cholesky factor are still in dense_.
+  bool same_rows = partial && factored_ && rows_.size() == m;
+  for (std::size_t a = 0; a < m && same_rows; ++a) same_rows = rows_[a].first == c.normals[a].node && rows_[a].second == normals[a];
+  rows_.resize(m);
+  for (std::size_t a = 0; a < m; ++a) rows_[a] = {c.normals[a].node, normals[a]};
+  factored_ = false;
+  if (same_rows) {
+    factored_ = true;
+  } else if (shared) {
     // (F⁻¹)_{ij} from the column blocks kept with the factor for every body that shares it. The
     // computed inverse is symmetric up to round-off only, so both of its estimates of a block
     // enter: node j's column at row i and node i's column at row j.
@@ -195,9 +206,17 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
         D(a, b2) = D(b2, a) = d;
       }
   }
-  ldlt_.compute(D);
-  lambda_ = ldlt_.solve(residual);
-  const Eigen::VectorXd& lambda = lambda_;
+  // D is symmetric positive definite (C has full row rank: orthonormal rows per node, distinct
+  // nodes): Cholesky in place, no allocation. Should round-off make it fail, Eigen's pivoting LDLT.
+  Eigen::Map<Eigen::VectorXd> lambda = residual;  // solved in place
+  if (!factored_) factored_ = Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>>(D).info() == Eigen::Success;
+  if (factored_) {  // L in the lower triangle
+    D.triangularView<Eigen::Lower>().solveInPlace(lambda);
+    D.triangularView<Eigen::Lower>().transpose().solveInPlace(lambda);
+  } else {  // the in-place LLT wrote the lower triangle only: the upper one is still D
+    const Eigen::MatrixXd full = D.selfadjointView<Eigen::Upper>();
+    lambda = full.ldlt().solve(Eigen::VectorXd(residual));
+  }
   VecX& vb = vb_;
   if (shared) {
     vb = v0_;  // v = v₀ + F⁻¹ Cᵀλ, from the constrained nodes' columns (a node's rows together)

@@ -62,9 +62,9 @@ class CapacitanceSolver {
   std::vector<int> slots_;
   std::vector<Vec3> normals_;
   std::vector<const Real*> columns_;
-  Eigen::VectorXd residual_, lambda_;
-  Eigen::MatrixXd D_;
-  Eigen::LDLT<Eigen::MatrixXd> ldlt_;
+  std::vector<Real> residual_, dense_;  // the m constraints' residual (then λ) and Delassus matrix
+  std::vector<std::pair<Index, Vec3>> rows_;  // the last call's rows (node, normal in the factor's frame)
+  bool factored_ = false;                     // dense_ holds the Cholesky factor of the rows_' D
   VecX vb_, rhs_;
   Mat3 Q_last_ = Mat3::Zero();
   const NodeCholesky* factor_last_ = nullptr;

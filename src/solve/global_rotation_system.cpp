@@ -49,8 +49,8 @@ GlobalRotationSystem::GlobalRotationSystem(const RestModel& rest) : rest_(rest),
 
 Result<bool> GlobalRotationSystem::prepare(Real h, const std::vector<char>& fixed_nodes, const FactorOptions& options) {
   const Material& mat = rest_.material;
-  const FactorKey key{FactorKey::System::rest_stiffness, 1 + h * mat.mass_damping, h * mat.stiffness_damping + h * h, fixed_nodes};
-  auto changed = hold_factor(rest_, key, options, factor_, key_);
+  auto changed = hold_factor(rest_, FactorKey::System::rest_stiffness, 1 + h * mat.mass_damping, h * mat.stiffness_damping + h * h,
+                             fixed_nodes, options, factor_, key_);
   if (!changed || !*changed) return changed;
   fixed_ = fixed_nodes;
   free_ = key_.pinned.empty();
@@ -126,9 +126,11 @@ void GlobalRotationSystem::apply(const VecX& in, VecX& out) const {
 Real GlobalRotationSystem::energy(const VecX& x, const RotationExtraction& settings) const {
   const Mat3 R = shape_matching_rotation(x, q_, settings).toRotationMatrix();
   const Vec3 c = mass_center(rest_.mass, x);
-  VecX u(x.size());
+  VecX& u = scratch_a_;  // the same scratch as apply(): energies are read between solves
+  u.resize(x.size());
   for (Index i = 0; i < rest_.num_nodes(); ++i) node(u, i) = R.transpose() * (node(x, i) - c) - (node(rest_.X, i) - rest_.rest_com);
-  return 0.5 * u.dot(K0_ * u);
+  scratch_b_.noalias() = K0_ * u;
+  return 0.5 * u.dot(scratch_b_);
 }
 
 }  // namespace toonfem::detail

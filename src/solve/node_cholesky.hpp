@@ -18,6 +18,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "toonfem/math/result.hpp"
@@ -26,9 +27,10 @@
 
 namespace toonfem::detail {
 
+/// Borrowed for the call that factors (a solver's prepare runs every step: no copies).
 struct FactorOptions {
-  std::string what;            ///< for progress messages
-  FactorProgressFn progress;   ///< may be empty
+  std::string_view what;                      ///< for progress messages
+  const FactorProgressFn* progress = nullptr;  ///< may be null or empty
 };
 
 class NodeCholesky {

@@ -144,10 +144,14 @@ int SharedSolverData::factorizations() const {
   return built_;
 }
 
-Result<bool> hold_factor(const RestModel& rest, FactorKey key, const FactorOptions& options, SharedFactor& held,
-                         FactorKey& held_key) {
-  if (std::find(key.pinned.begin(), key.pinned.end(), 1) == key.pinned.end()) key.pinned.clear();
-  if (held && !(key < held_key) && !(held_key < key)) return false;
+Result<bool> hold_factor(const RestModel& rest, FactorKey::System system, Real mass_scale, Real stiffness_scale,
+                         const std::vector<char>& fixed, const FactorOptions& options, SharedFactor& held, FactorKey& held_key) {
+  // Solvers prepare every step: the common case (nothing changed) compares without building a key.
+  const bool pinned_any = std::find(fixed.begin(), fixed.end(), 1) != fixed.end();
+  if (held && held_key.system == system && held_key.mass_scale == mass_scale && held_key.stiffness_scale == stiffness_scale &&
+      (pinned_any ? held_key.pinned == fixed : held_key.pinned.empty()))
+    return false;
+  FactorKey key{system, mass_scale, stiffness_scale, pinned_any ? fixed : std::vector<char>{}};
   auto f = rest.shared->factor(rest, key, options);
   if (!f) return f.take_error();
   held = *f;

@@ -55,10 +55,10 @@ class SharedSolverData {
   int built_ = 0;
 };
 
-/// Makes `held` the factorisation for `key` (its pinned set cleared when nothing is pinned), shared
+/// Makes `held` the factorisation for the key (system, scales, fixed: its pinned set empty when nothing is pinned), shared
 /// through the rest model, unless it already is: true if it changed (the caller then drops what it
 /// derived from the old one), false if not.
-Result<bool> hold_factor(const RestModel& rest, FactorKey key, const FactorOptions& options, SharedFactor& held,
-                         FactorKey& held_key);
+Result<bool> hold_factor(const RestModel& rest, FactorKey::System system, Real mass_scale, Real stiffness_scale,
+                         const std::vector<char>& fixed, const FactorOptions& options, SharedFactor& held, FactorKey& held_key);
 
 }  // namespace toonfem::detail

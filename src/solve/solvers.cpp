@@ -161,7 +161,7 @@ class PcgSolver final : public DeformableSolver {
     mass_scale_ = 1 + h * m.mass_damping;            // M + h α M
     stiffness_scale_ = h * m.stiffness_damping + h * h;  // h β K + h² K
     pinned_ = fixed;
-    const detail::FactorOptions o{progress_what_, progress_};
+    const detail::FactorOptions o{progress_what_, &progress_};
     const auto start = Clock::now();
     if (preconditioner_ == Preconditioner::rest_system) {
       if (!grs_) grs_ = std::make_unique<detail::GlobalRotationSystem>(*rest_);
@@ -203,7 +203,8 @@ class PcgSolver final : public DeformableSolver {
     SolveReport r{p.iterations, p.relative_residual, p.converged, false, 0, 0};
     if (!p.converged && settings_.direct_fallback && 3 * rest_->num_nodes() <= settings_.direct_fallback_max_unknowns) {
       VecX direct = v_start;
-      const detail::FactorOptions o{progress_what_ + " (direct solve)", progress_};
+      const std::string what = progress_what_ + " (direct solve)";
+      const detail::FactorOptions o{what, &progress_};
       if (direct_constrained_solve(ers_.assemble(mass_scale_, stiffness_scale_), rhs, c, direct, o, r.factor_ms)) {
         v = direct;
         r.direct = true;
@@ -277,7 +278,7 @@ class GlobalRotationSolver final : public DeformableSolver {
     pinned_ = fixed;
     h_ = h;
     const auto start = Clock::now();
-    auto built = grs_.prepare(h, fixed, detail::FactorOptions{progress_what_, progress_});
+    auto built = grs_.prepare(h, fixed, detail::FactorOptions{progress_what_, &progress_});
     if (!built) return built.take_error();
     pending_.add(*built, ms_since(start));
     return Ok{};
@@ -350,7 +351,7 @@ class SplitSolver final : public DeformableSolver {
     pinned_any_ = std::find(fixed.begin(), fixed.end(), 1) != fixed.end();
     h_ = h;
     const auto start = Clock::now();
-    auto built = split_.prepare(h, fixed, detail::FactorOptions{progress_what_, progress_});
+    auto built = split_.prepare(h, fixed, detail::FactorOptions{progress_what_, &progress_});
     if (!built) return built.take_error();
     pending_.add(*built, ms_since(start));
     return Ok{};
@@ -495,7 +496,8 @@ class SplitSolver final : public DeformableSolver {
   Status prepare_correction() {
     if (!correction_) correction_ = std::make_unique<detail::GlobalRotationSystem>(*rest_);
     const auto start = Clock::now();
-    auto built = correction_->prepare(h_, pinned_, detail::FactorOptions{progress_what_ + " (correction passes)", progress_});
+    const std::string what = progress_what_ + " (correction passes)";
+    auto built = correction_->prepare(h_, pinned_, detail::FactorOptions{what, &progress_});
     if (!built) return built.take_error();
     pending_.add(*built, ms_since(start));
     return Ok{};

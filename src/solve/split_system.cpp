@@ -37,8 +37,8 @@ Result<bool> SplitSystem::prepare(Real h, const std::vector<char>& fixed_nodes, 
   w_ = 2 * rest_.mu + 3 * rest_.lambda;  // the least weight that majorises the co-rotated stiffness (less explodes)
   h_ = h;
   beta_ = mat.stiffness_damping;
-  const FactorKey key{FactorKey::System::laplacian, 1 + h * mat.mass_damping, (h * h + h * mat.stiffness_damping) * w_, fixed_nodes};
-  auto changed = hold_factor(rest_, key, options, factor_, key_);
+  auto changed = hold_factor(rest_, FactorKey::System::laplacian, 1 + h * mat.mass_damping, (h * h + h * mat.stiffness_damping) * w_,
+                             fixed_nodes, options, factor_, key_);
   if (!changed || !*changed) return changed;
   fixed_ = fixed_nodes;
   free_ = key_.pinned.empty();

@@ -163,7 +163,9 @@ StepStatus World::step() {
   if (steps_ == 0) contact_.refit_all();  // bodies placed after they were added
   merged_events_ = false;  // the squash of this step reads the last (sub-)step's events
   separate_deep_overlaps();
-  const std::vector<int> k = last_substeps_ = plan_substeps();
+  plan_substeps(substeps_);
+  last_substeps_ = substeps_;
+  const std::vector<int>& k = substeps_;
   const int most = k.empty() ? 1 : *std::max_element(k.begin(), k.end());
   if (most <= 1) {
     advance({}, h, prof, status);
@@ -244,17 +246,23 @@ void World::merge_events(const std::vector<int>& substeps, const std::vector<Con
   merged_events_ = true;
 }
 
-std::vector<int> World::plan_substeps() const {
+void World::plan_substeps(std::vector<int>& k) {
   const Index nb = num_bodies();
-  std::vector<int> k(nb, 1);
+  k.assign(nb, 1);
   const SubstepSettings& ss = settings_.substeps;
-  if (ss.max_substeps <= 1 || nb < 2 || !settings_.body_contact.enabled) return k;
+  if (ss.max_substeps <= 1 || nb < 2 || !settings_.body_contact.enabled) return;
   const Real h = settings_.time_step;
-  std::vector<Sphere> roots(nb);
-  std::vector<Real> margins(nb);
-  std::vector<Vec3> com_velocity(nb);
-  std::vector<Real> spread(nb, 0);  // fastest surface node relative to the centre of mass, m/s
-  std::vector<Real> size(nb, 0);    // radius of the sphere of the body's rest volume, m
+  StepScratch& w = step_scratch_;
+  std::vector<Sphere>& roots = w.spheres;
+  std::vector<Real>& margins = w.margins;
+  std::vector<Vec3>& com_velocity = w.com_velocity;
+  std::vector<Real>& spread = w.spread;  // fastest surface node relative to the centre of mass, m/s
+  std::vector<Real>& size = w.size;      // radius of the sphere of the body's rest volume, m
+  roots.resize(nb);
+  margins.assign(nb, 0);
+  com_velocity.assign(nb, Vec3::Zero());
+  spread.assign(nb, 0);
+  size.assign(nb, 0);
   for (Index b = 0; b < nb; ++b) {
     const SphereTree& tree = contact_.tree(b);
     const Body& body = *bodies_[b];
@@ -275,14 +283,17 @@ std::vector<int> World::plan_substeps() const {
     margins[b] = 2 * h * std::sqrt(vmax) + settings_.gravity.norm() * h * h + settings_.body_contact.skin;
   }
   // Islands (union–find over the pairs that can meet), each with the sub-steps its fastest pair needs.
-  std::vector<Index> parent(nb);
+  std::vector<Index>& parent = w.parent;
+  parent.resize(nb);
   for (Index b = 0; b < nb; ++b) parent[b] = b;
   const auto find = [&](Index b) {
     while (parent[b] != b) b = parent[b] = parent[parent[b]];
     return b;
   };
-  std::vector<int> need(nb, 1);
-  for (const auto& [a, b] : broad_phase(roots, margins)) {
+  std::vector<int>& need = w.need;
+  need.assign(nb, 1);
+  broad_phase(roots, margins, w.pairs, w.order);
+  for (const auto& [a, b] : w.pairs) {
     const Vec3 d = roots[b].center - roots[a].center;
     const Vec3 dv = com_velocity[b] - com_velocity[a];
     // An impact starts sub-steps when the centres approach fast; it keeps them while the surfaces
@@ -302,15 +313,16 @@ std::vector<int> World::plan_substeps() const {
     need[rb] = std::max({need[rb], need[ra], n});
   }
   for (Index b = 0; b < nb; ++b) k[b] = std::max(1, need[find(b)]);
-  return k;
 }
 
 void World::separate_deep_overlaps() {
   const Index nb = num_bodies();
   if (nb < 2 || !settings_.body_contact.enabled) return contact_.set_deep_pairs({});
-  std::vector<Sphere> spheres;
-  const auto pairs = touching_pairs(spheres);
-  std::vector<Vec3> com(nb);
+  std::vector<Sphere>& spheres = step_scratch_.spheres;
+  touching_pairs(spheres, step_scratch_.pairs, step_scratch_.order);
+  const auto& pairs = step_scratch_.pairs;
+  std::vector<Vec3>& com = step_scratch_.com;
+  com.resize(nb);
   for (Index b = 0; b < nb; ++b) com[b] = bodies_[b]->center_of_mass();
   // A pair becomes deep when a's centre of mass is inside b's closed surface by more than a quarter
   // of b's size (the radius of the sphere of its volume), and stays deep until the centre is out: a
@@ -326,17 +338,19 @@ void World::separate_deep_overlaps() {
   Vec3 across = g.cross(Vec3::UnitZ());
   if (across.norm() < 1e-9 * std::max<Real>(1, g.norm())) across = Vec3::UnitX();
   across.normalize();
-  std::vector<ContactSolver::DeepPair> deep;
-  std::set<std::pair<Index, Index>> still;
+  std::vector<ContactSolver::DeepPair>& deep = step_scratch_.deep;
+  std::vector<std::pair<Index, Index>>& still = step_scratch_.still_deep;  // sorted, as pairs are
+  deep.clear();
+  still.clear();
   for (const auto& [a, b] : pairs) {
-    const Real depth = deep_pairs_.count({a, b}) ? 0 : 0.25;
+    const Real depth = std::binary_search(deep_pairs_.begin(), deep_pairs_.end(), std::pair{a, b}) ? 0 : 0.25;
     if (!inside(a, b, depth) && !inside(b, a, depth)) continue;
-    still.insert({a, b});
+    still.push_back({a, b});
     const Vec3 d = com[b] - com[a];
     deep.push_back({a, b, d.norm() > 1e-6 * spheres[a].radius ? Vec3(d.normalized()) : across});
   }
-  contact_.set_deep_pairs(std::move(deep));
-  deep_pairs_ = std::move(still);
+  contact_.set_deep_pairs(deep);
+  deep_pairs_.swap(still);
 }
 
 void World::advance(std::span<const char> active, Real h, StepProfile& prof, StepStatus& status) {
@@ -584,11 +598,11 @@ Real World::body_penetration(Index i, Index j, const Sphere& ri, const Sphere& r
   return depth;
 }
 
-std::vector<std::pair<Index, Index>> World::touching_pairs(std::vector<Sphere>& spheres) const {
+void World::touching_pairs(std::vector<Sphere>& spheres, std::vector<std::pair<Index, Index>>& pairs, std::vector<Index>& order) const {
   spheres.resize(bodies_.size());
   for (std::size_t b = 0; b < bodies_.size(); ++b)
     spheres[b] = contact_.tree(static_cast<Index>(b)).empty() ? Sphere{Vec3::Zero(), -1e30} : bounding_sphere(*bodies_[b]);
-  return broad_phase(spheres, std::vector<Real>(bodies_.size(), 0));
+  broad_phase(spheres, {}, pairs, order);  // no margins: the spheres as they are
 }
 
 std::vector<Real> World::penetrations() const {
@@ -597,7 +611,10 @@ std::vector<Real> World::penetrations() const {
     for (const Obstacle& o : obstacles_) depth[b] = std::max(depth[b], obstacle_penetration(o, time_, bodies_[b]->x));
   // Only the pairs whose bounding spheres meet (a pile of 1000 bodies: a few thousand, not 10⁶).
   std::vector<Sphere> spheres;
-  for (const auto& [i, j] : touching_pairs(spheres)) {
+  std::vector<std::pair<Index, Index>> pairs;
+  std::vector<Index> order;
+  touching_pairs(spheres, pairs, order);
+  for (const auto& [i, j] : pairs) {
     depth[i] = std::max(depth[i], body_penetration(i, j, spheres[i], spheres[j]));
     depth[j] = std::max(depth[j], body_penetration(j, i, spheres[j], spheres[i]));
   }
@@ -607,7 +624,9 @@ std::vector<Real> World::penetrations() const {
 std::vector<World::Overlap> World::overlaps(Real tolerance) {
   contact_.refit_all();
   std::vector<Sphere> spheres;
-  const auto pairs = touching_pairs(spheres);  // sorted by (i, j)
+  std::vector<std::pair<Index, Index>> pairs;  // sorted by (i, j)
+  std::vector<Index> order;
+  touching_pairs(spheres, pairs, order);
   std::vector<Overlap> out;
   auto pair = pairs.begin();
   for (Index i = 0; i < num_bodies(); ++i) {

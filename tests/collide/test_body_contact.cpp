@@ -196,15 +196,7 @@ TEST_P(BodyContactSolvers, FortyBallsPouredIntoABoxSettleWithoutPenetrating) {
   World world;
   world.add_plane(GroundPlane{});
   const Real half = 0.6;  // inner half width of the box
-  for (int side = 0; side < 4; ++side) {
-    Obstacle wall;
-    wall.name = "wall" + std::to_string(side);
-    const bool along_x = side < 2;
-    const Real sign = side % 2 ? 1 : -1;
-    wall.shape = BoxShape{along_x ? Vec3(0.05, 1.5, half + 0.1) : Vec3(half + 0.1, 1.5, 0.05)};
-    wall.pose.position = along_x ? Vec3(sign * (half + 0.05), 1.5, 0) : Vec3(0, 1.5, sign * (half + 0.05));
-    world.add_obstacle(wall);
-  }
+  test::add_box_walls(world, half);
   const Real r = 0.15;
   const auto ball = test::sphere_model(r, 107);
   int k = 0;

@@ -72,6 +72,10 @@ struct BodyContact {
 /// Pairs of bodies whose root spheres, grown by how far each moves in the step, overlap
 /// (sweep and prune along x). margins[i] = h · (largest node speed of body i) + skin.
 std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& margins);
+/// The same into `pairs`, with `order` as scratch (no allocation once both have grown); empty
+/// margins are zero.
+void broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& margins, std::vector<std::pair<Index, Index>>& pairs,
+                 std::vector<Index>& order);
 
 /// Contacts of body a's surface nodes against body b's surface triangles and of b's nodes against
 /// a's, over a step of h; one contact per node. The other body's tree leaves near the overlap of

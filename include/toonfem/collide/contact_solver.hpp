@@ -14,6 +14,8 @@
 // phase 5, solve() in phase 6 and refit() once positions have moved.
 #pragma once
 
+#include <algorithm>
+#include <array>
 #include <map>
 #include <optional>
 #include <span>
@@ -79,7 +81,7 @@ class ContactSolver {
     Index a = -1, b = -1;
     Vec3 n = Vec3::UnitX();
   };
-  void set_deep_pairs(std::vector<DeepPair> pairs) { deep_pairs_ = std::move(pairs); }
+  void set_deep_pairs(const std::vector<DeepPair>& pairs) { deep_pairs_.assign(pairs.begin(), pairs.end()); }
   /// Whether body b takes part in the current step.
   bool active(Index b) const { return active_.empty() || active_[b] != 0; }
   /// Phase 5 for body b (bodies in parallel): last step's body-contact impulses join its rhs, the
@@ -121,10 +123,12 @@ class ContactSolver {
     std::vector<std::vector<Index>> near_nodes;  // per near obstacle: the (free) nodes that can reach it
     Real reach_speed = 0;         // the node speed near_nodes assumed, m/s
     std::vector<Hit> hits;        // the contact constraints of this step
+    std::vector<Hit> previous_hits;  // last step's (find_contacts), kept for its storage
     std::vector<Index> slot;      // per node: index into hits, or −1
     std::vector<char> released;   // per node: released within this step
     std::vector<char> landed;     // per node: landed on an obstacle after the solve
     std::vector<Real> solve_impulses;  // of the last solve, per velocity row
+    VelocityConstraints constraints;   // the rows of the last solve (contact_constraints)
     bool warm_supported = false;  // this step's first solve had last step's body contact impulses
     VecX v_narrow;                // v_new the body–body narrow phase predicted with
     // The bound on friction impulses (friction_limit), set once per step: the rigid motion of
@@ -136,9 +140,9 @@ class ContactSolver {
   };
 
   /// The narrow phase of each pair, in parallel: one list per pair, ordered as find_body_contacts orders it.
-  std::vector<std::vector<BodyContact>> find_pair_contacts(const std::vector<std::pair<Index, Index>>& pairs,
-                                                           const std::vector<Real>& margins,
-                                                           const std::vector<ContactBody>& view) const;
+  const std::vector<std::vector<BodyContact>>& find_pair_contacts(const std::vector<std::pair<Index, Index>>& pairs,
+                                                                  const std::vector<Real>& margins,
+                                                                  const std::vector<ContactBody>& view);
   /// After the secant rounds: the pairs whose bodies' motion changed since the narrow phase are
   /// searched again at the final velocities; new contacts are appended to body_contacts_.
   void redetect_body_contacts(const std::vector<std::pair<Index, Index>>& pairs, const std::vector<Real>& margins,
@@ -158,7 +162,8 @@ class ContactSolver {
   void check_reachable_obstacles(Index b);
   /// A contact found this step: it sticks where the obstacle has friction.
   Scratch::Hit new_hit(const ObstacleContact& c, Index o) const;
-  VelocityConstraints contact_constraints(Index b) const;
+  /// Body b's pins and obstacle contacts as the rows of its solve (in its scratch).
+  const VelocityConstraints& contact_constraints(Index b);
   /// Solves body b again under its current obstacle contacts; the report adds to the step's.
   void resolve_under_contacts(Index b);
   /// Corrects body b's obstacle contact set (adds crossings, releases pulling contacts, updates
@@ -211,8 +216,49 @@ class ContactSolver {
   std::vector<ContactEvent> events_;
   std::vector<BodyContact> body_contacts_;
   std::vector<std::vector<Index>> pushed_by_;  // per body: last step's body_contacts_ with an impulse on it (begin_step)
-  std::map<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>> warm_impulse_;  // (body a, node, body b) → last step's normal and friction impulse
-  std::map<std::pair<Index, Index>, Real> pair_compliance_;       // body pair → last step's compliance
+  /// A map kept as a vector sorted by key: rebuilt every step without allocating once it has grown.
+  template <class Key, class Value>
+  struct SortedTable {
+    std::vector<std::pair<Key, Value>> items;
+    const Value* find(const Key& key) const {
+      const auto it = std::lower_bound(items.begin(), items.end(), key, [](const auto& e, const Key& k) { return e.first < k; });
+      return it != items.end() && it->first == key ? &it->second : nullptr;
+    }
+    /// After appending in any order: sorted, one entry per key.
+    void sort() {
+      std::sort(items.begin(), items.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+      items.erase(std::unique(items.begin(), items.end(), [](const auto& a, const auto& b) { return a.first == b.first; }), items.end());
+    }
+  };
+  SortedTable<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>> warm_impulse_;  // (body a, node, body b) → last step's normal and friction impulse
+  SortedTable<std::pair<Index, Index>, Real> pair_compliance_;    // body pair → last step's compliance
+  // Storage kept between steps (contents are the current step's).
+  std::vector<std::tuple<Index, Index, Index>> keys_found_;       // keep_deep_contacts: this step's contact keys, sorted
+  std::vector<std::pair<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>>> kept_warm_;  // collide_active_bodies
+  std::vector<std::pair<std::pair<Index, Index>, Real>> kept_compliance_;
+  std::vector<BodyContact> kept_contacts_;
+  std::vector<ContactEvent> body_events_;                         // collect_events: one body's, per obstacle
+  /// A pair of bodies in contact during the rounds: its compliance (relative normal velocity per
+  /// unit impulse) and the bounds it is kept within.
+  struct PairState {
+    Real compliance = 0, rigid = 0, free_node = 0;
+    int contacts = 0;
+  };
+  /// collide_bodies' per-step scratch, kept for its storage.
+  struct Workspace {
+    std::vector<Sphere> roots;
+    std::vector<Real> margins, need, vn, delta, dvn, change;
+    std::vector<ContactBody> view;
+    std::vector<std::pair<Index, Index>> pairs, body_pairs, again_pairs;
+    std::vector<Index> order, bodies, ended;
+    std::vector<char> paired, involved;
+    std::vector<std::size_t> pair_index;
+    std::vector<PairState> pair_state;
+    std::vector<std::pair<Real, Real>> secant;
+    std::vector<std::vector<BodyContact>> found;  // per pair of the narrow phase
+  } work_;
+  std::vector<std::array<Index, 3>> pair_sides_;                  // collect_events: (body, other body, contact)
+  std::vector<std::pair<std::pair<Index, Index>, ContactEvent>> pair_events_;  // collect_events: per (body, other body)
   std::map<std::pair<Index, std::string>, long> touching_;  // live contacts: (body, obstacle/body name) → the body's step it last touched
 };
 

@@ -132,6 +132,7 @@ class SphereTree {
   };
   std::shared_ptr<const Structure> structure_;     // shared by every body with the same rest surface
   std::vector<Sphere> spheres_;                    // this instance's refit spheres
+  std::vector<Vec3> fitted_;                       // the surface vertices' positions they fit
 };
 
 template <class F>

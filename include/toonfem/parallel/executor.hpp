@@ -15,16 +15,32 @@
 
 #include <functional>
 #include <memory>
+#include <type_traits>
 
 #include "toonfem/math/types.hpp"
 
 namespace toonfem {
 
+/// A borrowed callable void(Index), valid while the callable it was made from lives (a loop's
+/// lambda, for the call): unlike std::function it never allocates, so a step's loops do not.
+class IndexFn {
+ public:
+  template <class F, class = std::enable_if_t<!std::is_same_v<std::remove_cvref_t<F>, IndexFn>>>
+  IndexFn(F&& f)  // NOLINT: implicit, as std::function's
+      : object_(const_cast<void*>(static_cast<const void*>(std::addressof(f)))),
+        call_([](void* object, Index i) { (*static_cast<std::remove_reference_t<F>*>(object))(i); }) {}
+  void operator()(Index i) const { call_(object_, i); }
+
+ private:
+  void* object_;
+  void (*call_)(void*, Index);
+};
+
 class Executor {
  public:
   virtual ~Executor() = default;
   /// Calls fn(i) for i in [0, n), possibly concurrently; returns when all are done.
-  virtual void parallel_for(Index n, const std::function<void(Index)>& fn) = 0;
+  virtual void parallel_for(Index n, IndexFn fn) = 0;
   virtual int threads() const = 0;
 };
 

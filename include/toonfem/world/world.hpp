@@ -187,8 +187,8 @@ class World {
   void configure_solver(Index b);
   /// Phases 1–7 of DESIGN §7 for the bodies flagged in `active` (all if empty), over h from time_.
   void advance(std::span<const char> active, Real h, StepProfile& prof, StepStatus& status);
-  /// Per body: how many steps of h/k it makes in this step (1 for most; SubstepSettings).
-  std::vector<int> plan_substeps() const;
+  /// Per body: how many steps of h/k it makes in this step (1 for most; SubstepSettings), into k.
+  void plan_substeps(std::vector<int>& k);
   /// Pairs of bodies deep in each other (the centre of mass of one inside the other: started
   /// overlapping, or coincident), which node contacts cannot untangle (a node is pushed out of the
   /// nearest face, often the far one): the contact solver separates them along the line of their
@@ -204,7 +204,8 @@ class World {
   Real body_penetration(Index i, Index j, const Sphere& ri, const Sphere& rj, bool all_nodes = false) const;
   /// The pairs of bodies with sphere trees whose bounding spheres (filled in; a body without a tree
   /// gets one that meets nothing) meet, sorted.
-  std::vector<std::pair<Index, Index>> touching_pairs(std::vector<Sphere>& spheres) const;
+  /// Into pairs, with order as the sweep's scratch.
+  void touching_pairs(std::vector<Sphere>& spheres, std::vector<std::pair<Index, Index>>& pairs, std::vector<Index>& order) const;
 
   // Per-body scratch of the step's phases 1–5, reused between steps (the solve's rhs and
   // velocities are in the contact solver's ContactBodyStep).
@@ -215,8 +216,20 @@ class World {
   std::vector<SolveReport> solves_;
   std::vector<std::string> failures_;               // per body: why its solver could not be prepared
   std::vector<const DeformableSolver*> configured_;  // per body: the solver configure_solver() set up
-  std::set<std::pair<Index, Index>> deep_pairs_;   // pairs being separated (separate_deep_overlaps)
+  std::vector<std::pair<Index, Index>> deep_pairs_;  // pairs being separated (separate_deep_overlaps), sorted
   std::vector<int> last_substeps_;                  // per body: the sub-steps of its last step
+  std::vector<int> substeps_;                       // per body: this step's (plan_substeps)
+  // The step's own scratch (plan_substeps, separate_deep_overlaps), kept for its storage: a step
+  // allocates nothing once these have grown.
+  struct StepScratch {
+    std::vector<Sphere> spheres;
+    std::vector<Real> margins, spread, size;
+    std::vector<Vec3> com, com_velocity;
+    std::vector<Index> parent, order;
+    std::vector<int> need;
+    std::vector<std::pair<Index, Index>> pairs, still_deep;
+    std::vector<ContactSolver::DeepPair> deep;
+  } step_scratch_;
   std::vector<ContactEvent> step_events_;           // the step's events when an island was sub-stepped
   bool merged_events_ = false;
   /// step_events_ from the events of the bodies that made one step and those of each sub-step.
