@@ -284,7 +284,8 @@ Real inverse_effective_mass(const BodyContact& c, const std::vector<ContactBody>
 
 void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<ContactBody>& bodies, Real h,
                            const BodyContactSettings& s) {
-  thread_local std::vector<Lever> levers;  // the storage stays: a step allocates nothing here once it has grown
+  thread_local std::vector<Lever> storage;  // the storage stays: a step allocates nothing here once it has grown
+  std::vector<Lever>& levers = storage;     // (the lambdas below capture this thread's, by reference)
   levers.resize(contacts.size());
   for (std::size_t k = 0; k < contacts.size(); ++k) {
     BodyContact& c = contacts[k];

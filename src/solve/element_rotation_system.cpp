@@ -108,7 +108,9 @@ void ElementRotationSystem::inverse_diagonal_blocks(Real mass_scale, Real stiffn
 void node_rotations(const RestModel& rest, const std::vector<Mat3L>& R, std::vector<Quat>& q, std::vector<Real>& corners,
                     Executor* ex) {
   const ElementLanes& lanes = *rest.lanes;
-  corners.resize(static_cast<std::size_t>(36 * kLanes) * lanes.num_blocks);
+  // corners: the elements' corner values, then the nodes' sums (one buffer: no allocation per call).
+  const std::size_t n_corners = static_cast<std::size_t>(36 * kLanes) * lanes.num_blocks;
+  corners.resize(n_corners + 9 * static_cast<std::size_t>(rest.num_nodes()));
   for_chunks(ex, lanes.num_blocks, kBlockGrain, [&](Index begin, Index end, Index) {
     for (Index b = begin; b < end; ++b) {
       Lane VR[9];
@@ -118,9 +120,9 @@ void node_rotations(const RestModel& rest, const std::vector<Mat3L>& R, std::vec
   });
   const Index n = rest.num_nodes();
   q.resize(n, Quat::Identity());
-  std::vector<Real> sums(9 * static_cast<std::size_t>(n));
+  Real* const sums = corners.data() + n_corners;
   for_chunks(ex, n, kNodeGrain, [&](Index begin, Index end, Index) {
-    gather_corner_values<9>(lanes, corners.data(), begin, end, sums.data(), false);
+    gather_corner_values<9>(lanes, corners.data(), begin, end, sums, false);
     // kLanes nodes at a time through the element kernel (Newton steps from last call's rotation);
     // a short last group repeats its last node in the spare lanes, which are not stored.
     for (Index first = begin; first < end; first += kLanes) {
@@ -180,7 +182,12 @@ Real corotated_energy(const RestModel& rest, const std::vector<QuatL>& warm, con
   // energy is a function of x alone.
   const ElementLanes& lanes = *rest.lanes;
   const Index nb = lanes.num_blocks;
-  std::vector<Real> partial(chunk_count(nb, kBlockGrain));
+  // The calling thread's storage, kept (an energy allocates nothing once it has grown); named by a
+  // reference, which the loop's lambda captures: a thread_local named inside it would be the
+  // executing worker's own.
+  thread_local std::vector<Real> storage;
+  std::vector<Real>& partial = storage;
+  partial.assign(chunk_count(nb, kBlockGrain), 0.0);
   for_chunks(ex, nb, kBlockGrain, [&](Index begin, Index end, Index c) {
     Vec3L P[4];
     Lane E = Lane::Zero();

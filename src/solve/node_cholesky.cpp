@@ -31,11 +31,11 @@ void with_progress(const FactorOptions& o, Index unknowns, double flops, bool lo
   auto job = std::async(std::launch::async, std::forward<F>(fn));
   bool reported = false;
   while (job.wait_for(std::chrono::milliseconds(1000)) != std::future_status::ready) {
-    (*o.progress)({std::string(o.what), unknowns, flops, seconds_since(start), false});
+    (*o.progress)({std::string(o.what) + std::string(o.what_suffix), unknowns, flops, seconds_since(start), false});
     reported = true;
   }
   job.get();
-  if (reported) (*o.progress)({std::string(o.what), unknowns, flops, seconds_since(start), true});
+  if (reported) (*o.progress)({std::string(o.what) + std::string(o.what_suffix), unknowns, flops, seconds_since(start), true});
 }
 
 /// The node graph of a 3n×3n matrix: (I, J) is an entry when any of their 3×3 block is stored.

@@ -31,6 +31,7 @@ namespace toonfem::detail {
 struct FactorOptions {
   std::string_view what;                      ///< for progress messages
   const FactorProgressFn* progress = nullptr;  ///< may be null or empty
+  std::string_view what_suffix;               ///< appended to what (built only when progress is shown)
 };
 
 class NodeCholesky {

@@ -12,7 +12,9 @@ namespace {
 class ChunkedVectors {
  public:
   static constexpr Index kGrain = 2048;  // nodes per chunk
-  ChunkedVectors(Index nodes, Executor* ex) : n_(nodes), ex_(nodes >= 4 * kGrain ? ex : nullptr), partial_(chunk_count(nodes, kGrain)) {}
+  ChunkedVectors(Index nodes, Executor* ex, std::vector<Real>& partial) : n_(nodes), ex_(nodes >= 4 * kGrain ? ex : nullptr), partial_(partial) {
+    partial_.resize(chunk_count(nodes, kGrain));
+  }
 
   template <class F>  // F(node) -> Real contribution
   Real sum(F&& term) {
@@ -35,7 +37,7 @@ class ChunkedVectors {
  private:
   Index n_;
   Executor* ex_;
-  std::vector<Real> partial_;
+  std::vector<Real>& partial_;
 };
 
 }  // namespace
@@ -44,11 +46,21 @@ PcgReport pcg_solve(const LinearOperator& A, const LinearOperator& M_inv, const 
                     const VelocityConstraints& c, const VecX& inverse_mass, const PcgSettings& s, Executor* ex) {
   PcgReport report;
   const Index n = static_cast<Index>(inverse_mass.size());
-  ChunkedVectors vec(n, ex);
+  // The work vectors stay with the calling thread (solves of different bodies run on different
+  // threads; none nests): a solve allocates nothing once they have grown. They are named by
+  // references, which the chunk loops' lambdas capture: a thread_local named inside a lambda that
+  // a worker runs would be the worker's own.
+  struct Work {
+    std::vector<Real> partial;
+    VecX r, z, p, Ap;
+  };
+  thread_local Work work;
+  VecX &r = work.r, &z = work.z, &p = work.p, &Ap = work.Ap;
+  ChunkedVectors vec(n, ex, work.partial);
   const bool filtered = !c.empty();
   const auto filter = [&](VecX& v) { if (filtered) c.project(v); };
   if (filtered) c.impose(x);
-  VecX r(b_in.size()), z(b_in.size()), p(b_in.size()), Ap(b_in.size());
+  r.resize(b_in.size()), z.resize(b_in.size()), p.resize(b_in.size()), Ap.resize(b_in.size());
   const auto dot = [&](const VecX& a, const VecX& b) { return vec.sum([&](Index i) { return a.segment<3>(3 * i).dot(b.segment<3>(3 * i)); }); };
   const auto mass_norm_inv = [&](const VecX& v) {  // ‖v‖_M⁻¹ = √(Σ vᵢ²/mᵢ)
     return std::sqrt(vec.sum([&](Index i) { return v.segment<3>(3 * i).squaredNorm() * inverse_mass[i]; }));

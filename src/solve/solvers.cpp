@@ -161,6 +161,7 @@ class PcgSolver final : public DeformableSolver {
     mass_scale_ = 1 + h * m.mass_damping;            // M + h α M
     stiffness_scale_ = h * m.stiffness_damping + h * h;  // h β K + h² K
     pinned_ = fixed;
+    pins_.fixed_nodes = fixed;  // the pins alone, as solve constraints (kept: no copy per solve)
     const detail::FactorOptions o{progress_what_, &progress_};
     const auto start = Clock::now();
     if (preconditioner_ == Preconditioner::rest_system) {
@@ -198,7 +199,8 @@ class PcgSolver final : public DeformableSolver {
     }
     const auto A = [&](const VecX& in, VecX& out) { ers_.apply_system(mass_scale_, stiffness_scale_, in, out); };
     const auto P = [&](const VecX& in, VecX& out) { precondition(in, out); };
-    const VecX v_start = v;
+    v_start_ = v;
+    const VecX& v_start = v_start_;
     const PcgReport p = pcg_solve(A, P, rhs, v, c, inverse_mass_, settings_.pcg, ex_);
     SolveReport r{p.iterations, p.relative_residual, p.converged, false, 0, 0};
     if (!p.converged && settings_.direct_fallback && 3 * rest_->num_nodes() <= settings_.direct_fallback_max_unknowns) {
@@ -246,7 +248,7 @@ class PcgSolver final : public DeformableSolver {
   void precondition(const VecX& in, VecX& out) {
     switch (preconditioner_) {
       case Preconditioner::rest_system: grs_->solve_node_rotated(node_R_, in, out); return;  // Q G0⁻¹ Qᵀ
-      case Preconditioner::laplacian: split_->global_step(in, VelocityConstraints{pinned_, {}}, out, nullptr); return;
+      case Preconditioner::laplacian: split_->global_step(in, pins_, out, nullptr); return;
       default: {
         out.resize(in.size());  // block Jacobi: one 3×3 block per node
         for (std::size_t i = 0; i < block_inverse_.size(); ++i)
@@ -262,7 +264,8 @@ class PcgSolver final : public DeformableSolver {
   std::unique_ptr<detail::GlobalRotationSystem> grs_;  // rest_system preconditioner
   std::unique_ptr<detail::SplitSystem> split_;          // laplacian preconditioner (its factor)
   Real h_ = 0, mass_scale_ = 1, stiffness_scale_ = 0;
-  VecX inverse_mass_, Gv_, x_, f_in_;
+  VecX inverse_mass_, Gv_, x_, f_in_, v_start_;
+  VelocityConstraints pins_;  // the pinned nodes alone
   std::vector<Mat3> block_inverse_, node_R_;
   std::vector<Quat> node_q_;
   bool stale_ = true;
@@ -348,6 +351,7 @@ class SplitSolver final : public DeformableSolver {
   }
   Status prepare(Real h, const std::vector<char>& fixed) override {
     pinned_ = fixed;
+    pins_.fixed_nodes = fixed;  // the pins alone, as solve constraints (kept: no copy per solve)
     pinned_any_ = std::find(fixed.begin(), fixed.end(), 1) != fixed.end();
     h_ = h;
     const auto start = Clock::now();
@@ -464,7 +468,7 @@ class SplitSolver final : public DeformableSolver {
       };
       const auto P = [&](const VecX& in, VecX& out) { correction_->solve_node_rotated(node_R_, in, out); };
       g_.setZero(v.size());
-      pcg_solve(G, P, residual_full_, g_, VelocityConstraints{pinned_, {}}, inverse_mass_, correction_pcg_, ex_);
+      pcg_solve(G, P, residual_full_, g_, pins_, inverse_mass_, correction_pcg_, ex_);
       v += g_;
       corrected = true;
       ++passes;
@@ -496,8 +500,7 @@ class SplitSolver final : public DeformableSolver {
   Status prepare_correction() {
     if (!correction_) correction_ = std::make_unique<detail::GlobalRotationSystem>(*rest_);
     const auto start = Clock::now();
-    const std::string what = progress_what_ + " (correction passes)";
-    auto built = correction_->prepare(h_, pinned_, detail::FactorOptions{what, &progress_});
+    auto built = correction_->prepare(h_, pinned_, detail::FactorOptions{progress_what_, &progress_, " (correction passes)"});
     if (!built) return built.take_error();
     pending_.add(*built, ms_since(start));
     return Ok{};
@@ -526,6 +529,7 @@ class SplitSolver final : public DeformableSolver {
   PcgSettings correction_pcg_{0.25, 2, 0.0};
   Real scale_ = 0;
   VelocityConstraints c_zero_;
+  VelocityConstraints pins_;  // the pinned nodes alone
   std::vector<Real> best_impulses_;
   bool first_solve_ = true;
   bool pinned_any_ = false;

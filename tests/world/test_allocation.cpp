@@ -99,16 +99,19 @@ TEST_P(AllocationFree, APileStepsWithoutAllocating) {
   EXPECT_GT(body_contacts, 60 * 12);
   EXPECT_GT(ground_contacts, 60 * 4);
   // Storage only grows, by doubling, when a step meets more contacts than any before it: a few
-  // steps of the jostling pile still do (1–4 allocations each, measured: 11 of 60 steps), none
-  // allocates per body or per contact (before: 2000 allocations per step at 40 balls).
+  // steps of the jostling pile still do (global: 1–4 allocations each in 11 of 60 steps; hybrid:
+  // 2 in one step), none allocates per body or per contact (before: about 2000 allocations per
+  // step in a 40-ball pile with global, 500 per step here with hybrid).
   EXPECT_LE(most, 8) << "heap allocations in one step";
   EXPECT_LE(allocating_steps, 15) << "of 60 steps allocated";
 }
 
 INSTANTIATE_TEST_SUITE_P(Pile, AllocationFree,
-                         // The pile's solver (the benchmark's). Split, hybrid and element still
-                         // allocate in their solves (80–110, 300–600 and ~2000 per step here).
-                         testing::Values(PileCase{SolverKind::global, 1}, PileCase{SolverKind::global, 2}),
+                         // The pile's solver (the benchmark's), and hybrid (PCG). Element still
+                         // allocates in 22 of the 60 steps here (1–6 each: contact pairs that begin,
+                         // storage growing), split in every step (5–16: its correction passes).
+                         testing::Values(PileCase{SolverKind::global, 1}, PileCase{SolverKind::global, 2},
+                                         PileCase{SolverKind::hybrid, 1}, PileCase{SolverKind::hybrid, 2}),
                          name_of);
 
 // The counter sees allocations at all (a test that cannot fail proves nothing).

@@ -13,28 +13,15 @@
 // already stepping bodies in parallel. Serial by default.
 #pragma once
 
-#include <functional>
 #include <memory>
-#include <type_traits>
 
+#include "toonfem/math/function_ref.hpp"
 #include "toonfem/math/types.hpp"
 
 namespace toonfem {
 
-/// A borrowed callable void(Index), valid while the callable it was made from lives (a loop's
-/// lambda, for the call): unlike std::function it never allocates, so a step's loops do not.
-class IndexFn {
- public:
-  template <class F, class = std::enable_if_t<!std::is_same_v<std::remove_cvref_t<F>, IndexFn>>>
-  IndexFn(F&& f)  // NOLINT: implicit, as std::function's
-      : object_(const_cast<void*>(static_cast<const void*>(std::addressof(f)))),
-        call_([](void* object, Index i) { (*static_cast<std::remove_reference_t<F>*>(object))(i); }) {}
-  void operator()(Index i) const { call_(object_, i); }
-
- private:
-  void* object_;
-  void (*call_)(void*, Index);
-};
+/// What parallel_for calls: borrowed, never allocating (std::function would, per loop).
+using IndexFn = FunctionRef<void(Index)>;
 
 class Executor {
  public:

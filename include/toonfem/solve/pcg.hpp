@@ -15,15 +15,15 @@
 // body's mass, ‖e‖_M ≤ ‖e‖_A) ends solves whose warm start was already exact.
 #pragma once
 
-#include <functional>
 
+#include "toonfem/math/function_ref.hpp"
 #include "toonfem/math/types.hpp"
 #include "toonfem/solve/constraints.hpp"
 
 namespace toonfem {
 
 class Executor;
-using LinearOperator = std::function<void(const VecX& in, VecX& out)>;
+using LinearOperator = FunctionRef<void(const VecX& in, VecX& out)>;  ///< out = A in (borrowed for the call)
 
 struct PcgSettings {
   /// Stop when the mass-weighted residual ‖r‖_M⁻¹ is this fraction of the impulse the solve
