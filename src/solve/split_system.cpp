@@ -131,7 +131,9 @@ void SplitSystem::apply(const VecX& in, VecX& out) const {
   const Eigen::Map<const Eigen::Matrix<Real, 3, Eigen::Dynamic>> X(in.data(), 3, rest_.num_nodes());
   out.resize(in.size());
   Eigen::Map<Eigen::Matrix<Real, 3, Eigen::Dynamic>> Y(out.data(), 3, rest_.num_nodes());
-  Y = (key_.stiffness_scale * (L * X.transpose())).transpose();
+  LX_.resize(rest_.num_nodes(), 3);
+  LX_.noalias() = L * X.transpose();  // into kept storage: the product's temporary allocated per call
+  Y = key_.stiffness_scale * LX_.transpose();
   for (Index i = 0; i < rest_.num_nodes(); ++i) Y.col(i) += key_.mass_scale * rest_.mass[i] * X.col(i);
 }
 

@@ -83,6 +83,7 @@ class SplitSystem {
   VecX xn_, xk_;
   const std::vector<Vec6>* control_ = nullptr;
   std::vector<Real> corners_;
+  mutable Eigen::Matrix<Real, Eigen::Dynamic, 3> LX_;  ///< apply()'s L Xᵀ, kept for its storage
   NodeCholesky::Workspace work_;
   CapacitanceSolver contacts_;
 };
