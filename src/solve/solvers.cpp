@@ -160,8 +160,7 @@ class PcgSolver final : public DeformableSolver {
     h_ = h;
     mass_scale_ = 1 + h * m.mass_damping;            // M + h α M
     stiffness_scale_ = h * m.stiffness_damping + h * h;  // h β K + h² K
-    pinned_ = fixed;
-    pins_.fixed_nodes = fixed;  // the pins alone, as solve constraints (kept: no copy per solve)
+    pins_.fixed_nodes = fixed;
     const detail::FactorOptions o{progress_what_, &progress_};
     const auto start = Clock::now();
     if (preconditioner_ == Preconditioner::rest_system) {
@@ -205,8 +204,7 @@ class PcgSolver final : public DeformableSolver {
     SolveReport r{p.iterations, p.relative_residual, p.converged, false, 0, 0};
     if (!p.converged && settings_.direct_fallback && 3 * rest_->num_nodes() <= settings_.direct_fallback_max_unknowns) {
       VecX direct = v_start;
-      const std::string what = progress_what_ + " (direct solve)";
-      const detail::FactorOptions o{what, &progress_};
+      const detail::FactorOptions o{progress_what_, &progress_, " (direct solve)"};
       if (direct_constrained_solve(ers_.assemble(mass_scale_, stiffness_scale_), rhs, c, direct, o, r.factor_ms)) {
         v = direct;
         r.direct = true;
@@ -265,7 +263,6 @@ class PcgSolver final : public DeformableSolver {
   std::unique_ptr<detail::SplitSystem> split_;          // laplacian preconditioner (its factor)
   Real h_ = 0, mass_scale_ = 1, stiffness_scale_ = 0;
   VecX inverse_mass_, Gv_, x_, f_in_, v_start_;
-  VelocityConstraints pins_;  // the pinned nodes alone
   std::vector<Mat3> block_inverse_, node_R_;
   std::vector<Quat> node_q_;
   bool stale_ = true;
@@ -278,7 +275,7 @@ class GlobalRotationSolver final : public DeformableSolver {
       : DeformableSolver(std::move(rest)), settings_(s), grs_(*rest_) {}
   SolverKind kind() const override { return SolverKind::global; }
   Status prepare(Real h, const std::vector<char>& fixed) override {
-    pinned_ = fixed;
+    pins_.fixed_nodes = fixed;
     h_ = h;
     const auto start = Clock::now();
     auto built = grs_.prepare(h, fixed, detail::FactorOptions{progress_what_, &progress_});
@@ -350,8 +347,7 @@ class SplitSolver final : public DeformableSolver {
     split_.set_executor(ex);
   }
   Status prepare(Real h, const std::vector<char>& fixed) override {
-    pinned_ = fixed;
-    pins_.fixed_nodes = fixed;  // the pins alone, as solve constraints (kept: no copy per solve)
+    pins_.fixed_nodes = fixed;
     pinned_any_ = std::find(fixed.begin(), fixed.end(), 1) != fixed.end();
     h_ = h;
     const auto start = Clock::now();
@@ -371,8 +367,8 @@ class SplitSolver final : public DeformableSolver {
     // A pinned body's rigid part is its swing about the pins (zero on the pinned nodes themselves).
     rigid_part(*rest_, x, v, h_, v_);
     if (pinned_any_)
-      for (std::size_t i = 0; i < pinned_.size(); ++i)
-        if (pinned_[i]) node(v_, static_cast<Index>(i)).setZero();
+      for (std::size_t i = 0; i < pins_.fixed_nodes.size(); ++i)
+        if (pins_.fixed_nodes[i]) node(v_, static_cast<Index>(i)).setZero();
   }
   void internal_forces(const VecX&, VecX& f) override {
     split_.local_step(v_, f0_, settings_.rotation);  // at x₀ = xₙ + h u, u the rigid part of vₙ
@@ -500,7 +496,7 @@ class SplitSolver final : public DeformableSolver {
   Status prepare_correction() {
     if (!correction_) correction_ = std::make_unique<detail::GlobalRotationSystem>(*rest_);
     const auto start = Clock::now();
-    auto built = correction_->prepare(h_, pinned_, detail::FactorOptions{progress_what_, &progress_, " (correction passes)"});
+    auto built = correction_->prepare(h_, pins_.fixed_nodes, detail::FactorOptions{progress_what_, &progress_, " (correction passes)"});
     if (!built) return built.take_error();
     pending_.add(*built, ms_since(start));
     return Ok{};
@@ -529,7 +525,6 @@ class SplitSolver final : public DeformableSolver {
   PcgSettings correction_pcg_{0.25, 2, 0.0};
   Real scale_ = 0;
   VelocityConstraints c_zero_;
-  VelocityConstraints pins_;  // the pinned nodes alone
   std::vector<Real> best_impulses_;
   bool first_solve_ = true;
   bool pinned_any_ = false;

@@ -163,8 +163,7 @@ StepStatus World::step() {
   if (steps_ == 0) contact_.refit_all();  // bodies placed after they were added
   merged_events_ = false;  // the squash of this step reads the last (sub-)step's events
   separate_deep_overlaps();
-  plan_substeps(substeps_);
-  last_substeps_ = substeps_;
+  plan_substeps();
   const std::vector<int>& k = substeps_;
   const int most = k.empty() ? 1 : *std::max_element(k.begin(), k.end());
   if (most <= 1) {
@@ -246,11 +245,10 @@ void World::merge_events(const std::vector<int>& substeps, const std::vector<Con
   merged_events_ = true;
 }
 
-void World::plan_substeps(std::vector<int>& k) {
+void World::plan_substeps() {
   const Index nb = num_bodies();
-  k.assign(nb, 1);
   const SubstepSettings& ss = settings_.substeps;
-  if (ss.max_substeps <= 1 || nb < 2 || !settings_.body_contact.enabled) return;
+  if (ss.max_substeps <= 1 || nb < 2 || !settings_.body_contact.enabled) return substeps_.assign(nb, 1);
   const Real h = settings_.time_step;
   StepScratch& w = step_scratch_;
   std::vector<Sphere>& roots = w.spheres;
@@ -300,7 +298,8 @@ void World::plan_substeps(std::vector<int>& k) {
     // close fast: the centres slow down while the far sides still fly on. (Jostling in a pile, fast
     // surface motion with the centres at rest, starts none.)
     const Real centres = d.norm() > 0 ? std::max<Real>(0, -dv.dot(d) / d.norm()) : 0;
-    const bool impact = last_substeps_.size() == static_cast<std::size_t>(nb) && (last_substeps_[a] > 1 || last_substeps_[b] > 1);
+    // (substeps_ still holds the last step's plan here.)
+    const bool impact = substeps_.size() == static_cast<std::size_t>(nb) && (substeps_[a] > 1 || substeps_[b] > 1);
     const Real closing = centres + (impact ? spread[a] + spread[b] : 0);
     const Real radius = std::min(size[a], size[b]);
     const Real motion = h * closing;
@@ -312,7 +311,8 @@ void World::plan_substeps(std::vector<int>& k) {
     parent[ra] = rb;
     need[rb] = std::max({need[rb], need[ra], n});
   }
-  for (Index b = 0; b < nb; ++b) k[b] = std::max(1, need[find(b)]);
+  substeps_.resize(nb);
+  for (Index b = 0; b < nb; ++b) substeps_[b] = std::max(1, need[find(b)]);
 }
 
 void World::separate_deep_overlaps() {

@@ -234,8 +234,8 @@ class ContactSolver {
   SortedTable<std::pair<Index, Index>, Real> pair_compliance_;    // body pair → last step's compliance
   // Storage kept between steps (contents are the current step's).
   std::vector<std::tuple<Index, Index, Index>> keys_found_;       // keep_deep_contacts: this step's contact keys, sorted
-  std::vector<std::pair<std::tuple<Index, Index, Index>, std::pair<Real, Vec3>>> kept_warm_;  // collide_active_bodies
-  std::vector<std::pair<std::pair<Index, Index>, Real>> kept_compliance_;
+  decltype(warm_impulse_.items) kept_warm_;                       // collide_active_bodies: the idle bodies' entries
+  decltype(pair_compliance_.items) kept_compliance_;
   std::vector<BodyContact> kept_contacts_;
   std::vector<ContactEvent> body_events_;                         // collect_events: one body's, per obstacle
   /// A pair of bodies in contact during the rounds: its compliance (relative normal velocity per

@@ -115,7 +115,7 @@ class DeformableSolver {
   /// contact constraint.
   SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& constraints, std::vector<Real>* impulses = nullptr);
   /// Solve with only the pinned nodes of prepare().
-  SolveReport solve(const VecX& rhs, VecX& v) { return solve(rhs, v, VelocityConstraints{pinned_, {}}); }
+  SolveReport solve(const VecX& rhs, VecX& v) { return solve(rhs, v, pins_); }
 
   /// Node velocities every solve prescribes from now on (user drags, control/drag.hpp: an
   /// implicit spring as a velocity constraint, stable for any stiffness and step), in the
@@ -146,7 +146,7 @@ class DeformableSolver {
                                         std::vector<Real>* impulses) = 0;
   std::vector<PrescribedVelocity> prescribed_;
   std::shared_ptr<const RestModel> rest_;
-  std::vector<char> pinned_;  ///< the fixed nodes given to prepare()
+  VelocityConstraints pins_;  ///< the fixed nodes given to prepare(), as constraints (kept: no copy per solve)
   Executor* ex_ = nullptr;
   FactorProgressFn progress_;
   std::string progress_what_;

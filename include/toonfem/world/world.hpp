@@ -187,8 +187,9 @@ class World {
   void configure_solver(Index b);
   /// Phases 1–7 of DESIGN §7 for the bodies flagged in `active` (all if empty), over h from time_.
   void advance(std::span<const char> active, Real h, StepProfile& prof, StepStatus& status);
-  /// Per body: how many steps of h/k it makes in this step (1 for most; SubstepSettings), into k.
-  void plan_substeps(std::vector<int>& k);
+  /// Per body: how many steps of h/k it makes in this step (1 for most; SubstepSettings), into
+  /// substeps_ (which the plan reads as the last step's).
+  void plan_substeps();
   /// Pairs of bodies deep in each other (the centre of mass of one inside the other: started
   /// overlapping, or coincident), which node contacts cannot untangle (a node is pushed out of the
   /// nearest face, often the far one): the contact solver separates them along the line of their
@@ -217,8 +218,7 @@ class World {
   std::vector<std::string> failures_;               // per body: why its solver could not be prepared
   std::vector<const DeformableSolver*> configured_;  // per body: the solver configure_solver() set up
   std::vector<std::pair<Index, Index>> deep_pairs_;  // pairs being separated (separate_deep_overlaps), sorted
-  std::vector<int> last_substeps_;                  // per body: the sub-steps of its last step
-  std::vector<int> substeps_;                       // per body: this step's (plan_substeps)
+  std::vector<int> substeps_;                       // per body: the sub-steps of this (or, while planning, the last) step
   // The step's own scratch (plan_substeps, separate_deep_overlaps), kept for its storage: a step
   // allocates nothing once these have grown.
   struct StepScratch {
