@@ -587,14 +587,35 @@ void ContactSolver::collide_bodies() {
   std::vector<Real>&need = work_.need, &vn = work_.vn, &delta = work_.delta, &dvn = work_.dvn;
   need.resize(nc), vn.resize(nc), delta.resize(nc), dvn.resize(nc);
   std::vector<std::pair<Real, Real>>& secant = work_.secant;  // per pair: Σ Δvₙ, Σ ΔJ of a round
+  // Islands: the bodies joined by contacts. Each island's rounds stop on its own convergence (a
+  // settled heap is not re-solved because a ball landing elsewhere still needs rounds).
+  std::vector<Index>& island = work_.island;  // per body: its island's root (union–find)
+  island.resize(nb);
+  for (Index b : bodies) island[b] = b;
+  const auto root = [&](Index b) {
+    while (island[b] != b) b = island[b] = island[island[b]];
+    return b;
+  };
+  for (const auto& [a, b] : body_pairs) {
+    const Index ra = root(a), rb = root(b);
+    if (ra != rb) island[std::max(ra, rb)] = std::min(ra, rb);
+  }
+  for (Index b : bodies) island[b] = root(b);
+  std::vector<Real>& island_worst = work_.island_worst;  // per island root: its worst contact's lack of velocity
+  island_worst.assign(nb, 0);
+  std::vector<char>& unsettled = work_.unsettled;  // per body: its island still needs rounds
+  unsettled.assign(nb, 1);
+  std::vector<Index>& solved = work_.solved;  // the bodies a round re-solves
+  solved = bodies;
   const auto apply_impulses = [&] {
-    for (Index b : bodies) scratch_[b].rhs = scratch_[b].rhs_free;
+    for (Index b : solved) scratch_[b].rhs = scratch_[b].rhs_free;
     for (const BodyContact& c : contacts) {
+      if (!unsettled[c.body_a]) continue;  // both bodies of a contact are in one island
       const Vec3 J = c.impulse * c.normal + c.friction;
       node(scratch_[c.body_a].rhs, c.node) += J;
       for (int j = 0; j < 3; ++j) node(scratch_[c.body_b].rhs, c.triangle[j]) -= c.weights[j] * J;
     }
-    executor_->parallel_for(static_cast<Index>(bodies.size()), [&](Index k) { resolve_with_contact_impulses(bodies[k]); });
+    executor_->parallel_for(static_cast<Index>(solved.size()), [&](Index k) { resolve_with_contact_impulses(solved[k]); });
   };
   // The per-contact loops of the rounds run over fixed chunks of the contacts (each writes its own
   // entries); what they add up is summed in contact order afterwards.
@@ -604,20 +625,37 @@ void ContactSolver::collide_bodies() {
       for (Index k = begin; k < end; ++k) fn(static_cast<std::size_t>(k));
     });
   };
+  constexpr Real kTolerance = 1e-3;  // m/s of relative normal velocity
+  // Measures every contact of the islands still unsettled, settles those whose worst contact is
+  // within the tolerance, and lists the bodies of the rest in `solved`; false when none is left.
   const auto measure = [&] {
     for_contacts([&](std::size_t k) {
+      if (!unsettled[contacts[k].body_a]) return;
       vn[k] = relative_normal_velocity(contacts[k], view);
       need[k] = contact_target(contacts[k], h_, settings_) - vn[k];
     });
-    Real worst = 0;
-    for (std::size_t k = 0; k < nc; ++k)
-      if (need[k] > 0 || contacts[k].impulse > 0) worst = std::max(worst, std::abs(need[k]));
-    return worst;
+    for (Index b : solved) island_worst[island[b]] = 0;
+    for (std::size_t k = 0; k < nc; ++k) {
+      const Index r = island[contacts[k].body_a];
+      if (unsettled[r] && (need[k] > 0 || contacts[k].impulse > 0)) island_worst[r] = std::max(island_worst[r], std::abs(need[k]));
+    }
+    for (Index b : solved) unsettled[b] = island_worst[island[b]] > kTolerance;
+    std::erase_if(solved, [&](Index b) { return !unsettled[b]; });
+    return !solved.empty();
   };
   if (std::any_of(contacts.begin(), contacts.end(), [](const BodyContact& c) { return c.impulse > 0; })) apply_impulses();
-  constexpr Real kTolerance = 1e-3;  // m/s of relative normal velocity
-  for (int round = 0; round < settings_.solve_rounds && measure() > kTolerance; ++round) {
+  bool open = measure();
+  int round = 0;
+  // The first round in contact space where every body can give its compliance (exact for a
+  // linear solve: a heap then settles in one re-solve); the secant rounds go on from there.
+  if (open && settings_.solve_rounds > 0 && solve_in_contact_space(view)) {
+    apply_impulses();
+    open = measure();
+    ++round;
+  }
+  for (; round < settings_.solve_rounds && open; ++round, open = measure()) {
     for_contacts([&](std::size_t k) {
+      if (!unsettled[contacts[k].body_a]) return delta[k] = 0, void();
       const Real compliance = pair_state[pair_index[k]].compliance;
       const Real total = std::max<Real>(0, contacts[k].impulse + need[k] / compliance);
       delta[k] = total - contacts[k].impulse;
@@ -634,7 +672,7 @@ void ContactSolver::collide_bodies() {
     });
     apply_impulses();
     secant.assign(body_pairs.size(), {0, 0});
-    for_contacts([&](std::size_t k) { dvn[k] = relative_normal_velocity(contacts[k], view) - vn[k]; });
+    for_contacts([&](std::size_t k) { dvn[k] = unsettled[contacts[k].body_a] ? relative_normal_velocity(contacts[k], view) - vn[k] : 0; });
     for (std::size_t k = 0; k < nc; ++k) {
       auto& r = secant[pair_index[k]];
       r.first += dvn[k];
@@ -661,6 +699,128 @@ void ContactSolver::collide_bodies() {
   for (const BodyContact& c : contacts)
     if (c.impulse > 0 || c.gap < 0) warm_impulse_.items.push_back({key_of(c), {c.impulse, c.friction}});
   warm_impulse_.sort();
+}
+
+bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view) {
+  std::vector<BodyContact>& contacts = body_contacts_;
+  const std::vector<char>& unsettled = work_.unsettled;
+  const std::size_t nc = contacts.size();
+  std::vector<Index>& bodies = work_.solved;  // the unsettled islands' bodies
+  for (Index b : bodies) scratch_[b].space_contacts.clear();
+  work_.slot_a.resize(nc), work_.slot_b.resize(nc), work_.basis.resize(nc), work_.u0.resize(nc), work_.lambda.resize(nc);
+  for (std::size_t k = 0; k < nc; ++k) {
+    const BodyContact& c = contacts[k];
+    if (!unsettled[c.body_a]) continue;
+    if (c.body_a == c.body_b) return false;
+    std::vector<Index>& la = scratch_[c.body_a].space_contacts;
+    std::vector<Index>& lb = scratch_[c.body_b].space_contacts;
+    work_.slot_a[k] = static_cast<Index>(la.size());
+    work_.slot_b[k] = static_cast<Index>(lb.size());
+    la.push_back(static_cast<Index>(k));
+    lb.push_back(static_cast<Index>(k));
+    const auto [t1, t2] = tangents(c.normal);
+    work_.basis[k].row(0) = c.normal;
+    work_.basis[k].row(1) = t1;
+    work_.basis[k].row(2) = t2;
+  }
+  // Each body's compliance at its rows: body_a's node moves with +v, body_b's triangle with
+  // −Σ wⱼ vⱼ (the relative velocity), and an impulse along a row enters the rhs the same way.
+  executor_->parallel_for(static_cast<Index>(bodies.size()), [&](Index q) {
+    const Index b = bodies[q];
+    Scratch& s = scratch_[b];
+    const Index rows = 3 * static_cast<Index>(s.space_contacts.size());
+    s.space_points.resize(s.space_contacts.size());
+    for (std::size_t j = 0; j < s.space_contacts.size(); ++j) {
+      const BodyContact& c = contacts[s.space_contacts[j]];
+      ContactPoint& p = s.space_points[j];
+      p.basis = work_.basis[s.space_contacts[j]];
+      if (c.body_a == b) {
+        p.nodes = {c.node, c.node, c.node};
+        p.weights = Vec3(1, 0, 0);
+      } else {
+        p.nodes = c.triangle;
+        p.weights = -c.weights;
+      }
+    }
+    s.space_compliance.resize(static_cast<std::size_t>(rows * rows));
+    s.space_dv.assign(static_cast<std::size_t>(rows), 0.0);
+    s.space_ok = bodies_[b]->solver().contact_compliance(contact_constraints(b), s.space_points, s.space_compliance.data());
+  });
+  if (!std::all_of(bodies.begin(), bodies.end(), [&](Index b) { return scratch_[b].space_ok; })) return false;
+  using Map = Eigen::Map<const Eigen::MatrixXd>;
+  work_.diag.resize(nc);
+  for (std::size_t k = 0; k < nc; ++k) {
+    const BodyContact& c = contacts[k];
+    if (!unsettled[c.body_a]) continue;
+    work_.u0[k] = work_.basis[k] * relative_velocity(c, view);
+    work_.lambda[k] = work_.basis[k] * (c.impulse * c.normal + c.friction);
+    const Scratch &sa = scratch_[c.body_a], &sb = scratch_[c.body_b];
+    const Index ra = 3 * static_cast<Index>(sa.space_contacts.size()), rb = 3 * static_cast<Index>(sb.space_contacts.size());
+    const Index ja = 3 * work_.slot_a[k], jb = 3 * work_.slot_b[k];
+    work_.diag[k] = Map(sa.space_compliance.data(), ra, ra).block<3, 3>(ja, ja) + Map(sb.space_compliance.data(), rb, rb).block<3, 3>(jb, jb);
+  }
+  // Projected Gauss–Seidel, each island on its own (they share no body: in parallel, and
+  // deterministic) in contact order: the normal impulse towards the contact's target, then
+  // friction towards sticking, inside the cone μ λₙ. A dozen sweeps at most: a heap's impulses
+  // converge slowly under Gauss–Seidel (30 sweeps on average to 0.1 mm/s in a 40-ball pile), and
+  // what is left goes to the secant rounds, which also take up what the compliance leaves out
+  // (contacts the impulses add against obstacles).
+  constexpr int kSweeps = 12;
+  constexpr Real kSweepTolerance = 1e-4;  // m/s: the largest velocity change of a sweep
+  std::vector<std::pair<Index, Index>>& by_island = work_.by_island;  // (island, contact), sorted
+  by_island.clear();
+  for (std::size_t k = 0; k < nc; ++k)
+    if (unsettled[contacts[k].body_a]) by_island.push_back({work_.island[contacts[k].body_a], static_cast<Index>(k)});
+  std::sort(by_island.begin(), by_island.end());
+  std::vector<Index>& starts = work_.island_starts;  // where each island's contacts begin in by_island
+  starts.clear();
+  for (std::size_t q = 0; q < by_island.size(); ++q)
+    if (q == 0 || by_island[q].first != by_island[q - 1].first) starts.push_back(static_cast<Index>(q));
+  starts.push_back(static_cast<Index>(by_island.size()));
+  const auto relax = [&](std::size_t k) {
+    const BodyContact& c = contacts[k];
+    Scratch &sa = scratch_[c.body_a], &sb = scratch_[c.body_b];
+    const Index ra = 3 * static_cast<Index>(sa.space_contacts.size()), rb = 3 * static_cast<Index>(sb.space_contacts.size());
+    const Index ja = 3 * work_.slot_a[k], jb = 3 * work_.slot_b[k];
+    const Vec3 u = work_.u0[k] + Eigen::Map<const Vec3>(sa.space_dv.data() + ja) + Eigen::Map<const Vec3>(sb.space_dv.data() + jb);
+    const Mat3& W = work_.diag[k];
+    const Vec3 lambda = work_.lambda[k];
+    Vec3 next;
+    next[0] = std::max<Real>(0, lambda[0] + (contact_target(c, h_, settings_) - u[0]) / W(0, 0));
+    // The tangential velocity after the normal change, stopped by the 2 × 2 tangential block.
+    const Eigen::Matrix<Real, 2, 1> ut = u.tail<2>() + W.block<2, 1>(1, 0) * (next[0] - lambda[0]);
+    const Eigen::Matrix<Real, 2, 2> Wt = W.block<2, 2>(1, 1);
+    Eigen::Matrix<Real, 2, 1> jt = lambda.tail<2>() - Wt.inverse() * ut;
+    const Real limit = settings_.friction * next[0];
+    if (jt.norm() > limit) jt *= limit / jt.norm();
+    next.tail<2>() = jt;
+    const Vec3 delta = next - lambda;
+    if (delta.isZero(0)) return Real(0);
+    work_.lambda[k] = next;
+    // Both bodies' rows move by their compliance columns at this contact.
+    const auto add_columns = [&](const Real* Wcol, Index n, Real* dv) {
+      const Real *c0 = Wcol, *c1 = Wcol + n, *c2 = Wcol + 2 * n;
+      for (Index r = 0; r < n; ++r) dv[r] += c0[r] * delta[0] + c1[r] * delta[1] + c2[r] * delta[2];
+    };
+    add_columns(sa.space_compliance.data() + ja * ra, ra, sa.space_dv.data());
+    add_columns(sb.space_compliance.data() + jb * rb, rb, sb.space_dv.data());
+    return (W * delta).cwiseAbs().maxCoeff();
+  };
+  executor_->parallel_for(static_cast<Index>(starts.size()) - 1, [&](Index i) {
+    for (int sweep = 0; sweep < kSweeps; ++sweep) {
+      Real change = 0;
+      for (Index q = starts[i]; q < starts[i + 1]; ++q) change = std::max(change, relax(static_cast<std::size_t>(by_island[q].second)));
+      if (change < kSweepTolerance) break;
+    }
+  });
+  for (std::size_t k = 0; k < nc; ++k) {
+    BodyContact& c = contacts[k];
+    if (!unsettled[c.body_a]) continue;
+    const Vec3 J = work_.basis[k].transpose() * work_.lambda[k];
+    c.impulse = work_.lambda[k][0];
+    c.friction = J - c.impulse * c.normal;
+  }
+  return true;
 }
 
 const std::vector<std::vector<BodyContact>>& ContactSolver::find_pair_contacts(const std::vector<std::pair<Index, Index>>& pairs,
@@ -880,27 +1040,34 @@ void ContactSolver::collect_events() {
   constexpr long kContactMemory = 3;
   for (std::size_t k = first_new; k < events_.size(); ++k) {
     ContactEvent& ev = events_[k];
-    const auto key = std::pair{ev.body, ev.obstacle};
-    const auto it = touching_.find(key);
-    ev.stage = it != touching_.end() ? ContactStage::persist : ContactStage::begin;
-    touching_[key] = body_steps_[ev.body];
+    const auto at = std::lower_bound(touching_.begin(), touching_.end(), ev, [](const Touch& t, const ContactEvent& e) {
+      return t.body != e.body ? t.body < e.body : t.name < e.obstacle;
+    });
+    const bool alive = at != touching_.end() && at->body == ev.body && at->name == ev.obstacle;
+    ev.stage = alive ? ContactStage::persist : ContactStage::begin;
+    if (alive)
+      at->step = body_steps_[ev.body];
+    else
+      touching_.insert(at, Touch{ev.body, ev.obstacle, body_steps_[ev.body]});
   }
-  for (auto it = touching_.begin(); it != touching_.end();) {
-    const Index body = it->first.first;
-    if (!active(body) || body_steps_[body] - it->second < kContactMemory) {
-      ++it;
+  std::size_t kept = 0;
+  for (std::size_t k = 0; k < touching_.size(); ++k) {
+    Touch& t = touching_[k];
+    if (!active(t.body) || body_steps_[t.body] - t.step < kContactMemory) {
+      if (kept != k) touching_[kept] = std::move(t);
+      ++kept;
       continue;
     }
     ContactEvent ev;
-    ev.body = it->first.first;
-    ev.obstacle = it->first.second;
+    ev.body = t.body;
+    ev.obstacle = t.name;
     ev.stage = ContactStage::end;
     ev.nodes = 0;
     for (Index j = 0; j < num_bodies(); ++j)
       if (bodies_[j]->name() == ev.obstacle && j != ev.body) ev.other_body = j;
     events_.push_back(ev);
-    it = touching_.erase(it);
   }
+  touching_.resize(kept);
 }
 
 }  // namespace toonfem

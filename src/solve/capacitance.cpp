@@ -241,4 +241,70 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     for (std::size_t a = 0; a < m; ++a) (*impulses)[a] = lambda[a];
 }
 
+bool CapacitanceSolver::compliance(const NodeCholesky& F, const Mat3& Q, const VelocityConstraints& c, std::span<const ContactPoint> points,
+                                   Real* W, NodeCholesky::Workspace& w) {
+  if (!F.shares_inverse_columns() || &F != factor_last_ || Q != Q_last_ || c.any_fixed()) return false;
+  const std::size_t m = c.normals.size();
+  if (m > 0 && (!factored_ || rows_.size() != m)) return false;
+  for (std::size_t a = 0; a < m; ++a)
+    if (rows_[a].first != c.normals[a].node || !rows_[a].second.isApprox(Q.transpose() * c.normals[a].normal, 1e-12)) return false;
+  const Index dofs = 3 * F.num_nodes();
+  const bool scalar = width_ == 1;
+  // (F⁻¹)_{ij}: rows 3i … 3i + 2 of node j's column block X (a multiple of I₃ for a scalar factor).
+  using Block = Eigen::Map<const Mat3, 0, Eigen::OuterStride<>>;
+  const auto inverse_block = [&](const Real* Xj, Index i) -> Mat3 {
+    return scalar ? Mat3(Xj[i] * Mat3::Identity()) : Mat3(Block(Xj + 3 * i, Eigen::OuterStride<>(dofs)));
+  };
+  const std::size_t np = points.size();
+  const Index rows = 3 * static_cast<Index>(np);
+  point_columns_.resize(np);
+  point_basis_.resize(np);
+  for (std::size_t p = 0; p < np; ++p) {
+    for (int t = 0; t < 3; ++t) point_columns_[p][t] = points[p].weights[t] != 0 ? F.inverse_column(points[p].nodes[t], w) : nullptr;
+    point_basis_[p] = points[p].basis * Q;  // rows: the basis in the factor's frame
+  }
+  // The weighted sum of F⁻¹'s blocks between two points' nodes.
+  const auto between = [&](std::size_t p, std::size_t q) {
+    Mat3 M = Mat3::Zero();
+    for (int t = 0; t < 3; ++t) {
+      if (!point_columns_[q][t]) continue;
+      for (int r = 0; r < 3; ++r)
+        if (point_columns_[p][r]) M += (points[p].weights[r] * points[q].weights[t]) * inverse_block(point_columns_[q][t], points[p].nodes[r]);
+    }
+    return M;
+  };
+  Eigen::Map<Eigen::MatrixXd> out(W, rows, rows);
+  for (std::size_t p = 0; p < np; ++p)
+    for (std::size_t q = 0; q <= p; ++q) {
+      const Mat3 Wpq = point_basis_[p] * between(p, q) * point_basis_[q].transpose();
+      out.block<3, 3>(3 * static_cast<Index>(p), 3 * static_cast<Index>(q)) = Wpq;
+      out.block<3, 3>(3 * static_cast<Index>(q), 3 * static_cast<Index>(p)) = Wpq.transpose();
+    }
+  // The computed inverse is symmetric up to round-off only: the diagonal blocks' two estimates.
+  for (std::size_t p = 0; p < np; ++p) {
+    auto d = out.block<3, 3>(3 * static_cast<Index>(p), 3 * static_cast<Index>(p));
+    const Mat3 sym = 0.5 * (Mat3(d) + Mat3(d).transpose());
+    d = sym;
+  }
+  if (m == 0) return true;
+  // The constraints take back what they hold: W −= Bᵀ D⁻¹ B with B = C F⁻¹ J (J: the points'
+  // rows), by the Cholesky factor L of D that the last solve left in dense_: W −= (L⁻¹B)ᵀ (L⁻¹B).
+  coupling_.resize(m * static_cast<std::size_t>(rows));
+  Eigen::Map<Eigen::MatrixXd> B(coupling_.data(), static_cast<Index>(m), rows);
+  for (std::size_t a = 0; a < m; ++a) {
+    const Index i = c.normals[a].node;
+    const Vec3& n = rows_[a].second;
+    for (std::size_t p = 0; p < np; ++p) {
+      Vec3 r = Vec3::Zero();  // nᵀ Σ wₜ (F⁻¹)_{i, nodeₜ}, as a column
+      for (int t = 0; t < 3; ++t)
+        if (point_columns_[p][t]) r += points[p].weights[t] * (inverse_block(point_columns_[p][t], i).transpose() * n);
+      B.block<1, 3>(static_cast<Index>(a), 3 * static_cast<Index>(p)) = (point_basis_[p] * r).transpose();
+    }
+  }
+  const Eigen::Map<const Eigen::MatrixXd> L(dense_.data(), static_cast<Index>(m), static_cast<Index>(m));
+  L.triangularView<Eigen::Lower>().solveInPlace(B);
+  out.noalias() -= B.transpose() * B;
+  return true;
+}
+
 }  // namespace toonfem::detail

@@ -30,6 +30,11 @@ class GlobalRotationSystem {
   void solve_node_rotated(const std::vector<Mat3>& Q, const VecX& in, VecX& out) const;
   /// Solves G v = rhs + Cᵀλ under the contact constraints exactly on the factor (capacitance).
   void solve_constrained(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses);
+  /// The compliance of contact rows under c, the last solve_constrained()'s constraints
+  /// (CapacitanceSolver::compliance); false where it is not at hand.
+  bool compliance(const VelocityConstraints& c, std::span<const ContactPoint> points, Real* W) {
+    return factor_ && contacts_.compliance(*factor_, R_, c, points, W, work_);
+  }
   /// The same with one rotation per node (Q G0 Qᵀ v = rhs + Cᵀλ).
   void solve_constrained(const std::vector<Mat3>& Q, const VecX& rhs, const VelocityConstraints& c, VecX& v,
                          std::vector<Real>* impulses) {

@@ -310,6 +310,10 @@ class GlobalRotationSolver final : public DeformableSolver {
     pending_.move_into(r);
     return r;
   }
+  bool contact_compliance(const VelocityConstraints& c, std::span<const ContactPoint> points, Real* W) override {
+    // Prescribed velocities are rows of the solve that c does not list: not the last solve's rows.
+    return prescribed_.empty() && grs_.compliance(c, points, W);
+  }
   Mat3 element_rotation(Index) const override { return grs_.rotation(); }
   Real elastic_energy(const VecX& x) const override { return grs_.energy(x, settings_.rotation); }
   void apply_system(const VecX& in, VecX& out) const override { grs_.apply(in, out); }

@@ -4,6 +4,8 @@
 
 #include <random>
 
+#include <Eigen/Eigenvalues>
+
 #include "test_util.hpp"
 #include "toonfem/world/body.hpp"
 
@@ -13,7 +15,7 @@ namespace {
 using test::kAllSolvers;
 
 VecX forces(DeformableSolver& s, const VecX& x) {
-  s.prepare(1.0 / 60, {});
+  EXPECT_TRUE(s.prepare(1.0 / 60, {}));
   s.update_rotations(x);
   VecX f;
   s.internal_forces(x, f);
@@ -79,7 +81,9 @@ TEST_P(EverySolver, InternalForcesHaveNoNetForceAndElementRotationsNoNetTorque) 
     EXPECT_LT(net.norm(), 1e-10 * scale);
     // Per-element polar rotations make every element's force torque-free; one body rotation (GRS)
     // does not, and its torque is removed at the velocity level (see AngularMomentum tests).
-    if (GetParam() != SolverKind::global) EXPECT_LT(torque.norm(), 1e-8 * scale) << to_string(GetParam());
+    if (GetParam() != SolverKind::global) {
+      EXPECT_LT(torque.norm(), 1e-8 * scale) << to_string(GetParam());
+    }
   }
 }
 
@@ -96,7 +100,7 @@ TEST_P(EverySolver, StiffnessIsTheForceDerivativeAtRest) {
   auto solver = make_solver(rest, settings);
   solver->reset_rotations(Q);
   const Real h = 0.01;
-  solver->prepare(h, {});
+  ASSERT_TRUE(solver->prepare(h, {}));
   solver->update_rotations(x);
   VecX f0;
   solver->internal_forces(x, f0);
@@ -123,7 +127,7 @@ INSTANTIATE_TEST_SUITE_P(Solvers, EverySolver, ::testing::ValuesIn(kAllSolvers),
 
 /// One implicit step of a body from (x, v) with no external force; returns v(n+1).
 VecX one_step(DeformableSolver& s, const RestModel& rest, const VecX& x, const VecX& v, Real h) {
-  s.prepare(h, {});
+  EXPECT_TRUE(s.prepare(h, {}));
   s.update_rotations(x);
   VecX f;
   s.internal_forces(x, f);
@@ -166,8 +170,8 @@ TEST(Solvers, HybridReachesElementAnswerInFewerIterations) {
   a->reset_rotations(Q);
   b->reset_rotations(Q);
   const Real h = 1.0 / 60;
-  a->prepare(h, {});
-  b->prepare(h, {});
+  ASSERT_TRUE(a->prepare(h, {}));
+  ASSERT_TRUE(b->prepare(h, {}));
   a->update_rotations(x);
   b->update_rotations(x);
   VecX fa, fb;
@@ -185,6 +189,90 @@ TEST(Solvers, HybridReachesElementAnswerInFewerIterations) {
   RecordProperty("ers_iterations", ra.iterations);
   RecordProperty("hybrid_iterations", rb.iterations);
   std::printf("PCG iterations to 1e-10: element (Jacobi) %d, hybrid (GRS-preconditioned) %d\n", ra.iterations, rb.iterations);
+}
+
+/// The velocity of a contact point's three rows (ContactPoint).
+Vec3 point_velocity(const ContactPoint& p, const VecX& v) {
+  Vec3 u = Vec3::Zero();
+  for (int t = 0; t < 3; ++t) u += p.weights[t] * Vec3(node(v, p.nodes[t]));
+  return p.basis * u;
+}
+
+/// Adds an impulse J (in the point's basis) at contact point p to the right-hand side.
+void add_point_impulse(const ContactPoint& p, const Vec3& J, VecX& rhs) {
+  for (int t = 0; t < 3; ++t) node(rhs, p.nodes[t]) += p.weights[t] * (p.basis.transpose() * J);
+}
+
+TEST(ContactCompliance, GlobalIsTheResponseOfItsConstrainedSolveToImpulsesAtContactPoints) {
+  // A deformed, turned ball resting on two obstacle contacts (one sticking: normal and tangents)
+  // with two contact points of other bodies' contacts: its node and a point of a triangle. Each
+  // column of W must be what a solve with a unit impulse along that row changes, every row.
+  auto rest = test::sphere_model(0.15, 107);
+  auto solver = make_solver(rest, {SolverKind::global});
+  std::mt19937 rng(5);
+  const Mat3 Q = test::random_rotation(rng);
+  const VecX x = rigidly_moved(rest->X, Q, Vec3(0, 1, 0)) + test::random_perturbation(rest->X.size(), 0.01, rng);
+  ASSERT_TRUE(solver->prepare(1.0 / 60, {}));
+  solver->update_rotations(x);
+  VecX f;
+  solver->internal_forces(x, f);
+  const VecX rhs = test::random_perturbation(rest->X.size(), 0.1, rng);
+  const Index n = rest->num_nodes();
+  VelocityConstraints c;
+  c.normals.push_back({3, Vec3::UnitY(), 0.1});
+  c.normals.push_back({n / 2, Vec3::UnitY(), 0.0});
+  c.normals.push_back({n / 2, Vec3::UnitX(), 0.0});
+  c.normals.push_back({n / 2, Vec3::UnitZ(), 0.0});
+  std::vector<ContactPoint> points(2);
+  points[0].nodes = {7, 7, 7};
+  points[0].weights = Vec3(1, 0, 0);
+  points[0].basis = test::random_rotation(rng);
+  points[1].nodes = {n - 1, n - 2, n - 3};
+  points[1].weights = -Vec3(0.2, 0.3, 0.5);
+  points[1].basis = test::random_rotation(rng);
+  VecX v0 = VecX::Zero(rhs.size());
+  solver->solve(rhs, v0, c);
+  std::vector<Real> W(36);
+  ASSERT_TRUE(solver->contact_compliance(c, points, W.data()));
+  const Eigen::Map<const Eigen::Matrix<Real, 6, 6>> Wm(W.data());
+  EXPECT_LT((Wm - Wm.transpose()).norm(), 1e-9 * Wm.norm());
+  using Mat6 = Eigen::Matrix<Real, 6, 6>;
+  EXPECT_GT(Eigen::SelfAdjointEigenSolver<Mat6>(Wm).eigenvalues().minCoeff(), 0);
+  Eigen::Matrix<Real, 6, 6> measured;
+  for (int l = 0; l < 6; ++l) {
+    VecX pushed = rhs;
+    add_point_impulse(points[l / 3], Vec3::Unit(l % 3), pushed);
+    VecX v = v0;
+    solver->solve(pushed, v, c);
+    for (int p = 0; p < 2; ++p) measured.block<3, 1>(3 * p, l) = point_velocity(points[p], v) - point_velocity(points[p], v0);
+  }
+  EXPECT_LT((measured - Wm).norm(), 1e-8 * Wm.norm()) << "W\n" << Wm << "\nmeasured\n" << measured;
+  // The constrained rows hold: the compliance is less than the free one along every row.
+  std::vector<Real> free_W(36);
+  VelocityConstraints none;
+  solver->solve(rhs, v0, none);
+  ASSERT_TRUE(solver->contact_compliance(none, points, free_W.data()));
+  for (int k = 0; k < 6; ++k) EXPECT_LT(Wm(k, k), free_W[7 * k] + 1e-15);
+  // Rows whose Delassus factor no solve left, pins, or a solver without a kept factor: no compliance.
+  VelocityConstraints moved = c;
+  moved.normals[0].node = 5;
+  EXPECT_FALSE(solver->contact_compliance(moved, points, W.data()));
+  for (SolverKind kind : {SolverKind::element, SolverKind::hybrid, SolverKind::split}) {
+    auto other = make_solver(rest, {kind});
+    ASSERT_TRUE(other->prepare(1.0 / 60, {}));
+    other->update_rotations(x);
+    other->internal_forces(x, f);
+    VecX v = VecX::Zero(rhs.size());
+    other->solve(rhs, v, c);
+    EXPECT_FALSE(other->contact_compliance(c, points, W.data())) << to_string(kind);
+  }
+  std::vector<char> fixed(n, 0);
+  fixed[0] = 1;
+  ASSERT_TRUE(solver->prepare(1.0 / 60, fixed));
+  VelocityConstraints pinned = c;
+  pinned.fixed_nodes = fixed;
+  solver->solve(rhs, v0, pinned);
+  EXPECT_FALSE(solver->contact_compliance(pinned, points, W.data()));
 }
 
 }  // namespace

@@ -99,18 +99,17 @@ TEST_P(AllocationFree, APileStepsWithoutAllocating) {
   EXPECT_GT(body_contacts, 60 * 12);
   EXPECT_GT(ground_contacts, 60 * 4);
   // Storage only grows, by doubling, when a step meets more contacts than any before it: a few
-  // steps of the jostling pile still do (global: 1–4 allocations each in 11 of 60 steps; hybrid:
-  // 2 in one step; split: 1–7 in 6 steps), none allocates per body or per contact (before: about
-  // 2000 allocations per step in a 40-ball pile with global; here 500 per step with hybrid, 100
-  // with split).
+  // steps of the jostling pile still do (element: 1–3 allocations each in 5 of 60 steps; global:
+  // 1 in 2 steps; hybrid: none; split: 1–7 in 6 steps), none allocates per body or per contact
+  // (before: about 2000 allocations per step in a 40-ball pile with global; here 500 per step with
+  // hybrid, 100 with split, and element 1–6 in 22 steps while its contacts' stages took map nodes).
   EXPECT_LE(most, 8) << "heap allocations in one step";
   EXPECT_LE(allocating_steps, 15) << "of 60 steps allocated";
 }
 
 INSTANTIATE_TEST_SUITE_P(Pile, AllocationFree,
-                         // Element still allocates in 22 of the 60 steps here (1–6 each: contact
-                         // pairs that begin, whose stage map takes a node, and storage growing).
-                         testing::Values(PileCase{SolverKind::global, 1}, PileCase{SolverKind::global, 2},
+                         testing::Values(PileCase{SolverKind::element, 1}, PileCase{SolverKind::element, 2},
+                                         PileCase{SolverKind::global, 1}, PileCase{SolverKind::global, 2},
                                          PileCase{SolverKind::hybrid, 1}, PileCase{SolverKind::hybrid, 2},
                                          PileCase{SolverKind::split, 1}, PileCase{SolverKind::split, 2}),
                          name_of);

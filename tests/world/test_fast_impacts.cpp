@@ -124,16 +124,25 @@ INSTANTIATE_TEST_SUITE_P(SolversAndOffsets, FastImpact, ::testing::ValuesIn(head
   return std::string(to_string(info.param.solver)) + "_offset_" + std::to_string(std::lround(info.param.offset * 1000)) + "mm";
 });
 
-TEST(FastImpactSubsteps, WithoutSubstepsTheSameBallsSinkIntoEachOther) {
-  // The control for the test above: it must be the sub-steps that keep the balls apart.
-  HeadOn rig(SolverKind::global, 0.02, /*max_substeps=*/1);
-  Real worst = 0;
-  for (int n = 0; n < 20; ++n) {
-    rig.world.step();
-    worst = std::max(worst, deepest(rig.world));
-    EXPECT_EQ(rig.world.last_profile().substeps, 1);
+TEST(FastImpactSubsteps, WithoutSubstepsTheSameBallsSinkIntoEachOtherOrInvert) {
+  // The control for the test above: it must be the sub-steps that keep the balls apart. Without
+  // them every solver, at some offset, lets a node sink more than a tenth of the radius or
+  // inverts tets (global's exact contact-space impulses hold the 2 cm case, not the 5 cm one).
+  for (SolverKind kind : test::kAllSolvers) {
+    bool damaged = false;
+    for (Real offset : {0.0, 0.02, 0.05}) {
+      HeadOn rig(kind, offset, /*max_substeps=*/1);
+      Real worst = 0, volume = 1;
+      for (int n = 0; n < 20; ++n) {
+        rig.world.step();
+        worst = std::max(worst, deepest(rig.world));
+        volume = std::min(volume, min_volume(rig.world));
+        EXPECT_EQ(rig.world.last_profile().substeps, 1);
+      }
+      damaged = damaged || worst > 0.1 * kRadius || volume < 0;
+    }
+    EXPECT_TRUE(damaged) << to_string(kind);
   }
-  EXPECT_GT(worst, 0.1 * kRadius);
 }
 
 TEST(FastImpactSubsteps, OnlyTheIslandOfTheImpactIsSubstepped) {

@@ -137,6 +137,12 @@ class ContactSolver {
     RigidMotion predicted;
     bool bounded = false;
     bool limit_ready = false;
+    // solve_in_contact_space: the body's contacts (indices into body_contacts_), their points
+    // (rows: normal, two tangents), the compliance at those rows and their velocity change so far.
+    std::vector<Index> space_contacts;
+    std::vector<ContactPoint> space_points;
+    std::vector<Real> space_compliance, space_dv;
+    bool space_ok = false;
   };
 
   /// The narrow phase of each pair, in parallel: one list per pair, ordered as find_body_contacts orders it.
@@ -182,6 +188,11 @@ class ContactSolver {
   void apply_obstacle_friction(Index b);
   /// Contacts between bodies: broad, mid and narrow phase, momentum-conserving response.
   void collide_bodies();
+  /// The body–body impulses of the unsettled islands (work_.island, work_.unsettled) found in
+  /// contact space: each body's compliance at its contact rows (DeformableSolver::
+  /// contact_compliance) and projected Gauss–Seidel on the contacts' normal and Coulomb friction
+  /// impulses, without a solve per sweep. false (nothing changed) where a body cannot give its compliance.
+  bool solve_in_contact_space(const std::vector<ContactBody>& view);
   /// collide_bodies() for the active bodies; the body contacts of inactive ones are kept aside.
   void collide_active_bodies();
   /// Adds last step's body contact impulses on body b to rhs; true if there were any.
@@ -250,8 +261,14 @@ class ContactSolver {
     std::vector<Real> margins, need, vn, delta, dvn, change;
     std::vector<ContactBody> view;
     std::vector<std::pair<Index, Index>> pairs, body_pairs, again_pairs;
-    std::vector<Index> order, bodies, ended;
-    std::vector<char> paired, involved;
+    std::vector<Index> order, bodies, ended, island, solved;
+    std::vector<Real> island_worst;
+    std::vector<Index> slot_a, slot_b;        // solve_in_contact_space: per contact, its place in each body's list
+    std::vector<Mat3> basis, diag;            // per contact: rows n, t1, t2; its compliance block
+    std::vector<Vec3> u0, lambda;             // per contact, in its basis: relative velocity before, impulse
+    std::vector<std::pair<Index, Index>> by_island;  // (island, contact) of the unsettled contacts, sorted
+    std::vector<Index> island_starts;
+    std::vector<char> paired, involved, unsettled;
     std::vector<std::size_t> pair_index;
     std::vector<PairState> pair_state;
     std::vector<std::pair<Real, Real>> secant;
@@ -259,7 +276,14 @@ class ContactSolver {
   } work_;
   std::vector<std::array<Index, 3>> pair_sides_;                  // collect_events: (body, other body, contact)
   std::vector<std::pair<std::pair<Index, Index>, ContactEvent>> pair_events_;  // collect_events: per (body, other body)
-  std::map<std::pair<Index, std::string>, long> touching_;  // live contacts: (body, obstacle/body name) → the body's step it last touched
+  // Live contacts, sorted by (body, obstacle or body name), with the body's step it last touched
+  // (a sorted vector: a contact that begins takes no node of a map).
+  struct Touch {
+    Index body = 0;
+    std::string name;
+    long step = 0;
+  };
+  std::vector<Touch> touching_;
 };
 
 }  // namespace toonfem

@@ -5,6 +5,7 @@
 // constraint inside the solve, the rest of the body moves instead.
 #pragma once
 
+#include <array>
 #include <vector>
 
 #include "toonfem/math/types.hpp"
@@ -21,6 +22,16 @@ struct NormalConstraint {
 struct PrescribedVelocity {
   Index node = -1;
   Vec3 velocity = Vec3::Zero();
+};
+
+/// A contact point of a body for DeformableSolver::contact_compliance: it moves with
+/// Σ wᵢ v(nodeᵢ) (a node: one weight 1; a point of a triangle: its barycentric weights, signed as
+/// the caller reads them), and its three rows are that velocity along the rows of `basis`. An
+/// impulse p (in the basis) at the point adds wᵢ basisᵀ p to the right-hand side at each node.
+struct ContactPoint {
+  std::array<Index, 3> nodes{};
+  Vec3 weights = Vec3::Zero();  ///< zero weights: unused nodes
+  Mat3 basis = Mat3::Identity();
 };
 
 struct VelocityConstraints {

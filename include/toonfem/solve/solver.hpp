@@ -18,6 +18,7 @@
 #pragma once
 
 #include <memory>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -128,6 +129,16 @@ class DeformableSolver {
   virtual void set_control_strain(const std::vector<Vec6>* xi) { (void)xi; }
   /// Whether control enters through set_control_strain() instead of control forces (split).
   virtual bool handles_control() const { return false; }
+
+  /// The contact-space compliance of the last solve at contact points (ContactPoint, three rows
+  /// each): W (3P × 3P, column-major) with W_kl the change of row k's velocity per unit impulse
+  /// along row l, the constraints c (those of the last solve) held. It lets a contact solver find
+  /// the impulses of many contacts without a solve per trial. false where the solver cannot give
+  /// it cheaply and exactly (the default; then the contact solver iterates with solves).
+  virtual bool contact_compliance(const VelocityConstraints& c, std::span<const ContactPoint> points, Real* W) {
+    (void)c, (void)points, (void)W;
+    return false;
+  }
 
   /// Rotation used for element e in the last update (Rg for every element under GRS).
   virtual Mat3 element_rotation(Index e) const = 0;
