@@ -54,7 +54,8 @@ const std::vector<std::pair<const char*, double StepProfile::*>> kProfileFields 
     {"solve_ms", &StepProfile::solve_ms},         {"collision_ms", &StepProfile::collision_ms},
     {"refit_ms", &StepProfile::refit_ms},         {"broad_ms", &StepProfile::broad_ms},
     {"narrow_ms", &StepProfile::narrow_ms},       {"response_ms", &StepProfile::response_ms},
-    {"integrate_ms", &StepProfile::integrate_ms}, {"total_ms", &StepProfile::total_ms}};
+    {"integrate_ms", &StepProfile::integrate_ms}, {"total_ms", &StepProfile::total_ms},
+    {"contact_rounds", &StepProfile::contact_rounds}, {"contact_space_rounds", &StepProfile::contact_space_rounds}};
 
 /// The contact events of the last step as columns of equal length.
 py::dict contact_columns(const std::vector<ContactEvent>& events) {

@@ -305,8 +305,8 @@ int bench_command(const BenchArgs& a) {
               "integrate %.4f  total %.4f  (PCG iterations %.1f, direct solves %ld)\n",
               p.external_ms, p.control_ms, p.factor_ms, p.rotations_ms, p.forces_ms, p.solve_ms, p.collision_ms,
               p.integrate_ms, p.total_ms, double(sum.iterations) / a.steps, sum.direct_solves);
-  std::printf("  collision: refit %.4f  broad %.4f  narrow %.4f  response %.4f\n", p.refit_ms, p.broad_ms, p.narrow_ms,
-              p.response_ms);
+  std::printf("  collision: refit %.4f  broad %.4f  narrow %.4f  response %.4f  (body contact rounds %.2f, in contact space %.2f)\n",
+              p.refit_ms, p.broad_ms, p.narrow_ms, p.response_ms, p.contact_rounds, p.contact_space_rounds);
   return kExitOk;
 }
 

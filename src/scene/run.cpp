@@ -38,6 +38,8 @@ std::string stats_json(const RunSummary& s) {
                      {"collision", p.collision_ms}, {"integrate", p.integrate_ms}, {"total", p.total_ms}};
   // The parts of profile_ms.collision (kept apart so profile_ms stays phases and their sum).
   j["collision_ms"] = {{"refit", p.refit_ms}, {"broad", p.broad_ms}, {"narrow", p.narrow_ms}, {"response", p.response_ms}};
+  // Body–body re-solve rounds per step (docs/collision.md, Response).
+  j["contact"] = {{"mean_rounds", p.contact_rounds}, {"mean_contact_space_rounds", p.contact_space_rounds}};
   j["solver"] = {{"mean_iterations", s.mean_iterations},
                  {"not_converged_steps", s.not_converged_steps},
                  {"direct_solves", s.direct_solves},

@@ -129,6 +129,8 @@ StepProfile& StepProfile::operator+=(const StepProfile& o) {
   factorizations += o.factorizations;
   substeps = std::max(substeps, o.substeps);
   substepped_bodies += o.substepped_bodies;
+  contact_rounds += o.contact_rounds;
+  contact_space_rounds += o.contact_space_rounds;
   worst_residual = std::max(worst_residual, o.worst_residual);
   return *this;
 }
@@ -136,7 +138,8 @@ StepProfile& StepProfile::operator+=(const StepProfile& o) {
 StepProfile StepProfile::scaled(double f) const {
   StepProfile p = *this;
   for (double* v : {&p.external_ms, &p.control_ms, &p.factor_ms, &p.rotations_ms, &p.forces_ms, &p.solve_ms, &p.collision_ms,
-                    &p.refit_ms, &p.broad_ms, &p.narrow_ms, &p.response_ms, &p.integrate_ms, &p.total_ms})
+                    &p.refit_ms, &p.broad_ms, &p.narrow_ms, &p.response_ms, &p.integrate_ms, &p.total_ms, &p.contact_rounds,
+                    &p.contact_space_rounds})
     *v *= f;
   p.iterations = std::lround(p.iterations * f);
   return p;
@@ -513,6 +516,8 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
   prof.broad_ms += contact_.times().broad_ms;
   prof.narrow_ms += contact_.times().narrow_ms;
   prof.response_ms += contact_.times().response_ms;
+  prof.contact_rounds += contact_.times().rounds;
+  prof.contact_space_rounds += contact_.times().space_rounds;
 }
 
 void World::configure_solver(Index b) {

@@ -1,5 +1,7 @@
 // Contact between deformable bodies: momentum, fast head-on impacts, a resting stack, a pile of
 // 40 balls in a box, contact events and determinism.
+#include <map>
+#include <numeric>
 #include <gtest/gtest.h>
 
 #include "test_util.hpp"
@@ -215,14 +217,27 @@ TEST_P(BodyContactSolvers, FortyBallsPouredIntoABoxSettleWithoutPenetrating) {
   // fraction of a millimetre apart must keep its support, and nodes over the other ball's edges and
   // vertices count (before: 23–27% of r while pouring, 9–15% piled; now about 2% with every solver).
   Real pour = 0, piled = 0;
+  double rounds = 0, space_rounds = 0;  // body–body re-solve rounds while piled
   for (int n = 0; n < 420; ++n) {
     const StepStatus s = world.step();
     ASSERT_FALSE(s.failed()) << s.message;
     Real& deepest = n < 90 ? pour : piled;
     for (const Real d : world.penetrations()) deepest = std::max(deepest, d);
+    if (n >= 90) rounds += world.last_profile().contact_rounds, space_rounds += world.last_profile().contact_space_rounds;
   }
   EXPECT_LT(pour, 0.05 * r);
   EXPECT_LT(piled, 0.03 * r);
+  std::printf("%s: rounds per step %.2f, in contact space %.2f; deepest pouring %.2f%%, piled %.2f%% of r\n",
+              std::string(to_string(GetParam())).c_str(), rounds / 330, space_rounds / 330, 100 * pour / r, 100 * piled / r);
+  // The global solver gives its compliance: the first round between bodies is solved in contact
+  // space, and the heap then needs few more (measured 1.30 rounds per step, 0.70 of them in
+  // contact space); the other solvers run secant rounds, which rarely converge (3.7 of 4).
+  if (GetParam() == SolverKind::global) {
+    EXPECT_GT(space_rounds / 330, 0.5);
+    EXPECT_LT(rounds / 330, 2.0);
+  } else {
+    EXPECT_EQ(space_rounds, 0);
+  }
   for (Index b = 0; b < world.num_bodies(); ++b) {
     ASSERT_TRUE(world.body(b).finite());
     EXPECT_LT(world.penetration(b), 0.01 * r) << world.body(b).name();
@@ -330,6 +345,55 @@ std::vector<Tri> outward(const VecX& x, std::vector<Tri> tris) {
     if (triangle_normal(a, b, d).dot((a + b + d) / 3 - c) < 0) std::swap(t[1], t[2]);
   }
   return tris;
+}
+
+TEST(BodyContact, AHeapSolvedInContactSpaceByColoursIsDeterministicForAnyThreadCount) {
+  // A heap whose island holds more than 256 contacts relaxes them by colours, each colour's
+  // contacts in parallel (docs/collision.md): the result must not depend on the thread count.
+  long largest = 0;  // contacts of the largest island in any step of the serial run
+  const auto run = [&](std::unique_ptr<Executor> ex, bool count) {
+    World world(WorldSettings{}, std::move(ex));
+    world.add_plane(GroundPlane{});
+    test::add_box_walls(world, 0.45);
+    Material m;
+    m.young_modulus = 1e5;
+    const auto ball = test::sphere_model(0.15, 107, m);
+    for (int k = 0; k < 72; ++k) {
+      const int layer = k / 9, i = (k / 3) % 3, j = k % 3;
+      Body& b = world.add_body("ball" + std::to_string(k), ball, SolverSettings{SolverKind::global});
+      b.place(Mat3::Identity(), Vec3(-0.3 + 0.3 * i + 0.02 * (layer % 2), 0.16 + 0.31 * layer, -0.3 + 0.3 * j));
+    }
+    for (int n = 0; n < 100; ++n) {
+      const StepStatus st = world.step();
+      EXPECT_FALSE(st.failed()) << st.message;
+      if (st.failed()) break;
+      if (!count) continue;
+      std::vector<Index> root(world.num_bodies());
+      std::iota(root.begin(), root.end(), 0);
+      const auto find = [&](Index b) {
+        while (root[b] != b) b = root[b] = root[root[b]];
+        return b;
+      };
+      for (const BodyContact& c : world.body_contacts()) root[find(c.body_a)] = find(c.body_b);
+      std::map<Index, long> per_island;
+      for (const BodyContact& c : world.body_contacts()) largest = std::max(largest, ++per_island[find(c.body_a)]);
+    }
+    VecX all(0);
+    for (Index b = 0; b < world.num_bodies(); ++b) {
+      VecX next(all.size() + world.body(b).x.size());
+      next << all, world.body(b).x;
+      all = next;
+    }
+    return all;
+  };
+  const VecX serial = run(make_serial_executor(), true);
+  const VecX threaded = run(make_thread_pool_executor(2), false);
+  const VecX three = run(make_thread_pool_executor(3), false);
+  EXPECT_GT(largest, 256) << "the heap never made an island large enough to be coloured";
+  ASSERT_EQ(serial.size(), threaded.size());
+  ASSERT_EQ(serial.size(), three.size());
+  EXPECT_EQ((serial - threaded).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ((serial - three).cwiseAbs().maxCoeff(), 0.0);
 }
 
 TEST(BodyContact, ANodeJustAboveAThinBodyTouchesItsNearFaceAndNeverItsFarOne) {

@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cstdint>
 #include <map>
 #include <optional>
 #include <span>
@@ -36,12 +37,14 @@ namespace toonfem {
 
 class Executor;
 
-/// Wall times of the collision phase's parts, ms.
+/// Wall times of the collision phase's parts, ms, and the body–body rounds it ran.
 struct ContactTimes {
   double refit_ms = 0;     ///< sphere-tree refits
   double broad_ms = 0;     ///< bounding spheres of bodies against each other
   double narrow_ms = 0;    ///< sphere tree against sphere tree, node against triangles
   double response_ms = 0;  ///< obstacle re-solves, body–body impulses, friction, events
+  int rounds = 0;          ///< body–body re-solve rounds run (solve_rounds at most; 0: none needed)
+  int space_rounds = 0;    ///< of them, solved in contact space (DeformableSolver::contact_compliance)
 };
 
 /// One body's solve in a step, as the contact solver drives it.
@@ -267,7 +270,10 @@ class ContactSolver {
     std::vector<Mat3> basis, diag;            // per contact: rows n, t1, t2; its compliance block
     std::vector<Vec3> u0, lambda;             // per contact, in its basis: relative velocity before, impulse
     std::vector<std::pair<Index, Index>> by_island;  // (island, contact) of the unsettled contacts, sorted
-    std::vector<Index> island_starts;
+    std::vector<Index> island_starts, colour_starts;
+    std::vector<std::pair<Index, Index>> coloured;  // a large island's (colour, contact), sorted
+    std::vector<std::uint64_t> body_colours;
+    std::vector<Real> chunk_change;
     std::vector<char> paired, involved, unsettled;
     std::vector<std::size_t> pair_index;
     std::vector<PairState> pair_state;

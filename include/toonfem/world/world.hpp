@@ -71,6 +71,8 @@ struct StepProfile {
   long factorizations = 0;  ///< factorisations done
   int substeps = 1;         ///< the most steps an island of bodies made within this step (max, not summed)
   long substepped_bodies = 0;  ///< bodies that were sub-stepped
+  double contact_rounds = 0;   ///< body–body re-solve rounds (BodyContactSettings::solve_rounds at most), summed over sub-steps
+  double contact_space_rounds = 0;  ///< of them, solved in contact space on the bodies' compliance (docs/collision.md)
 
   StepProfile& operator+=(const StepProfile& o);
   StepProfile scaled(double factor) const;
