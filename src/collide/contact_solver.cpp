@@ -788,13 +788,18 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
     const Index ja = 3 * work_.slot_a[k], jb = 3 * work_.slot_b[k];
     const Vec3 u = work_.u0[k] + Eigen::Map<const Vec3>(sa.space_dv.data() + ja) + Eigen::Map<const Vec3>(sb.space_dv.data() + jb);
     const Mat3& W = work_.diag[k];
+    // A contact whose points the obstacles hold on both sides (every node sticking) has no
+    // compliance along its normal, or none across it: it takes no impulse, or no friction.
+    if (!(W(0, 0) > 1e-12 * W.trace())) return Real(0);
     const Vec3 lambda = work_.lambda[k];
     Vec3 next;
     next[0] = std::max<Real>(0, lambda[0] + (contact_target(c, h_, settings_) - u[0]) / W(0, 0));
     // The tangential velocity after the normal change, stopped by the 2 × 2 tangential block.
     const Eigen::Matrix<Real, 2, 1> ut = u.tail<2>() + W.block<2, 1>(1, 0) * (next[0] - lambda[0]);
     const Eigen::Matrix<Real, 2, 2> Wt = W.block<2, 2>(1, 1);
-    Eigen::Matrix<Real, 2, 1> jt = lambda.tail<2>() - Wt.inverse() * ut;
+    const Real det = Wt.determinant();
+    Eigen::Matrix<Real, 2, 1> jt = lambda.tail<2>();
+    if (det > 1e-12 * W.trace() * W.trace()) jt -= Wt.inverse() * ut;
     const Real limit = settings_.friction * next[0];
     if (jt.norm() > limit) jt *= limit / jt.norm();
     next.tail<2>() = jt;
