@@ -312,6 +312,8 @@ class GlobalRotationSolver final : public DeformableSolver {
   }
   bool contact_compliance(const VelocityConstraints& c, std::span<const ContactPoint> points, Real* W) override {
     // Prescribed velocities are rows of the solve that c does not list: not the last solve's rows.
+    // A free body's solve without contact rows also restores its angular momentum afterwards
+    // (keep_angular_momentum_of_external_forces); W leaves that correction out.
     return prescribed_.empty() && grs_.compliance(c, points, W);
   }
   Mat3 element_rotation(Index) const override { return grs_.rotation(); }
