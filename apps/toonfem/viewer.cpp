@@ -236,8 +236,8 @@ struct Viewer {
     const StepProfile& p = world->last_profile();
     ImGui::Text("ms/step %.2f: rot %.2f  forces %.2f  solve %.2f  collide %.2f", p.total_ms, p.rotations_ms, p.forces_ms,
                 p.solve_ms, p.collision_ms);
-    ImGui::Text("contacts %zu events, %zu body contacts, %.0f rounds (%.0f in contact space)", world->contacts().size(),
-                world->body_contacts().size(), p.contact_rounds, p.contact_space_rounds);
+    ImGui::Text("contacts %zu events, %zu body contacts", world->contacts().size(), world->body_contacts().size());
+    ImGui::Text("body contact rounds %.0f (in contact space %.0f)", p.contact_rounds, p.contact_space_rounds);
     ImGui::Text("PCG iterations %ld (split: passes), factor %.1f ms", p.iterations, p.factor_ms);
     if (unconverged_steps > 0)
       ImGui::TextColored(ImVec4(1, 0.6f, 0.2f, 1), "warning: %ld steps kept a solve that missed its tolerance", unconverged_steps);
