@@ -242,6 +242,15 @@ std::pair<Vec3, Vec3> tangents(const Vec3& n) {
   return {t1, n.cross(t1)};
 }
 
+/// Where each run of equal keys (first) of a sorted list begins, then its size: a run is
+/// [starts[i], starts[i + 1]).
+void run_starts(const std::vector<std::pair<Index, Index>>& sorted, std::vector<Index>& starts) {
+  starts.clear();
+  for (std::size_t q = 0; q < sorted.size(); ++q)
+    if (q == 0 || sorted[q].first != sorted[q - 1].first) starts.push_back(static_cast<Index>(q));
+  starts.push_back(static_cast<Index>(sorted.size()));
+}
+
 }  // namespace
 
 const VelocityConstraints& ContactSolver::contact_constraints(Index b) {
@@ -591,18 +600,11 @@ void ContactSolver::collide_bodies() {
   std::vector<std::pair<Real, Real>>& secant = work_.secant;  // per pair: Σ Δvₙ, Σ ΔJ of a round
   // Islands: the bodies joined by contacts. Each island's rounds stop on its own convergence (a
   // settled heap is not re-solved because a ball landing elsewhere still needs rounds).
-  std::vector<Index>& island = work_.island;  // per body: its island's root (union–find)
+  work_.islands.reset(nb);
+  for (const auto& [a, b] : body_pairs) work_.islands.join(a, b);
+  std::vector<Index>& island = work_.island;  // per body in contact: its island's root
   island.resize(nb);
-  for (Index b : bodies) island[b] = b;
-  const auto root = [&](Index b) {
-    while (island[b] != b) b = island[b] = island[island[b]];
-    return b;
-  };
-  for (const auto& [a, b] : body_pairs) {
-    const Index ra = root(a), rb = root(b);
-    if (ra != rb) island[std::max(ra, rb)] = std::min(ra, rb);
-  }
-  for (Index b : bodies) island[b] = root(b);
+  for (Index b : bodies) island[b] = work_.islands.find(b);
   std::vector<Real>& island_worst = work_.island_worst;  // per island root: its worst contact's lack of velocity
   island_worst.assign(nb, 0);
   std::vector<char>& unsettled = work_.unsettled;  // per body: its island still needs rounds
@@ -777,10 +779,7 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
     if (unsettled[contacts[k].body_a]) by_island.push_back({work_.island[contacts[k].body_a], static_cast<Index>(k)});
   std::sort(by_island.begin(), by_island.end());
   std::vector<Index>& starts = work_.island_starts;  // where each island's contacts begin in by_island
-  starts.clear();
-  for (std::size_t q = 0; q < by_island.size(); ++q)
-    if (q == 0 || by_island[q].first != by_island[q - 1].first) starts.push_back(static_cast<Index>(q));
-  starts.push_back(static_cast<Index>(by_island.size()));
+  run_starts(by_island, starts);
   const auto relax = [&](std::size_t k) {
     const BodyContact& c = contacts[k];
     Scratch &sa = scratch_[c.body_a], &sb = scratch_[c.body_b];
@@ -861,10 +860,7 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
     }
     const std::vector<std::pair<Index, Index>>& coloured = work_.coloured;
     std::vector<Index>& colour_starts = work_.colour_starts;
-    colour_starts.clear();
-    for (std::size_t q = 0; q < coloured.size(); ++q)
-      if (q == 0 || coloured[q].first != coloured[q - 1].first) colour_starts.push_back(static_cast<Index>(q));
-    colour_starts.push_back(static_cast<Index>(coloured.size()));
+    run_starts(coloured, colour_starts);
     constexpr Index kGrain = 32;
     for (int sweep = 0; sweep < kSweeps; ++sweep) {
       Real change = 0;

@@ -284,13 +284,8 @@ void World::plan_substeps() {
     margins[b] = 2 * h * std::sqrt(vmax) + settings_.gravity.norm() * h * h + settings_.body_contact.skin;
   }
   // Islands (union–find over the pairs that can meet), each with the sub-steps its fastest pair needs.
-  std::vector<Index>& parent = w.parent;
-  parent.resize(nb);
-  for (Index b = 0; b < nb; ++b) parent[b] = b;
-  const auto find = [&](Index b) {
-    while (parent[b] != b) b = parent[b] = parent[parent[b]];
-    return b;
-  };
+  DisjointSets& islands = w.islands;
+  islands.reset(nb);
   std::vector<int>& need = w.need;
   need.assign(nb, 1);
   broad_phase(roots, margins, w.pairs, w.order);
@@ -310,12 +305,11 @@ void World::plan_substeps() {
     const Real gap = d.norm() - roots[a].radius - roots[b].radius;  // bounding spheres: at most
     if (radius > 0 && gap < motion && (motion > radius || closing > std::min(wave_speed(*bodies_[a]), wave_speed(*bodies_[b]))))
       n = static_cast<int>(std::min<Real>(ss.max_substeps, std::ceil(motion / (ss.motion_fraction * radius))));
-    const Index ra = find(a), rb = find(b);
-    parent[ra] = rb;
+    const Index ra = islands.find(a), rb = islands.join(a, b);
     need[rb] = std::max({need[rb], need[ra], n});
   }
   substeps_.resize(nb);
-  for (Index b = 0; b < nb; ++b) substeps_[b] = std::max(1, need[find(b)]);
+  for (Index b = 0; b < nb; ++b) substeps_[b] = std::max(1, need[islands.find(b)]);
 }
 
 void World::separate_deep_overlaps() {

@@ -1,7 +1,6 @@
 // Contact between deformable bodies: momentum, fast head-on impacts, a resting stack, a pile of
 // 40 balls in a box, contact events and determinism.
 #include <map>
-#include <numeric>
 #include <gtest/gtest.h>
 
 #include "test_util.hpp"
@@ -17,6 +16,17 @@ class BodyContactSolvers : public ::testing::TestWithParam<SolverKind> {
  protected:
   SolverSettings solver() const { return SolverSettings{GetParam()}; }
 };
+
+/// Every body's node positions, one after the other (to compare runs bit for bit).
+VecX all_positions(const World& w) {
+  VecX all(0);
+  for (Index b = 0; b < w.num_bodies(); ++b) {
+    VecX next(all.size() + w.body(b).x.size());
+    next << all, w.body(b).x;
+    all = next;
+  }
+  return all;
+}
 
 Vec3 total_momentum(const World& w) {
   Vec3 p = Vec3::Zero();
@@ -320,13 +330,7 @@ TEST(BodyContact, ManyBodiesAreDeterministicForAnyThreadCount) {
       b.place(Mat3::Identity(), Vec3(0.05 * (k % 3), 0.3 + 0.45 * k, 0.03 * (k % 2)));
     }
     for (int n = 0; n < 120; ++n) world.step();
-    VecX all(0);
-    for (Index b = 0; b < world.num_bodies(); ++b) {
-      VecX next(all.size() + world.body(b).x.size());
-      next << all, world.body(b).x;
-      all = next;
-    }
-    return all;
+    return all_positions(world);
   };
   const VecX serial = run(make_serial_executor());
   const VecX again = run(make_serial_executor());
@@ -368,23 +372,13 @@ TEST(BodyContact, AHeapSolvedInContactSpaceByColoursIsDeterministicForAnyThreadC
       EXPECT_FALSE(st.failed()) << st.message;
       if (st.failed()) break;
       if (!count) continue;
-      std::vector<Index> root(world.num_bodies());
-      std::iota(root.begin(), root.end(), 0);
-      const auto find = [&](Index b) {
-        while (root[b] != b) b = root[b] = root[root[b]];
-        return b;
-      };
-      for (const BodyContact& c : world.body_contacts()) root[find(c.body_a)] = find(c.body_b);
+      DisjointSets islands;
+      islands.reset(world.num_bodies());
+      for (const BodyContact& c : world.body_contacts()) islands.join(c.body_a, c.body_b);
       std::map<Index, long> per_island;
-      for (const BodyContact& c : world.body_contacts()) largest = std::max(largest, ++per_island[find(c.body_a)]);
+      for (const BodyContact& c : world.body_contacts()) largest = std::max(largest, ++per_island[islands.find(c.body_a)]);
     }
-    VecX all(0);
-    for (Index b = 0; b < world.num_bodies(); ++b) {
-      VecX next(all.size() + world.body(b).x.size());
-      next << all, world.body(b).x;
-      all = next;
-    }
-    return all;
+    return all_positions(world);
   };
   const VecX serial = run(make_serial_executor(), true);
   const VecX threaded = run(make_thread_pool_executor(2), false);

@@ -28,6 +28,7 @@
 #include "toonfem/collide/contact_event.hpp"
 #include "toonfem/collide/obstacle.hpp"
 #include "toonfem/collide/sphere_tree.hpp"
+#include "toonfem/math/disjoint_sets.hpp"
 #include "toonfem/math/mass_properties.hpp"
 #include "toonfem/solve/constraints.hpp"
 #include "toonfem/solve/solver.hpp"
@@ -264,7 +265,8 @@ class ContactSolver {
     std::vector<Real> margins, need, vn, delta, dvn, change;
     std::vector<ContactBody> view;
     std::vector<std::pair<Index, Index>> pairs, body_pairs, again_pairs;
-    std::vector<Index> order, bodies, ended, island, solved;
+    std::vector<Index> order, bodies, ended, island, solved;  // island: per body in contact, its island's root
+    DisjointSets islands;
     std::vector<Real> island_worst;
     std::vector<Index> slot_a, slot_b;        // solve_in_contact_space: per contact, its place in each body's list
     std::vector<Mat3> basis, diag;            // per contact: rows n, t1, t2; its compliance block

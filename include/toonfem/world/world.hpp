@@ -14,6 +14,7 @@
 #include "toonfem/collide/ground_plane.hpp"
 #include "toonfem/collide/obstacle.hpp"
 #include "toonfem/collide/sphere_tree.hpp"
+#include "toonfem/math/disjoint_sets.hpp"
 #include "toonfem/world/body.hpp"
 #include "toonfem/world/executor.hpp"
 
@@ -227,7 +228,8 @@ class World {
     std::vector<Sphere> spheres;
     std::vector<Real> margins, spread, size;
     std::vector<Vec3> com, com_velocity;
-    std::vector<Index> parent, order;
+    std::vector<Index> order;
+    DisjointSets islands;
     std::vector<int> need;
     std::vector<std::pair<Index, Index>> pairs, still_deep;
     std::vector<ContactSolver::DeepPair> deep;
