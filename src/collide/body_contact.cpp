@@ -237,6 +237,10 @@ void find_body_contacts(Index a, const ContactBody& A, Real margin_a, Index b, c
 
 namespace {
 
+// The node-level sweeps stop once a sweep changes no contact's relative normal velocity by more
+// than this, m/s (a micrometre per second).
+constexpr Real kSweepConverged = 1e-6;
+
 struct Lever {
   Real inv_a = 0;
   Vec3 inv_b = Vec3::Zero();  // wₖ / mₖ
@@ -298,7 +302,8 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
     apply(c, l, impulse, *bodies[c.body_a].v_keep, *bodies[c.body_b].v_keep);
   };
   const auto normal_sweeps = [&](bool only_push) {
-    for (int it = 0; it < s.iterations; ++it)
+    for (int it = 0; it < s.iterations; ++it) {
+      Real change = 0;  // the largest change of a contact's relative normal velocity in this sweep
       for (std::size_t k = 0; k < contacts.size(); ++k) {
         BodyContact& c = contacts[k];
         const Lever& l = levers[k];
@@ -311,7 +316,10 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
         if (delta == 0) continue;
         c.impulse = total;
         apply_both(c, l, delta * c.normal);
+        change = std::max(change, std::abs(delta) * l.inv_eff);
       }
+      if (change <= kSweepConverged) break;  // the sweeps after it would change less still
+    }
   };
   normal_sweeps(false);
   // Coulomb friction on the relative tangential velocity.

@@ -2,7 +2,6 @@
 #include "toonfem/collide/contact_solver.hpp"
 
 #include <algorithm>
-#include <bit>
 #include <cstdint>
 #include <limits>
 #include <cmath>
@@ -814,70 +813,17 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
     add_columns(sb.space_compliance.data() + jb * rb, rb, sb.space_dv.data());
     return (W * delta).cwiseAbs().maxCoeff();
   };
-  // A large island (a heap of hundreds of bodies) sweeps its contacts by colours instead: no two
-  // contacts of a colour share a body, so each colour's contacts relax in parallel, and the order
-  // (colour, then contact) depends on the island alone, not on the thread count.
-  constexpr Index kColoured = 256;  // contacts
-  const auto size = [&](Index i) { return starts[i + 1] - starts[i]; };
-  const auto colour = [&](Index i) {
-    std::vector<std::uint64_t>& used = work_.body_colours;  // per body: the colours its contacts took
-    used.resize(scratch_.size());
-    for (Index q = starts[i]; q < starts[i + 1]; ++q) {
-      const BodyContact& c = contacts[by_island[q].second];
-      used[c.body_a] = used[c.body_b] = 0;
-    }
-    std::vector<std::pair<Index, Index>>& coloured = work_.coloured;  // (colour, contact)
-    coloured.clear();
-    for (Index q = starts[i]; q < starts[i + 1]; ++q) {
-      const Index k = by_island[q].second;
-      const BodyContact& c = contacts[k];
-      const std::uint64_t taken = used[c.body_a] | used[c.body_b];
-      if (~taken == 0) return false;  // more than 64 colours: sweep in contact order
-      const int pick = std::countr_zero(~taken);
-      used[c.body_a] |= std::uint64_t{1} << pick;
-      used[c.body_b] |= std::uint64_t{1} << pick;
-      coloured.push_back({pick, k});
-    }
-    std::sort(coloured.begin(), coloured.end());
-    return true;
-  };
-  const auto sweep_in_order = [&](Index i) {
+  // Each island in contact order. (Colouring a large island, so that the contacts of a colour,
+  // which share no body, relax in parallel, converged more slowly per sweep: on two threads a
+  // 1000-ball heap took as long as in order, and one thread 1.2 times as long.)
+  const Index islands = static_cast<Index>(starts.size()) - 1;
+  executor_->parallel_for(islands, [&](Index i) {
     for (int sweep = 0; sweep < kSweeps; ++sweep) {
       Real change = 0;
       for (Index q = starts[i]; q < starts[i + 1]; ++q) change = std::max(change, relax(static_cast<std::size_t>(by_island[q].second)));
       if (change < kSweepTolerance) break;
     }
-  };
-  const Index islands = static_cast<Index>(starts.size()) - 1;
-  executor_->parallel_for(islands, [&](Index i) {
-    if (size(i) <= kColoured) sweep_in_order(i);
   });
-  for (Index i = 0; i < islands; ++i) {
-    if (size(i) <= kColoured) continue;
-    if (!colour(i)) {
-      sweep_in_order(i);
-      continue;
-    }
-    const std::vector<std::pair<Index, Index>>& coloured = work_.coloured;
-    std::vector<Index>& colour_starts = work_.colour_starts;
-    run_starts(coloured, colour_starts);
-    constexpr Index kGrain = 32;
-    for (int sweep = 0; sweep < kSweeps; ++sweep) {
-      Real change = 0;
-      for (std::size_t g = 0; g + 1 < colour_starts.size(); ++g) {
-        const Index first = colour_starts[g], count = colour_starts[g + 1] - first;
-        std::vector<Real>& chunk_change = work_.chunk_change;
-        chunk_change.assign(static_cast<std::size_t>(chunk_count(count, kGrain)), 0.0);
-        for_chunks(executor_, count, kGrain, [&](Index begin, Index end, Index chunk) {
-          Real most = 0;
-          for (Index q = begin; q < end; ++q) most = std::max(most, relax(static_cast<std::size_t>(coloured[first + q].second)));
-          chunk_change[chunk] = most;
-        });
-        for (Real m : chunk_change) change = std::max(change, m);
-      }
-      if (change < kSweepTolerance) break;
-    }
-  }
   for (std::size_t k = 0; k < nc; ++k) {
     BodyContact& c = contacts[k];
     if (!unsettled[c.body_a]) continue;

@@ -351,9 +351,10 @@ std::vector<Tri> outward(const VecX& x, std::vector<Tri> tris) {
   return tris;
 }
 
-TEST(BodyContact, AHeapSolvedInContactSpaceByColoursIsDeterministicForAnyThreadCount) {
-  // A heap whose island holds more than 256 contacts relaxes them by colours, each colour's
-  // contacts in parallel (docs/collision.md): the result must not depend on the thread count.
+TEST(BodyContact, AHeapSolvedInContactSpaceIsDeterministicForAnyThreadCount) {
+  // A heap's islands relax in parallel, each in its contacts' order (docs/collision.md), and the
+  // re-solves, measures and secant rounds run over the thread pool: the result must not depend on
+  // the thread count, for a heap with an island of hundreds of contacts too.
   long largest = 0;  // contacts of the largest island in any step of the serial run
   const auto run = [&](std::unique_ptr<Executor> ex, bool count) {
     World world(WorldSettings{}, std::move(ex));
@@ -383,7 +384,7 @@ TEST(BodyContact, AHeapSolvedInContactSpaceByColoursIsDeterministicForAnyThreadC
   const VecX serial = run(make_serial_executor(), true);
   const VecX threaded = run(make_thread_pool_executor(2), false);
   const VecX three = run(make_thread_pool_executor(3), false);
-  EXPECT_GT(largest, 256) << "the heap never made an island large enough to be coloured";
+  EXPECT_GT(largest, 256) << "the heap never made an island of hundreds of contacts";
   ASSERT_EQ(serial.size(), threaded.size());
   ASSERT_EQ(serial.size(), three.size());
   EXPECT_EQ((serial - threaded).cwiseAbs().maxCoeff(), 0.0);

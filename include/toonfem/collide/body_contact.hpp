@@ -98,7 +98,8 @@ Real inverse_effective_mass(const BodyContact& contact, const std::vector<Contac
 /// Projected Gauss–Seidel response of all contacts (in order; deterministic), warm-started from
 /// the impulses already in the contacts (already applied to the velocities), then friction, then
 /// sweeps that push the contacts the friction left approaching (it moved triangle vertices they
-/// lean on), then restitution. Impulses are stored in the contacts.
+/// lean on), then restitution; the normal sweeps stop early once one changes no contact's relative
+/// normal velocity by more than 1 µm/s. Impulses are stored in the contacts.
 void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<ContactBody>& bodies, Real h,
                            const BodyContactSettings& settings);
 

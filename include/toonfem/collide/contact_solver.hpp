@@ -272,10 +272,7 @@ class ContactSolver {
     std::vector<Mat3> basis, diag;            // per contact: rows n, t1, t2; its compliance block
     std::vector<Vec3> u0, lambda;             // per contact, in its basis: relative velocity before, impulse
     std::vector<std::pair<Index, Index>> by_island;  // (island, contact) of the unsettled contacts, sorted
-    std::vector<Index> island_starts, colour_starts;
-    std::vector<std::pair<Index, Index>> coloured;  // a large island's (colour, contact), sorted
-    std::vector<std::uint64_t> body_colours;
-    std::vector<Real> chunk_change;
+    std::vector<Index> island_starts;
     std::vector<char> paired, involved, unsettled;
     std::vector<std::size_t> pair_index;
     std::vector<PairState> pair_state;
