@@ -1,5 +1,7 @@
 #include "solve/capacitance.hpp"
 
+#include <algorithm>
+
 namespace toonfem::detail {
 namespace {
 constexpr long kKeepUnused = 30;  // calls a node's blocks are kept after it left the contact set
@@ -159,6 +161,13 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
   }
   std::vector<int>& slots = slots_;
   std::vector<Vec3>& normals = normals_;  // in the factor's frame
+  if (rows_.capacity() < m) {
+    // Room for twice the rows (at least 24) in every per-row buffer at once: a body whose contact
+    // count grows a little (a ball settling onto one more node) then allocates nothing.
+    const std::size_t room = std::max<std::size_t>(2 * m, 24);
+    residual_.reserve(room), normals.reserve(room), slots.reserve(room), columns_.reserve(room), rows_.reserve(room);
+    dense_.reserve(room * room);
+  }
   // The dense m × m system on storage kept between calls (Eigen's resize would reallocate).
   residual_.resize(m);
   dense_.resize(m * m);

@@ -366,31 +366,29 @@ void NodeCholesky::solve(const VecX& b, VecX& x, Workspace& w) const {
 
 void NodeCholesky::solve_unit(Index i, std::vector<Real>& out, Workspace& w) const {
   // One column of S⁻¹: the scalar solve of eᵢ, through the padded solve with the value in x only.
-  VecX b = VecX::Zero(3 * static_cast<Eigen::Index>(n_)), x;
-  b[3 * i] = 1.0;
-  solve(b, x, w);
+  w.unit.setZero(3 * static_cast<Eigen::Index>(n_));
+  w.unit[3 * i] = 1.0;
+  solve(w.unit, w.column, w);
   out.resize(n_);
-  for (Index k = 0; k < n_; ++k) out[k] = x[3 * k];
+  for (Index k = 0; k < n_; ++k) out[k] = w.column[3 * k];
 }
 
 const Real* NodeCholesky::inverse_column(Index k, Workspace& w) const {
   if (!inverse_) return nullptr;
   std::call_once(inverse_->once[k], [&] {
+    // The kept column is the only allocation (the solves run on the caller's workspace).
     const Index dofs = 3 * n_;
-    if (structure_ == Structure::scalar) {
-      std::vector<Real> z;
-      solve_unit(k, z, w);
-      inverse_->column[k] = std::make_unique<Real[]>(n_);
-      std::copy(z.begin(), z.end(), inverse_->column[k].get());
-      return;
-    }
-    auto column = std::make_unique<Real[]>(3 * static_cast<std::size_t>(dofs));
-    VecX e = VecX::Zero(dofs), x;
-    for (int c = 0; c < 3; ++c) {
-      e[3 * k + c] = 1.0;
-      solve(e, x, w);
-      std::copy(x.data(), x.data() + dofs, column.get() + static_cast<std::size_t>(c) * dofs);
-      e[3 * k + c] = 0.0;
+    const bool scalar = structure_ == Structure::scalar;
+    auto column = std::make_unique<Real[]>(scalar ? static_cast<std::size_t>(n_) : 3 * static_cast<std::size_t>(dofs));
+    w.unit.setZero(dofs);
+    for (int c = 0; c < (scalar ? 1 : 3); ++c) {
+      w.unit[3 * k + c] = 1.0;
+      solve(w.unit, w.column, w);
+      if (scalar)
+        for (Index j = 0; j < n_; ++j) column[j] = w.column[3 * j];
+      else
+        std::copy(w.column.data(), w.column.data() + dofs, column.get() + static_cast<std::size_t>(c) * dofs);
+      w.unit[3 * k + c] = 0.0;
     }
     inverse_->column[k] = std::move(column);
   });

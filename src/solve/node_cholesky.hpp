@@ -47,6 +47,7 @@ class NodeCholesky {
   /// inverse columns below, filled once per column under std::call_once).
   struct Workspace {
     std::vector<Real> y;
+    VecX unit, column;  // solve_unit and inverse_column: a unit right-hand side and its solution
   };
 
   /// x = A⁻¹ b for node-major 3N vectors (x and b may be the same vector).
