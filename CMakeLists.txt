@@ -91,6 +91,7 @@ add_library(toonfem_core
   src/solve/pcg.cpp
   src/solve/constraints.cpp
   src/solve/shared_solver_data.cpp
+  src/solve/node_block_matrix.cpp
   src/solve/element_rotation_system.cpp
   src/solve/capacitance.cpp
   src/solve/split_system.cpp

@@ -45,7 +45,7 @@ void restore_linear_momentum(const RestModel& rest, Real h, const VecX& rhs, Vec
   for (Index i = 0; i < rest.num_nodes(); ++i) node(v, i) += dv;
 }
 
-GlobalRotationSystem::GlobalRotationSystem(const RestModel& rest) : rest_(rest), K0_(rest.shared->rest_stiffness(rest)) {}
+GlobalRotationSystem::GlobalRotationSystem(const RestModel& rest) : rest_(rest), K0_(rest.shared->rest_stiffness_blocks(rest)) {}
 
 Result<bool> GlobalRotationSystem::prepare(Real h, const std::vector<char>& fixed_nodes, const FactorOptions& options) {
   const Material& mat = rest_.material;
@@ -88,7 +88,7 @@ void GlobalRotationSystem::internal_forces(const VecX& x, VecX& f) const {
   scratch_a_.resize(x.size());
   for (Index i = 0; i < rest_.num_nodes(); ++i)
     node(scratch_a_, i) = R_.transpose() * (node(x, i) - c) - (node(rest_.X, i) - rest_.rest_com);
-  scratch_b_.noalias() = K0_ * scratch_a_;
+  K0_.multiply(scratch_a_, scratch_b_);
   rotate(R_, scratch_b_, f);
   f = -f;
   if (free_) remove_net_force(rest_.mass, f);
@@ -118,7 +118,8 @@ void GlobalRotationSystem::solve_constrained(const VecX& rhs, const VelocityCons
 
 void GlobalRotationSystem::apply(const VecX& in, VecX& out) const {
   rotate(R_.transpose(), in, scratch_a_);
-  scratch_b_.noalias() = stiffness_scale_ * (K0_ * scratch_a_);
+  K0_.multiply(scratch_a_, scratch_b_);
+  scratch_b_ *= stiffness_scale_;
   for (Index i = 0; i < rest_.num_nodes(); ++i) node(scratch_b_, i) += mass_scale_ * rest_.mass[i] * node(scratch_a_, i);
   rotate(R_, scratch_b_, out);
 }
@@ -129,7 +130,7 @@ Real GlobalRotationSystem::energy(const VecX& x, const RotationExtraction& setti
   VecX& u = scratch_a_;  // the same scratch as apply(): energies are read between solves
   u.resize(x.size());
   for (Index i = 0; i < rest_.num_nodes(); ++i) node(u, i) = R.transpose() * (node(x, i) - c) - (node(rest_.X, i) - rest_.rest_com);
-  scratch_b_.noalias() = K0_ * u;
+  K0_.multiply(u, scratch_b_);
   return 0.5 * u.dot(scratch_b_);
 }
 

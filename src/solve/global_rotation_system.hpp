@@ -55,7 +55,7 @@ class GlobalRotationSystem {
   static void rotate(const Mat3& R, const VecX& in, VecX& out);
 
   const RestModel& rest_;
-  const SparseMatrix& K0_;
+  const NodeBlockMatrix& K0_;  // the rest stiffness, shared by the rest model's bodies
   SharedFactor factor_;
   FactorKey key_;
   std::vector<char> fixed_;

@@ -73,6 +73,12 @@ const SparseMatrix& SharedSolverData::rest_stiffness(const RestModel& rest) {
   return k0_;
 }
 
+const NodeBlockMatrix& SharedSolverData::rest_stiffness_blocks(const RestModel& rest) {
+  const SparseMatrix& k0 = rest_stiffness(rest);
+  std::call_once(k0_blocks_once_, [&] { k0_blocks_ = NodeBlockMatrix(k0); });
+  return k0_blocks_;
+}
+
 const SparseMatrix& SharedSolverData::laplacian(const RestModel& rest) {
   std::call_once(lap_once_, [&] {
     std::vector<Eigen::Triplet<Real, int>> t;

@@ -11,6 +11,7 @@
 #include <mutex>
 #include <vector>
 
+#include "solve/node_block_matrix.hpp"
 #include "solve/node_cholesky.hpp"
 #include "toonfem/math/result.hpp"
 #include "toonfem/math/types.hpp"
@@ -38,6 +39,8 @@ class SharedSolverData {
  public:
   /// K0 = Σ Ke (3N × 3N, both triangles), built on first use.
   const SparseMatrix& rest_stiffness(const RestModel& rest);
+  /// K0 by 3 × 3 node blocks (for its products with node-major vectors), built on first use.
+  const NodeBlockMatrix& rest_stiffness_blocks(const RestModel& rest);
   /// Σ V gₐ·g_b (N × N), built on first use (times the split weight w = 2μ + 3λ by the caller).
   const SparseMatrix& laplacian(const RestModel& rest);
   /// The factorisation for key, built on first use (and shared while any body holds it).
@@ -49,8 +52,9 @@ class SharedSolverData {
   SparseMatrix system_matrix(const RestModel& rest, const FactorKey& key);
 
   mutable std::mutex mutex_;
-  std::once_flag k0_once_, lap_once_;
+  std::once_flag k0_once_, k0_blocks_once_, lap_once_;
   SparseMatrix k0_, lap_;
+  NodeBlockMatrix k0_blocks_;
   std::map<FactorKey, std::shared_future<Result<SharedFactor>>> factors_;
   int built_ = 0;
 };

@@ -8,7 +8,9 @@
 #include <thread>
 
 #include "solve/capacitance.hpp"
+#include "solve/node_block_matrix.hpp"
 #include "solve/node_cholesky.hpp"
+#include "solve/shared_solver_data.hpp"
 #include "test_util.hpp"
 #include "toonfem/fem/tet_kernels.hpp"
 
@@ -132,6 +134,34 @@ TEST(NodeCholesky, BlockSolveMatchesReference) {
     std::printf("block  %5d nodes: %ld factor blocks, %.3g flops, %.2f ms (%s)\n", (int)(G.rows() / 3),
                 (*f)->factor_entries(), (*f)->flops(), 1e3 * (*f)->seconds(), (*f)->backend().c_str());
   }
+}
+
+TEST(NodeBlockMatrix, ProductsAreTheSparseMatrixProductsAndEveryStoredEntryIsKept) {
+  // The rest stiffness by node blocks (the global solver's internal forces) against Eigen's
+  // compressed product, on real meshes; and a matrix with a lone stored entry in a block.
+  for (Index tets : {80, 1620}) {
+    auto rest = test::sphere_model(0.5, tets);
+    const SparseMatrix& K0 = rest->shared->rest_stiffness(*rest);
+    const detail::NodeBlockMatrix& B = rest->shared->rest_stiffness_blocks(*rest);
+    EXPECT_EQ(B.num_nodes(), rest->num_nodes());
+    EXPECT_EQ(9 * B.num_blocks(), K0.nonZeros());  // K0 keeps its node blocks whole
+    std::mt19937 rng(7);
+    const VecX x = test::random_perturbation(K0.cols(), 1.0, rng);
+    VecX y;
+    B.multiply(x, y);
+    const VecX ref = K0 * x;
+    EXPECT_LT((y - ref).cwiseAbs().maxCoeff(), 1e-12 * ref.cwiseAbs().maxCoeff()) << tets;
+  }
+  SparseMatrix A(6, 6);
+  A.insert(4, 1) = 2.5;  // node 1's row y, node 0's column y
+  A.insert(0, 0) = -1;
+  A.makeCompressed();
+  const detail::NodeBlockMatrix B(A);
+  EXPECT_EQ(B.num_blocks(), 2);
+  VecX x(6), y;
+  x << 1, 2, 3, 4, 5, 6;
+  B.multiply(x, y);
+  EXPECT_EQ((y - A * x).cwiseAbs().maxCoeff(), 0.0);
 }
 
 TEST(NodeCholesky, SharedInverseColumnsAreTheSolvesOfUnitVectorsComputedOnceForAllThreads) {
