@@ -27,20 +27,34 @@ Vec3 spin_of(const Mat3& inertia, const Vec3& L) {
 
 namespace {
 
-/// weight(i) turns the i-th 3-vector of `per_node` into a momentum.
+/// weight(i) turns the i-th 3-vector of `per_node` into a momentum. One pass over the nodes, about
+/// the first node o (so that round-off is at the body's scale, not at its distance from the
+/// origin): the mass, first and second moments, momentum and angular momentum about o; then the
+/// centre c = o + d and, by parallel axes, Σ m (r − d)(r − d)ᵀ = S − M d dᵀ and L_c = L_o − d × p.
 template <class Weight>
 RigidMotion rigid_motion_impl(const VecX& mass, const VecX& x, const VecX& per_node, Weight weight) {
   RigidMotion m;
-  m.center = mass_center(mass, x);
-  Vec3 p = Vec3::Zero(), L = Vec3::Zero();
-  for (Eigen::Index i = 0; i < mass.size(); ++i) {
+  const Eigen::Index n = mass.size();
+  if (n == 0) return m;
+  const Vec3 o = x.segment<3>(0);
+  Real M = 0;
+  Vec3 first = Vec3::Zero(), p = Vec3::Zero(), L = Vec3::Zero();
+  Mat3 second = Mat3::Zero();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Vec3 r = x.segment<3>(3 * i) - o;
     const Vec3 pi = weight(i) * per_node.segment<3>(3 * i);
+    M += mass[i];
+    first += mass[i] * r;
+    second.noalias() += (mass[i] * r) * r.transpose();
     p += pi;
-    L += Vec3(x.segment<3>(3 * i) - m.center).cross(pi);
+    L += r.cross(pi);
   }
-  m.velocity = p / mass.sum();
-  m.inertia = inertia_about(mass, x, m.center);
-  m.spin = spin_of(m.inertia, L);
+  const Vec3 d = first / M;
+  const Mat3 C = second - M * d * d.transpose();
+  m.center = o + d;
+  m.velocity = p / M;
+  m.inertia = C.trace() * Mat3::Identity() - C;
+  m.spin = spin_of(m.inertia, L - d.cross(p));
   return m;
 }
 

@@ -3,6 +3,7 @@
 #include <random>
 
 #include "test_util.hpp"
+#include "toonfem/math/mass_properties.hpp"
 #include "toonfem/math/rotation.hpp"
 
 namespace toonfem {
@@ -54,6 +55,31 @@ TEST(Rotation, WarmStartConvergesInFewIterations) {
 TEST(Rotation, EulerAnglesComposeAboutFixedAxes) {
   const Mat3 R = rotation_from_euler_deg(Vec3(0, 0, 90));
   EXPECT_LT((R * Vec3::UnitX() - Vec3::UnitY()).norm(), 1e-12);
+}
+
+TEST(RigidMotion, RecoversTheCentreVelocityAndSpinOfARigidFieldFarFromTheOrigin) {
+  // v = v₀ + ω × (x − c) over a real ball's nodes, 1 km from the origin: the one-pass moments
+  // about a node give back c (the mass centre), v₀ and ω, and the inertia about c, to round-off
+  // at the ball's scale.
+  auto rest = test::sphere_model(0.3, 300);
+  VecX x = rest->X;
+  const Vec3 shift(1000, -2000, 500);
+  for (Index i = 0; i < rest->num_nodes(); ++i) node(x, i) += shift;
+  const Vec3 c = mass_center(rest->mass, x);
+  const Vec3 v0(1, -2, 0.5), w(3, 1, -2);
+  VecX v(x.size());
+  for (Index i = 0; i < rest->num_nodes(); ++i) node(v, i) = v0 + w.cross(Vec3(node(x, i)) - c);
+  const RigidMotion m = rigid_motion(rest->mass, x, v);
+  EXPECT_LT((m.center - c).norm(), 1e-9);
+  EXPECT_LT((m.velocity - v0).norm(), 1e-9);
+  EXPECT_LT((m.spin - w).norm(), 1e-8);
+  const Mat3 I = inertia_about(rest->mass, x, c);
+  EXPECT_LT((m.inertia - I).norm(), 1e-9 * I.norm());
+  // The same from momenta.
+  VecX p = v;
+  for (Index i = 0; i < rest->num_nodes(); ++i) node(p, i) *= rest->mass[i];
+  const RigidMotion q = rigid_motion_of_momenta(rest->mass, x, p);
+  EXPECT_LT((q.spin - w).norm(), 1e-8);
 }
 
 }  // namespace
