@@ -26,9 +26,10 @@ void prepare_contact_body(ContactBody& body) {
   for (std::size_t t = 0; t < tris.size(); ++t) {
     const Tri& tri = tris[t];
     const Vec3 a = node(*body.x, tri[0]), b = node(*body.x, tri[1]), c = node(*body.x, tri[2]);
-    body.triangle_normal[t] = triangle_normal(a, b, c);
+    const Vec3 area = (b - a).cross(c - a);  // twice the area, along the normal (triangle_normal's)
+    const Real twice_area = area.norm();
+    body.triangle_normal[t] = twice_area > 0 ? Vec3(area / twice_area) : Vec3::Zero();
     body.triangle_velocity[t] = (node(*body.v, tri[0]) + node(*body.v, tri[1]) + node(*body.v, tri[2])) / 3;
-    const Vec3 area = (b - a).cross(c - a);  // twice the area, along the normal
     for (int k = 0; k < 3; ++k) body.vertex_normal[tri[k]] += area;
   }
   for (Vec3& n : body.vertex_normal)

@@ -93,13 +93,21 @@ void ContactSolver::solve() {
 
 void ContactSolver::refit_all() {
   for (Index b = 0; b < num_bodies(); ++b)
-    if (!trees_[b].empty()) trees_[b].refit(bodies_[b]->x);
+    if (!trees_[b].empty()) refit_tree(b);
+}
+
+void ContactSolver::refit_tree(Index b) {
+  const VecX& x = bodies_[b]->x;
+  VecX& at = scratch_[b].x_refit;
+  if (at.size() == x.size() && at == x) return;
+  trees_[b].refit(x);
+  at = x;
 }
 
 void ContactSolver::refit() {
   PhaseTimer part(times_.refit_ms);
   executor_->parallel_for(num_bodies(), [&](Index b) {
-    if (!trees_[b].empty() && active(b)) trees_[b].refit(bodies_[b]->x);
+    if (!trees_[b].empty() && active(b)) refit_tree(b);
   });
 }
 
@@ -510,7 +518,7 @@ void ContactSolver::collide_bodies() {
       margins[b] = 0;
       return;
     }
-    trees_[b].refit(body.x);
+    refit_tree(b);  // (unless the end of the last step already did at these positions)
     roots[b] = trees_[b].root();
     Real vmax = 0;
     for (Index i : trees_[b].vertices()) vmax = std::max(vmax, Vec3(node(s.v_new, i)).norm());
