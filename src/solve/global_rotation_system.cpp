@@ -13,25 +13,40 @@ void remove_net_force(const VecX& mass, VecX& f) {
   for (Index i = 0; i < mass.size(); ++i) node(f, i) -= mass[i] / M * F;
 }
 
-void restore_angular_momentum(const VecX& mass, const VecX& x, const Vec3& target, VecX& v) {
+MassFrame mass_frame(const VecX& mass, const VecX& x) {
+  MassFrame f;
+  f.center = mass_center(mass, x);
+  f.inertia = inertia_about(mass, x, f.center);
+  return f;
+}
+
+void restore_angular_momentum(const VecX& mass, const VecX& x, const MassFrame& frame, const Vec3& target, VecX& v) {
   const Index n = static_cast<Index>(mass.size());
   Vec3 L = Vec3::Zero();
   for (Index i = 0; i < n; ++i) L += mass[i] * Vec3(node(x, i)).cross(Vec3(node(v, i)));
-  const Vec3 c = mass_center(mass, x);
   // A rigid spin about the centre of mass carries no linear momentum and deforms nothing.
   // A body with all nodes on a line has a singular inertia tensor; the pseudo-inverse handles it.
-  const Vec3 dw = spin_of(inertia_about(mass, x, c), target - L);
-  for (Index i = 0; i < n; ++i) node(v, i) += dw.cross(Vec3(node(x, i) - c));
+  const Vec3 dw = spin_of(frame.inertia, target - L);
+  for (Index i = 0; i < n; ++i) node(v, i) += dw.cross(Vec3(node(x, i) - frame.center));
 }
 
-void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x,
+void restore_angular_momentum(const VecX& mass, const VecX& x, const Vec3& target, VecX& v) {
+  restore_angular_momentum(mass, x, mass_frame(mass, x), target, v);
+}
+
+void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x, const MassFrame& frame,
                                               const VecX& f_in, const VecX& rhs, VecX& v) {
   // G v = rhs would carry the angular momentum of rhs − h f_in, Σ xᵢ × (M v(n) + h f_ext + …)ᵢ,
   // scaled by mass damping, if the internal forces and the linearised step added none.
   Vec3 target = Vec3::Zero();
   for (Index i = 0; i < static_cast<Index>(mass.size()); ++i)
     target += Vec3(node(x, i)).cross(Vec3(node(rhs, i) - h * node(f_in, i)));
-  restore_angular_momentum(mass, x, target / (1 + h * mass_damping), v);
+  restore_angular_momentum(mass, x, frame, target / (1 + h * mass_damping), v);
+}
+
+void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x,
+                                              const VecX& f_in, const VecX& rhs, VecX& v) {
+  keep_angular_momentum_of_external_forces(mass, mass_damping, h, x, mass_frame(mass, x), f_in, rhs, v);
 }
 
 void restore_linear_momentum(const RestModel& rest, Real h, const VecX& rhs, VecX& v) {

@@ -70,11 +70,21 @@ class GlobalRotationSystem {
 
 /// Removes the net force from f with corrections proportional to mass: fᵢ −= mᵢ F / M.
 void remove_net_force(const VecX& mass, VecX& f);
-/// Adds the rigid spin Δω × (xᵢ − c) to v so that Σ mᵢ xᵢ × vᵢ equals target.
+/// A body's mass centre and its inertia about it at positions x, for the momentum corrections:
+/// a step's solves all take them at the step's positions, so a solver computes them once a step.
+struct MassFrame {
+  Vec3 center = Vec3::Zero();
+  Mat3 inertia = Mat3::Zero();
+};
+MassFrame mass_frame(const VecX& mass, const VecX& x);
+/// Adds the rigid spin Δω × (xᵢ − c) to v so that Σ mᵢ xᵢ × vᵢ equals target (frame: of x).
+void restore_angular_momentum(const VecX& mass, const VecX& x, const MassFrame& frame, const Vec3& target, VecX& v);
 void restore_angular_momentum(const VecX& mass, const VecX& x, const Vec3& target, VecX& v);
 /// The momentum correction of a free body after solving G v = rhs with internal forces f_in at x:
 /// restores the angular momentum that rhs − h f_in carries, so that the internal forces and the
 /// linearised step change none of it.
+void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x, const MassFrame& frame,
+                                              const VecX& f_in, const VecX& rhs, VecX& v);
 void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x,
                                               const VecX& f_in, const VecX& rhs, VecX& v);
 /// An inexact solution does not conserve linear momentum, while the exact one does: with 1ᵀK = 0

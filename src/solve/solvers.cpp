@@ -63,6 +63,22 @@ Status validate(const SolverSettings& s) {
 
 namespace {
 
+/// A body's mass frame (centre, inertia) at the step's positions, computed on the first solve of
+/// the step that needs it (the free solves' momentum correction) and then reused.
+class LazyMassFrame {
+ public:
+  void reset() { ready_ = false; }
+  const detail::MassFrame& of(const VecX& mass, const VecX& x) {
+    if (!ready_) frame_ = detail::mass_frame(mass, x);
+    ready_ = true;
+    return frame_;
+  }
+
+ private:
+  detail::MassFrame frame_;
+  bool ready_ = false;
+};
+
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 
@@ -183,6 +199,7 @@ class PcgSolver final : public DeformableSolver {
   void internal_forces(const VecX& x, VecX& f) override {
     ers_.internal_forces(x, f);
     x_ = x;
+    frame_.reset();
     f_in_ = f;
   }
 
@@ -218,7 +235,7 @@ class PcgSolver final : public DeformableSolver {
       // and a stiff body's stop test is dominated by its fast ones), and the linearised step is
       // so only to first order: restore both exactly (projections onto rigid motion: no deformation).
       detail::restore_linear_momentum(*rest_, h_, rhs, v);
-      detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, f_in_, rhs, v);
+      detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, frame_.of(rest_->mass, x_), f_in_, rhs, v);
     }
     if (impulses) {
       impulses->assign(c.normals.size(), 0.0);
@@ -263,6 +280,7 @@ class PcgSolver final : public DeformableSolver {
   std::unique_ptr<detail::SplitSystem> split_;          // laplacian preconditioner (its factor)
   Real h_ = 0, mass_scale_ = 1, stiffness_scale_ = 0;
   VecX inverse_mass_, Gv_, x_, f_in_, v_start_;
+  LazyMassFrame frame_;  // of x_
   std::vector<Mat3> block_inverse_, node_R_;
   std::vector<Quat> node_q_;
   bool stale_ = true;
@@ -287,6 +305,7 @@ class GlobalRotationSolver final : public DeformableSolver {
   void internal_forces(const VecX& x, VecX& f) override {
     grs_.internal_forces(x, f);
     x_ = x;
+    frame_.reset();
     f_in_ = f;
   }
   SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
@@ -300,7 +319,7 @@ class GlobalRotationSolver final : public DeformableSolver {
         grs_.solve(rhs, v);
       // Removes the spurious torque of a single rotation.
       if (grs_.free_body())
-        detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, f_in_, rhs, v);
+        detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, frame_.of(rest_->mass, x_), f_in_, rhs, v);
       if (impulses) impulses->clear();
     } else {
       // Contacts: exactly, on the factor (capacitance). Their impulses change the momentum
@@ -326,6 +345,7 @@ class GlobalRotationSolver final : public DeformableSolver {
   detail::GlobalRotationSystem grs_;
   Real h_ = 0;
   VecX x_, f_in_;  // of the current step, for the momentum correction
+  LazyMassFrame frame_;  // of x_
   PendingFactors pending_;
 };
 
