@@ -1059,15 +1059,17 @@ void ContactSolver::collect_events() {
   constexpr long kContactMemory = 3;
   for (std::size_t k = first_new; k < events_.size(); ++k) {
     ContactEvent& ev = events_[k];
+    // Keyed by the body, the other body (−1: an obstacle) and the name, compared in that order:
+    // names are compared only between a body's obstacles.
     const auto at = std::lower_bound(touching_.begin(), touching_.end(), ev, [](const Touch& t, const ContactEvent& e) {
-      return t.body != e.body ? t.body < e.body : t.name < e.obstacle;
+      return std::tie(t.body, t.other, t.name) < std::tie(e.body, e.other_body, e.obstacle);
     });
-    const bool alive = at != touching_.end() && at->body == ev.body && at->name == ev.obstacle;
+    const bool alive = at != touching_.end() && at->body == ev.body && at->other == ev.other_body && at->name == ev.obstacle;
     ev.stage = alive ? ContactStage::persist : ContactStage::begin;
     if (alive)
       at->step = body_steps_[ev.body];
     else
-      touching_.insert(at, Touch{ev.body, ev.obstacle, body_steps_[ev.body]});
+      touching_.insert(at, Touch{ev.body, ev.other_body, ev.obstacle, body_steps_[ev.body]});
   }
   std::size_t kept = 0;
   for (std::size_t k = 0; k < touching_.size(); ++k) {
@@ -1080,10 +1082,9 @@ void ContactSolver::collect_events() {
     ContactEvent ev;
     ev.body = t.body;
     ev.obstacle = t.name;
+    ev.other_body = t.other;
     ev.stage = ContactStage::end;
     ev.nodes = 0;
-    for (Index j = 0; j < num_bodies(); ++j)
-      if (bodies_[j]->name() == ev.obstacle && j != ev.body) ev.other_body = j;
     events_.push_back(ev);
   }
   touching_.resize(kept);

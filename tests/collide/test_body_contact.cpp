@@ -1,7 +1,8 @@
 // Contact between deformable bodies: momentum, fast head-on impacts, a resting stack, a pile of
 // 40 balls in a box, contact events and determinism.
-#include <map>
 #include <gtest/gtest.h>
+
+#include <map>
 
 #include "test_util.hpp"
 #include "toonfem/collide/geometry.hpp"
@@ -287,6 +288,41 @@ TEST_P(BodyContactSolvers, ContactEventsBeginPersistAndEnd) {
   ASSERT_GE(seen_a.size(), 2u);
   EXPECT_EQ(seen_a.front(), ContactStage::begin);
   EXPECT_EQ(seen_a.back(), ContactStage::end);
+}
+
+TEST(BodyContact, ABodyNamedLikeAnObstacleHasItsOwnContactStages) {
+  // Balls "ground" and "b" side by side on the ground plane, also named "ground": b touches an
+  // obstacle and a body of the same name. The two contacts are told apart by the other body (−1
+  // for the obstacle): when b is pushed away, its contact with the ball ends while the one with
+  // the plane goes on, and every event names the body it is with.
+  World world;
+  world.add_plane(GroundPlane{});
+  const auto model = test::sphere_model(0.2, 200);
+  Body& ball = world.add_body("ground", model, SolverSettings{SolverKind::global});
+  Body& b = world.add_body("b", model, SolverSettings{SolverKind::global});
+  ball.place(Mat3::Identity(), Vec3(-0.2, 0.2, 0));
+  b.place(Mat3::Identity(), Vec3(0.2, 0.2, 0));
+  b.set_rigid_velocity(Vec3(-0.3, 0, 0), Vec3::Zero());
+  std::map<std::pair<Index, Index>, std::vector<ContactStage>> stages;  // (body, other) → stages seen
+  const auto seen = [&](Index body, Index other) { return stages[std::pair{body, other}]; };
+  for (int n = 0; n < 90; ++n) {
+    ASSERT_FALSE(world.step().failed());
+    if (n == 40) b.set_rigid_velocity(Vec3(2, 0, 0), Vec3::Zero());  // pushed away along the plane
+    for (const ContactEvent& ev : world.contacts()) {
+      EXPECT_EQ(ev.obstacle, ev.other_body >= 0 ? world.body(ev.other_body).name() : std::string("ground"));
+      auto& list = stages[std::pair{ev.body, ev.other_body}];
+      if (list.empty() || list.back() != ev.stage) list.push_back(ev.stage);
+    }
+  }
+  for (const auto& [body, other] : {std::pair<Index, Index>{1, 0}, {0, 1}}) {  // b with the ball "ground", both ways
+    const std::vector<ContactStage> with_ball = seen(body, other);
+    ASSERT_FALSE(with_ball.empty());
+    EXPECT_EQ(with_ball.front(), ContactStage::begin);
+    EXPECT_EQ(with_ball.back(), ContactStage::end);  // ended, though b still touches a "ground"
+  }
+  const std::vector<ContactStage> lives{ContactStage::begin, ContactStage::persist};
+  EXPECT_EQ(seen(1, -1), lives);  // b on the plane "ground", still
+  EXPECT_EQ(seen(0, -1), lives);
 }
 
 TEST_P(BodyContactSolvers, ABallSquashesOnABodyListedInSquashWithAndNotOnOthers) {
