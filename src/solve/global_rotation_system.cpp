@@ -30,10 +30,6 @@ void restore_angular_momentum(const VecX& mass, const VecX& x, const MassFrame& 
   for (Index i = 0; i < n; ++i) node(v, i) += dw.cross(Vec3(node(x, i) - frame.center));
 }
 
-void restore_angular_momentum(const VecX& mass, const VecX& x, const Vec3& target, VecX& v) {
-  restore_angular_momentum(mass, x, mass_frame(mass, x), target, v);
-}
-
 void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x, const MassFrame& frame,
                                               const VecX& f_in, const VecX& rhs, VecX& v) {
   // G v = rhs would carry the angular momentum of rhs − h f_in, Σ xᵢ × (M v(n) + h f_ext + …)ᵢ,

@@ -79,7 +79,6 @@ struct MassFrame {
 MassFrame mass_frame(const VecX& mass, const VecX& x);
 /// Adds the rigid spin Δω × (xᵢ − c) to v so that Σ mᵢ xᵢ × vᵢ equals target (frame: of x).
 void restore_angular_momentum(const VecX& mass, const VecX& x, const MassFrame& frame, const Vec3& target, VecX& v);
-void restore_angular_momentum(const VecX& mass, const VecX& x, const Vec3& target, VecX& v);
 /// The momentum correction of a free body after solving G v = rhs with internal forces f_in at x:
 /// restores the angular momentum that rhs − h f_in carries, so that the internal forces and the
 /// linearised step change none of it.

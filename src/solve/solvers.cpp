@@ -385,6 +385,7 @@ class SplitSolver final : public DeformableSolver {
   void update_rotations(const VecX& x, const VecX& v) override {
     split_.begin_step(x, v, control_);
     x_ = x;
+    frame_.reset();
     // The first local step is taken at x₀ = xₙ + h u with u the rigid part of vₙ: rigid motion is
     // predicted exactly (A, which resists local rotation, would otherwise damp a spin), while the
     // deformation velocity is left to the global step, as implicit Euler treats it — a node kicked
@@ -533,11 +534,13 @@ class SplitSolver final : public DeformableSolver {
   void finish(const VecX& rhs, const VelocityConstraints& c, VecX& v) const {
     if (!c.empty() || !split_.free_body()) return;
     detail::restore_linear_momentum(*rest_, h_, rhs, v);
-    detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, f0_, rhs, v);
+    detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, frame_.of(rest_->mass, x_), f0_,
+                                                     rhs, v);
   }
 
   SolverSettings settings_;
   detail::SplitSystem split_;
+  mutable LazyMassFrame frame_;  // of x_ (finish() is const: a cache of the step's positions)
   std::unique_ptr<detail::GlobalRotationSystem> correction_;
   std::vector<Quat> node_q_;
   std::vector<Mat3> node_R_;
