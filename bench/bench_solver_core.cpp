@@ -168,11 +168,17 @@ void statics_row(const char* what, const std::shared_ptr<const RestModel>& rest,
   const Real d_ref = sag(*rest, ref.x, probe);
   std::printf("   %-26s %6d tets: converged element %.6f m%s\n", what, rest->num_tets(), d_ref,
               beam > 0 ? (" = " + std::to_string(d_ref / beam).substr(0, 5) + " of beam theory").c_str() : "");
-  for (SolverKind kind : kSolvers) {
-    const Run r = run(rest, fixed, SolverSettings{kind}, h, steps, 1);
+  SolverSettings one_pass{SolverKind::split};  // the peer's scheme on our splitting
+  one_pass.split_tolerance = 0;
+  one_pass.split_iterations = 1;
+  std::vector<std::pair<std::string, SolverSettings>> rows;
+  for (SolverKind kind : kSolvers) rows.emplace_back(std::string(to_string(kind)), SolverSettings{kind});
+  rows.emplace_back("split/1", one_pass);
+  for (const auto& [name, settings] : rows) {
+    const Run r = run(rest, fixed, settings, h, steps, 1);
     const Real d = sag(*rest, r.x, probe);
     std::printf("     %-8s %.6f m = %.4f of converged%s, %7.3f ms/step, %6.1f it/step, %ld of %d steps unconverged, %ld direct\n",
-                std::string(to_string(kind)).c_str(), d, d / d_ref,
+                name.c_str(), d, d / d_ref,
                 beam > 0 ? (", " + std::to_string(d / beam).substr(0, 5) + " of beam").c_str() : "", r.ms_per_step, r.iterations,
                 r.not_converged, steps, r.direct);
   }
