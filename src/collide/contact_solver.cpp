@@ -9,6 +9,7 @@
 #include <optional>
 #include <tuple>
 
+#include "math/storage.hpp"
 #include "toonfem/parallel/executor.hpp"
 #include "world/phase_timer.hpp"
 
@@ -114,6 +115,7 @@ void ContactSolver::refit() {
 namespace {
 
 constexpr Real kSkin = 1e-4;  // m: contacts this close persist
+constexpr std::size_t kPairContactsReserved = 32;  // node-level contacts a pair's list has room for at first
 
 }  // namespace
 
@@ -195,6 +197,7 @@ void ContactSolver::find_contacts(Index b) {
   s.hits.clear();
   s.slot.assign(body.num_nodes(), -1);
   s.released.assign(body.num_nodes(), 0);
+  s.pulled.resize(body.num_nodes(), 0);
   for (const Scratch::Hit& old : previous) {
     const Index i = old.contact.node;
     if (body.fixed[i] || s.slot[i] >= 0) continue;
@@ -207,10 +210,10 @@ void ContactSolver::find_contacts(Index b) {
     if (!hit.sticking) hit.friction -= c->normal * c->normal.dot(hit.friction);  // tangential to the new normal
     s.hits.push_back(hit);
   }
-  add_new_contacts(b);
+  add_new_contacts(b, true);
 }
 
-bool ContactSolver::add_new_contacts(Index b) {
+bool ContactSolver::add_new_contacts(Index b, bool predicting) {
   Scratch& s = scratch_[b];
   if (s.near.empty()) return false;
   check_reachable_obstacles(b);
@@ -221,6 +224,7 @@ bool ContactSolver::add_new_contacts(Index b) {
     if (s.released[i]) return;
     const auto c = node_contact(b, o, i);
     if (!c) return;
+    if (predicting && s.pulled[i]) return;
     Index& k = s.slot[i];
     if (k < 0) {
       k = static_cast<Index>(s.hits.size());
@@ -298,6 +302,7 @@ void ContactSolver::resolve_under_contacts(Index b) {
   }
   SolveReport& total = scratch_[b].report;
   total.iterations += r.iterations;
+  ++total.solves;
   total.converged = total.converged && r.converged;
   total.direct = total.direct || r.direct;
   total.relative_residual = std::max(total.relative_residual, r.relative_residual);
@@ -311,6 +316,7 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
   auto& hits = s.hits;
   auto& slot = s.slot;
   s.landed.assign(body.num_nodes(), 0);
+  s.pulled.resize(body.num_nodes(), 0);
   if (!s.limit_ready) {  // once per step, from the step's rhs before any contact impulse
     s.limit_ready = true;
     s.bounded = !body.has_pinned_nodes() &&
@@ -344,6 +350,7 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
       if (hit.lambda < 0 && !last) {
         slot[i] = -1;
         s.released[i] = 1;
+        s.pulled[i] = 1;
         continue;
       }
       if (!last) friction_changed |= update_friction(b, hit);
@@ -359,6 +366,7 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
   // join as frictionless contacts of one more solve: landing them one by one moves single nodes of
   // the body, which in a stiff body is elastic energy (a 0.04 m/s landing put 23 J into a 14 kg
   // ball at E = 1e9 Pa, which then exploded); the solve moves the body instead.
+  for (const Scratch::Hit& hit : hits) s.pulled[hit.contact.node] = 0;
   check_reachable_obstacles(b);
   bool crossing = false;
   for_each_near_node(s, [&](Index o, Index i) {
@@ -435,7 +443,7 @@ void ContactSolver::apply_obstacle_friction(Index b) {
   Scratch& s = scratch_[b];
   const auto& hits = s.hits;
   s.v_keep = s.v_new;
-  s.impulse.assign(hits.size(), 0);
+  detail::assign_with_room(s.impulse, hits.size(), Real(0));
   for (std::size_t k = 0; k < hits.size(); ++k) {
     const ObstacleContact& c = hits[k].contact;
     const Index i = c.node;
@@ -577,11 +585,11 @@ void ContactSolver::collide_bodies() {
   std::sort(body_pairs.begin(), body_pairs.end());
   body_pairs.erase(std::unique(body_pairs.begin(), body_pairs.end()), body_pairs.end());
   std::vector<std::size_t>& pair_index = work_.pair_index;
-  pair_index.resize(nc);
+  detail::resize_with_room(pair_index, nc);
   for (std::size_t k = 0; k < nc; ++k)
     pair_index[k] = static_cast<std::size_t>(std::lower_bound(body_pairs.begin(), body_pairs.end(), pair_of(contacts[k])) - body_pairs.begin());
   std::vector<PairState>& pair_state = work_.pair_state;
-  pair_state.assign(body_pairs.size(), PairState{});
+  detail::assign_with_room(pair_state, body_pairs.size(), PairState{});
   const auto inverse_mass = [&](Index b) { return bodies_[b]->has_pinned_nodes() ? 0.0 : 1.0 / bodies_[b]->rest().total_mass; };
   for (std::size_t k = 0; k < nc; ++k) {
     BodyContact& c = contacts[k];
@@ -603,7 +611,7 @@ void ContactSolver::collide_bodies() {
     ps.compliance = std::clamp(ps.compliance, std::min(ps.rigid, ps.free_node), ps.free_node);
   }
   std::vector<Real>&need = work_.need, &vn = work_.vn, &delta = work_.delta, &dvn = work_.dvn;
-  need.resize(nc), vn.resize(nc), delta.resize(nc), dvn.resize(nc);
+  for (auto* v : {&need, &vn, &delta, &dvn}) detail::resize_with_room(*v, nc);
   std::vector<std::pair<Real, Real>>& secant = work_.secant;  // per pair: Σ Δvₙ, Σ ΔJ of a round
   // Islands: the bodies joined by contacts. Each island's rounds stop on its own convergence (a
   // settled heap is not re-solved because a ball landing elsewhere still needs rounds).
@@ -683,7 +691,7 @@ void ContactSolver::collide_bodies() {
       c.friction = jt;
     });
     apply_impulses();
-    secant.assign(body_pairs.size(), {0, 0});
+    detail::assign_with_room(secant, body_pairs.size(), std::pair<Real, Real>{0, 0});
     for_contacts([&](std::size_t k) { dvn[k] = unsettled[contacts[k].body_a] ? relative_normal_velocity(contacts[k], view) - vn[k] : 0; });
     for (std::size_t k = 0; k < nc; ++k) {
       auto& r = secant[pair_index[k]];
@@ -720,7 +728,8 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
   const std::size_t nc = contacts.size();
   std::vector<Index>& bodies = work_.solved;  // the unsettled islands' bodies
   for (Index b : bodies) scratch_[b].space_contacts.clear();
-  work_.slot_a.resize(nc), work_.slot_b.resize(nc), work_.basis.resize(nc), work_.u0.resize(nc), work_.lambda.resize(nc);
+  detail::resize_with_room(work_.slot_a, nc), detail::resize_with_room(work_.slot_b, nc), detail::resize_with_room(work_.basis, nc);
+  detail::resize_with_room(work_.u0, nc), detail::resize_with_room(work_.lambda, nc);
   for (std::size_t k = 0; k < nc; ++k) {
     const BodyContact& c = contacts[k];
     if (!unsettled[c.body_a]) continue;
@@ -742,7 +751,7 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
     const Index b = bodies[q];
     Scratch& s = scratch_[b];
     const Index rows = 3 * static_cast<Index>(s.space_contacts.size());
-    s.space_points.resize(s.space_contacts.size());
+    detail::resize_with_room(s.space_points, s.space_contacts.size());
     for (std::size_t j = 0; j < s.space_contacts.size(); ++j) {
       const BodyContact& c = contacts[s.space_contacts[j]];
       ContactPoint& p = s.space_points[j];
@@ -755,13 +764,13 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
         p.weights = -c.weights;
       }
     }
-    s.space_compliance.resize(static_cast<std::size_t>(rows * rows));
-    s.space_dv.assign(static_cast<std::size_t>(rows), 0.0);
+    detail::resize_with_room(s.space_compliance, static_cast<std::size_t>(rows * rows));
+    detail::assign_with_room(s.space_dv, static_cast<std::size_t>(rows), Real(0));
     s.space_ok = bodies_[b]->solver().contact_compliance(contact_constraints(b), s.space_points, s.space_compliance.data());
   });
   if (!std::all_of(bodies.begin(), bodies.end(), [&](Index b) { return scratch_[b].space_ok; })) return false;
   using Map = Eigen::Map<const Eigen::MatrixXd>;
-  work_.diag.resize(nc);
+  detail::resize_with_room(work_.diag, nc);
   for (std::size_t k = 0; k < nc; ++k) {
     const BodyContact& c = contacts[k];
     if (!unsettled[c.body_a]) continue;
@@ -846,7 +855,13 @@ const std::vector<std::vector<BodyContact>>& ContactSolver::find_pair_contacts(c
                                                                               const std::vector<Real>& margins,
                                                                               const std::vector<ContactBody>& view) {
   std::vector<std::vector<BodyContact>>& found = work_.found;  // each pair writes its own list
-  if (found.size() < pairs.size()) found.resize(pairs.size());
+  if (found.size() < pairs.size()) {
+    // Each slot starts with room for a typical pair's contacts: slots are reused by whichever
+    // pair lands in them, so small first capacities would grow again whenever the pairs reorder.
+    const std::size_t from = found.size();
+    found.resize(pairs.size());
+    for (std::size_t k = from; k < found.size(); ++k) found[k].reserve(kPairContactsReserved);
+  }
   executor_->parallel_for(static_cast<Index>(pairs.size()), [&](Index k) {
     const auto [a, b] = pairs[k];
     found[k].clear();

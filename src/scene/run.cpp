@@ -41,6 +41,7 @@ std::string stats_json(const RunSummary& s) {
   // Body–body re-solve rounds per step (docs/collision.md, Response).
   j["contact"] = {{"mean_rounds", p.contact_rounds}, {"mean_contact_space_rounds", p.contact_space_rounds}};
   j["solver"] = {{"mean_iterations", s.mean_iterations},
+                 {"mean_solves", s.mean_solves},
                  {"not_converged_steps", s.not_converged_steps},
                  {"direct_solves", s.direct_solves},
                  {"energy_growth_steps", s.energy_growth_steps},
@@ -241,6 +242,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   summary.mean_profile = sum.scaled(1.0 / std::max<long>(1, summary.steps));
   summary.diagnostics_ms = 1e3 * diagnostics_s / std::max<long>(1, summary.steps);
   summary.mean_iterations = double(sum.iterations) / std::max<long>(1, summary.steps);
+  summary.mean_solves = double(sum.solves) / std::max<long>(1, summary.steps);
   if (summary.not_converged_steps > 0)
     summary.warnings.push_back(std::to_string(summary.not_converged_steps) + " of " + std::to_string(summary.steps) +
                                " steps kept a solve that missed its tolerance (raise solver_settings.max_iterations, or "

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include "math/storage.hpp"
+
 namespace toonfem::detail {
 namespace {
 constexpr long kKeepUnused = 30;  // calls a node's blocks are kept after it left the contact set
@@ -153,7 +155,7 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     F.solve(b_body_, v0_, w);
   }
   const std::size_t m = c.normals.size();
-  if (impulses) impulses->assign(m, 0.0);
+  if (impulses) assign_with_room(*impulses, m, Real(0));
   v.resize(b.size());
   if (m == 0) {
     for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = rotate(i, Vec3(v0_.segment<3>(3 * i)), false);

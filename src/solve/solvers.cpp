@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <limits>
 
+#include "math/storage.hpp"
 #include "solve/element_rotation_system.hpp"
 #include "solve/global_rotation_system.hpp"
 #include "solve/split_system.hpp"
@@ -238,7 +239,7 @@ class PcgSolver final : public DeformableSolver {
       detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, frame_.of(rest_->mass, x_), f_in_, rhs, v);
     }
     if (impulses) {
-      impulses->assign(c.normals.size(), 0.0);
+      detail::assign_with_room(*impulses, c.normals.size(), Real(0));
       if (!c.normals.empty()) {
         A(v, Gv_);
         for (std::size_t k = 0; k < c.normals.size(); ++k) {  // G v = rhs + λ n on a constrained node
@@ -455,7 +456,7 @@ class SplitSolver final : public DeformableSolver {
       else residual_full_ = rhs_k_;
       residual_full_ = rhs + h_ * (f_last_ - f0_) - residual_full_;
       if (impulses && corrected) {
-        impulses->assign(c.normals.size(), 0.0);
+        detail::assign_with_room(*impulses, c.normals.size(), Real(0));
         for (std::size_t k = 0; k < c.normals.size(); ++k)
           (*impulses)[k] = -c.normals[k].normal.dot(Vec3(node(residual_full_, c.normals[k].node)));
       }

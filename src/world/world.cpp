@@ -124,6 +124,7 @@ StepProfile& StepProfile::operator+=(const StepProfile& o) {
   factor_ms += o.factor_ms;
   total_ms += o.total_ms;
   iterations += o.iterations;
+  solves += o.solves;
   direct_solves += o.direct_solves;
   unconverged_solves += o.unconverged_solves;
   factorizations += o.factorizations;
@@ -142,6 +143,7 @@ StepProfile StepProfile::scaled(double f) const {
                     &p.contact_space_rounds})
     *v *= f;
   p.iterations = std::lround(p.iterations * f);
+  p.solves = std::lround(p.solves * f);
   return p;
 }
 
@@ -494,6 +496,7 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
                       " (no direct fallback for it)"};
       }
       prof.iterations += r.iterations;
+      prof.solves += r.solves;
       prof.worst_residual = std::max(prof.worst_residual, r.relative_residual);
       prof.direct_solves += r.direct ? 1 : 0;
       prof.unconverged_solves += r.converged ? 0 : 1;

@@ -73,6 +73,8 @@ TEST(Cli, RunsTheDefaultSceneAndWritesItsOutputs) {
   const auto j = nlohmann::json::parse(in);
   EXPECT_EQ(j["status"], "ok");
   EXPECT_EQ(j["steps"], 60);
+  // Every step solves the ball at least once (more where its contacts change).
+  EXPECT_GE(j["solver"]["mean_solves"].get<double>(), 1.0);
   EXPECT_TRUE(fs::exists(out / "trace" / "ball.csv"));
   EXPECT_TRUE(fs::exists(out / "final" / "ball.node"));
   // The final nodes read back as a .node file with the body's node count.

@@ -155,6 +155,35 @@ TEST_P(ObstacleSolvers, ABallRestsOnATriangleMeshFloorAsOnTheGroundPlane) {
   EXPECT_LT((rest[0] - rest[1]).norm(), 1e-4);  // the mesh's touch tolerance is 1e-6 m per contact
 }
 
+TEST_P(ObstacleSolvers, ABallAtRestOnTheGroundIsSolvedOncePerStep) {
+  // A soft ball (2240 tets, E = 1e5 Pa) resting on a frictionless ground: the rim of its contact
+  // patch has nodes a few millimetres up, held there by the body. The warm start a first solve
+  // predicts its contacts from carries a step of gravity (g h² = 2.7 mm), so such a node used to
+  // join every first solve, pull, and be released by a second one (global 1.99 solves per step,
+  // element and hybrid 1.23). A node released for pulling is not predicted again until it
+  // touches, so a resting body keeps one contact set and one solve per step.
+  Material m;
+  m.young_modulus = 1e5;
+  m.stiffness_damping = 0.01;
+  World world(WorldSettings{Vec3(0, -9.81, 0), 1.0 / 60});
+  world.add_plane(GroundPlane{"ground", Vec3::UnitY(), 0.0, 0.0, 0.0});
+  Body& ball = world.add_body("ball", test::sphere_model(0.5, 2000, m), SolverSettings{GetParam()});
+  ball.place(Mat3::Identity(), Vec3(0, 1.0, 0));
+  for (int n = 0; n < 120; ++n) ASSERT_FALSE(world.step().failed());  // lands and settles
+  long solves = 0;
+  constexpr int kSteps = 180;
+  for (int n = 0; n < kSteps; ++n) {
+    ASSERT_FALSE(world.step().failed());
+    solves += world.last_profile().solves;
+  }
+  const double per_step = double(solves) / kSteps;
+  std::printf("%s: %.3f solves per step at rest\n", std::string(to_string(GetParam())).c_str(), per_step);
+  EXPECT_GE(per_step, 1.0);  // every step solves
+  EXPECT_LE(per_step, 1.1);
+  EXPECT_LT(world.penetration(0), 1e-3);
+  EXPECT_LT(ball.com_velocity().norm(), 0.02);
+}
+
 INSTANTIATE_TEST_SUITE_P(Solvers, ObstacleSolvers, ::testing::ValuesIn(kAllSolvers),
                          [](const auto& info) { return std::string(to_string(info.param)); });
 

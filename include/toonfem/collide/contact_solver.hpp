@@ -131,6 +131,12 @@ class ContactSolver {
     std::vector<Hit> previous_hits;  // last step's (find_contacts), kept for its storage
     std::vector<Index> slot;      // per node: index into hits, or −1
     std::vector<char> released;   // per node: released within this step
+    // Per node: released because it pulled, and not in contact since. A step's first solve does
+    // not predict such a node from its warm start: the warm start carries a whole step of
+    // gravity, and a node hovering within g h² of the ground, held up by the body, would otherwise
+    // join every first solve, pull, and be released by a second solve. Should the first solve
+    // drive it in, the contact passes add it as any other.
+    std::vector<char> pulled;
     std::vector<char> landed;     // per node: landed on an obstacle after the solve
     std::vector<Real> solve_impulses;  // of the last solve, per velocity row
     VelocityConstraints constraints;   // the rows of the last solve (contact_constraints)
@@ -164,8 +170,9 @@ class ContactSolver {
 
   /// Starts body b's contact set: nodes whose motion over the step reaches an obstacle.
   void find_contacts(Index b);
-  /// Adds the nodes v_new now drives into an obstacle (not released ones); true if any was added.
-  bool add_new_contacts(Index b);
+  /// Adds the nodes v_new now drives into an obstacle (not released ones; when predicting a first
+  /// solve's set, not pulled ones either); true if any was added.
+  bool add_new_contacts(Index b, bool predicting = false);
   /// Contact of body b's node i with obstacle o over the step at its current v_new.
   std::optional<ObstacleContact> node_contact(Index b, Index o, Index i, Real skin = -1) const;
   /// The obstacles body b can reach in this step (bounding spheres of both, grown by their motion)

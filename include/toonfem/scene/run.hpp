@@ -55,6 +55,7 @@ struct RunSummary {
   StepProfile mean_profile;            ///< per step
   double diagnostics_ms = 0;           ///< per step: the run's own checks and trace rows (outside the step)
   double mean_iterations = 0;          ///< PCG iterations (split: passes) per step, summed over bodies
+  double mean_solves = 0;              ///< linear solves per step, summed over bodies (first solves and contact re-solves)
   long not_converged_steps = 0;        ///< steps with a solve that missed its tolerance and was kept
   long direct_solves = 0;              ///< solves PCG missed, redone by the direct fallback
   long factorizations = 0;             ///< sparse factorisations over the run

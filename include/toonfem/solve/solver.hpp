@@ -82,6 +82,7 @@ struct SolveReport {
   bool direct = false;            ///< the direct fallback solved it (PCG missed its tolerance)
   int factorizations = 0;         ///< factorisations done for it (prepare and fallback)
   double factor_ms = 0;           ///< time spent factorising
+  int solves = 0;                 ///< linear solves it sums (the contact solver's report of a body's step: its first solve and re-solves)
 };
 
 class DeformableSolver {

@@ -66,6 +66,7 @@ struct StepProfile {
   double integrate_ms = 0;  ///< 7. position update and checks
   double total_ms = 0;
   long iterations = 0;      ///< PCG iterations (split: passes) summed over bodies
+  long solves = 0;          ///< linear solves summed over bodies: each body's first solve and its contact re-solves
   Real worst_residual = 0;  ///< largest relative residual of any body's solve
   long direct_solves = 0;   ///< solves PCG did not converge on, redone by the direct fallback
   long unconverged_solves = 0;  ///< solves that missed their tolerance and were kept as they were

@@ -1,0 +1,30 @@
+// Per-step buffers sized by contact counts, grown geometrically.
+//
+// std::vector::resize and assign allocate exactly what they are asked for, so a buffer sized to
+// each step's contact count reallocates at every new high, and a jostling pile meets a new high in
+// one buffer or another in many of its steps. These reserve half as much again (at least twice the
+// old capacity) whenever the buffer must grow: a few reallocations per run.
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+#include <vector>
+
+namespace toonfem::detail {
+
+template <class T, class A>
+void reserve_room(std::vector<T, A>& v, std::size_t n) {
+  if (n > v.capacity()) v.reserve(std::max(n + n / 2, 2 * v.capacity()));
+}
+template <class T, class A>
+void resize_with_room(std::vector<T, A>& v, std::size_t n) {
+  reserve_room(v, n);
+  v.resize(n);
+}
+template <class T, class A>
+void assign_with_room(std::vector<T, A>& v, std::size_t n, const T& value) {
+  reserve_room(v, n);
+  v.assign(n, value);
+}
+
+}  // namespace toonfem::detail
