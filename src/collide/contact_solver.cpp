@@ -207,6 +207,7 @@ void ContactSolver::find_contacts(Index b) {
     s.slot[i] = static_cast<Index>(s.hits.size());
     Scratch::Hit hit = old;  // keeps its friction state: sticking stays, sliding keeps its impulse
     hit.contact = *c;
+    hit.secant_ready = false;  // last step's slip is of another state
     if (!hit.sticking) hit.friction -= c->normal * c->normal.dot(hit.friction);  // tangential to the new normal
     s.hits.push_back(hit);
   }
@@ -407,19 +408,39 @@ bool ContactSolver::update_friction(Index b, Scratch::Hit& hit) const {
     if (jt <= bound * (1 + 1e-9)) return false;
     hit.sticking = false;  // leaves the cone: slides, pushed back along the grip
     hit.friction = hit.tangential * (push / jt);
+    hit.secant_ready = false;
     return true;
   }
   const Vec3 u = Vec3(node(scratch_[b].v_new, c.node)) - c.surface_velocity;
   const Vec3 ut = u - c.normal * c.normal.dot(u);
   const Real ut_norm = ut.norm();
+  const Real m = bodies_[b]->rest().mass[c.node];
   // The slip's scale below which it counts as stopped: what the friction impulse changes in it.
-  const Real stopped = 1e-6 + 1e-3 * bound / bodies_[b]->rest().mass[c.node];
-  if (ut_norm <= stopped || (!hit.friction.isZero(0) && ut.dot(hit.friction) > 0)) {
+  const Real stopped = 1e-6 + 1e-3 * bound / m;
+  const bool pushing = !hit.friction.isZero(0);
+  if (ut_norm <= stopped || (pushing && ut.dot(hit.friction) > 0)) {
     hit.sticking = true;  // the friction stopped the slip or overshot: it grips
     hit.friction.setZero();
+    hit.secant_ready = false;
     return true;
   }
-  const Vec3 next = -push * ut / ut_norm;
+  // Against what direction to push: the slip the node would have without this push, u_t − w f,
+  // with w its tangential compliance. Once the passes agree the slip is along it, as Coulomb's law
+  // has it; but where the push itself set most of a small slip (a rim node of a resting body's
+  // patch), pushing against the slip of the last pass made the direction swing by up to 1.2 rad
+  // per pass, and the node slid, reversed, stuck and slid again until the passes ran out. The
+  // compliance is the node's own 1 / m (the most it can be: the body around it holds it) until
+  // two passes of a step give a secant of slip against push, kept for the contact's later steps.
+  if (pushing && hit.secant_ready) {
+    const Vec3 df = hit.friction - hit.last_push;
+    const Real d2 = df.squaredNorm();
+    if (d2 > 1e-12 * hit.friction.squaredNorm()) hit.compliance = std::clamp(df.dot(ut - hit.last_slip) / d2, Real(0), 1 / m);
+  }
+  const Real w = hit.compliance >= 0 ? hit.compliance : 1 / m;
+  hit.last_slip = ut, hit.last_push = hit.friction, hit.secant_ready = pushing;
+  Vec3 free = pushing ? Vec3(ut - w * hit.friction) : ut;
+  if (!(free.norm() > 0)) free = ut;
+  const Vec3 next = -push * free / free.norm();
   const bool changed = (next - hit.friction).norm() > 1e-3 * std::max(bound, hit.friction.norm()) + 1e-12;
   hit.friction = next;
   return changed;

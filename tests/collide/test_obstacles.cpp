@@ -184,6 +184,43 @@ TEST_P(ObstacleSolvers, ABallAtRestOnTheGroundIsSolvedOncePerStep) {
   EXPECT_LT(ball.com_velocity().norm(), 0.02);
 }
 
+TEST(ObstacleFriction, ASlidingNodesPushSettlesWithinTheStepsPasses) {
+  // A soft ball whose mesh is not symmetric (a 720-tet sphere, every node moved by up to 1 cm)
+  // dropped on the ground with μ = 0.5: the rim of its contact patch creeps, and its nodes slide
+  // with slips the friction itself mostly sets. Pushed against the last pass's slip, their
+  // direction swung from pass to pass (up to 1.2 rad) and the contact passes ran to their cap in
+  // spells of tens of steps: element and hybrid 1.80, global 2.53 solves per step. Pushed against
+  // the slip the node would have without the push (its compliance measured by a secant), they
+  // settle: 1.43 and 1.67.
+  Material m;
+  m.young_modulus = 1e5;
+  m.stiffness_damping = 0.01;
+  TetMesh mesh = make_sphere_mesh(0.5, 800).value();
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<Real> u(-0.01, 0.01);
+  for (Index i = 0; i < mesh.num_nodes(); ++i)
+    for (int k = 0; k < 3; ++k) mesh.nodes(k, i) += u(rng);
+  const auto rest = test::rest_model(std::move(mesh), m);
+  for (const auto& [kind, most] : {std::pair{SolverKind::element, 1.6}, std::pair{SolverKind::hybrid, 1.6}, std::pair{SolverKind::global, 2.1}}) {
+    World world(WorldSettings{Vec3(0, -9.81, 0), 1.0 / 60});
+    world.add_plane(GroundPlane{"ground", Vec3::UnitY(), 0.0, 0.5, 0.0});
+    Body& ball = world.add_body("ball", rest, SolverSettings{kind});
+    ball.place(Mat3::Identity(), Vec3(0, 0.5 - rest->mesh.nodes.row(1).minCoeff(), 0));
+    for (int n = 0; n < 60; ++n) ASSERT_FALSE(world.step().failed());
+    long solves = 0;
+    constexpr int kSteps = 240;
+    for (int n = 0; n < kSteps; ++n) {
+      ASSERT_FALSE(world.step().failed());
+      solves += world.last_profile().solves;
+    }
+    const double per_step = double(solves) / kSteps;
+    std::printf("%s: %.3f solves per step\n", std::string(to_string(kind)).c_str(), per_step);
+    EXPECT_LE(per_step, most) << to_string(kind);
+    EXPECT_LT(world.penetration(0), 1e-3) << to_string(kind);
+    EXPECT_LT(ball.com_velocity().norm(), 0.05) << to_string(kind);
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Solvers, ObstacleSolvers, ::testing::ValuesIn(kAllSolvers),
                          [](const auto& info) { return std::string(to_string(info.param)); });
 

@@ -123,6 +123,11 @@ class ContactSolver {
       Vec3 friction = Vec3::Zero();     // sliding: the tangential impulse in the rhs, N s
       Real lambda = 0;                  // normal impulse of the last solve, N s (> 0 pushes)
       Vec3 tangential = Vec3::Zero();   // sticking: tangential impulse of the last solve, N s
+      // Sliding: the node's tangential compliance (slip per unit push, s/kg; < 0 until measured),
+      // from the slip and push of this step's last pass (secant_ready once there is one).
+      Real compliance = -1;
+      Vec3 last_slip = Vec3::Zero(), last_push = Vec3::Zero();
+      bool secant_ready = false;
     };
     std::vector<Index> near;      // obstacles the body can reach this step
     std::vector<std::vector<Index>> near_nodes;  // per near obstacle: the (free) nodes that can reach it
