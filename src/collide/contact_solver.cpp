@@ -197,7 +197,7 @@ void ContactSolver::find_contacts(Index b) {
   s.hits.clear();
   s.slot.assign(body.num_nodes(), -1);
   s.released.assign(body.num_nodes(), 0);
-  s.pulled.resize(body.num_nodes(), 0);
+  s.pulled.resize(body.num_nodes(), 0);  // (find_contacts runs first in every step: its per-node state)
   for (const Scratch::Hit& old : previous) {
     const Index i = old.contact.node;
     if (body.fixed[i] || s.slot[i] >= 0) continue;
@@ -317,7 +317,6 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
   auto& hits = s.hits;
   auto& slot = s.slot;
   s.landed.assign(body.num_nodes(), 0);
-  s.pulled.resize(body.num_nodes(), 0);
   if (!s.limit_ready) {  // once per step, from the step's rhs before any contact impulse
     s.limit_ready = true;
     s.bounded = !body.has_pinned_nodes() &&

@@ -2,6 +2,7 @@
 // a ball squeezed between two moving walls, a paddle that swats a ball, a triangle-mesh floor.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "test_util.hpp"
@@ -155,6 +156,20 @@ TEST_P(ObstacleSolvers, ABallRestsOnATriangleMeshFloorAsOnTheGroundPlane) {
   EXPECT_LT((rest[0] - rest[1]).norm(), 1e-4);  // the mesh's touch tolerance is 1e-6 m per contact
 }
 
+/// The linear solves per step (first solves and contact re-solves) over the next `steps` steps;
+/// a failed step is a test failure (and NaN).
+double mean_solves(World& world, int steps) {
+  long solves = 0;
+  for (int n = 0; n < steps; ++n) {
+    if (const StepStatus s = world.step(); s.failed()) {
+      ADD_FAILURE() << "step " << n << " failed: " << s.message;
+      return std::nan("");
+    }
+    solves += world.last_profile().solves;
+  }
+  return double(solves) / steps;
+}
+
 TEST_P(ObstacleSolvers, ABallAtRestOnTheGroundIsSolvedOncePerStep) {
   // A soft ball (2240 tets, E = 1e5 Pa) resting on a frictionless ground: the rim of its contact
   // patch has nodes a few millimetres up, held there by the body. The warm start a first solve
@@ -170,13 +185,7 @@ TEST_P(ObstacleSolvers, ABallAtRestOnTheGroundIsSolvedOncePerStep) {
   Body& ball = world.add_body("ball", test::sphere_model(0.5, 2000, m), SolverSettings{GetParam()});
   ball.place(Mat3::Identity(), Vec3(0, 1.0, 0));
   for (int n = 0; n < 120; ++n) ASSERT_FALSE(world.step().failed());  // lands and settles
-  long solves = 0;
-  constexpr int kSteps = 180;
-  for (int n = 0; n < kSteps; ++n) {
-    ASSERT_FALSE(world.step().failed());
-    solves += world.last_profile().solves;
-  }
-  const double per_step = double(solves) / kSteps;
+  const double per_step = mean_solves(world, 180);
   std::printf("%s: %.3f solves per step at rest\n", std::string(to_string(GetParam())).c_str(), per_step);
   EXPECT_GE(per_step, 1.0);  // every step solves
   EXPECT_LE(per_step, 1.1);
@@ -197,9 +206,7 @@ TEST(ObstacleFriction, ASlidingNodesPushSettlesWithinTheStepsPasses) {
   m.stiffness_damping = 0.01;
   TetMesh mesh = make_sphere_mesh(0.5, 800).value();
   std::mt19937 rng(7);
-  std::uniform_real_distribution<Real> u(-0.01, 0.01);
-  for (Index i = 0; i < mesh.num_nodes(); ++i)
-    for (int k = 0; k < 3; ++k) mesh.nodes(k, i) += u(rng);
+  mesh.nodes.reshaped() += test::random_perturbation(3 * mesh.num_nodes(), 0.01, rng);
   const auto rest = test::rest_model(std::move(mesh), m);
   for (const auto& [kind, most] : {std::pair{SolverKind::element, 1.6}, std::pair{SolverKind::hybrid, 1.6}, std::pair{SolverKind::global, 2.1}}) {
     World world(WorldSettings{Vec3(0, -9.81, 0), 1.0 / 60});
@@ -207,13 +214,7 @@ TEST(ObstacleFriction, ASlidingNodesPushSettlesWithinTheStepsPasses) {
     Body& ball = world.add_body("ball", rest, SolverSettings{kind});
     ball.place(Mat3::Identity(), Vec3(0, 0.5 - rest->mesh.nodes.row(1).minCoeff(), 0));
     for (int n = 0; n < 60; ++n) ASSERT_FALSE(world.step().failed());
-    long solves = 0;
-    constexpr int kSteps = 240;
-    for (int n = 0; n < kSteps; ++n) {
-      ASSERT_FALSE(world.step().failed());
-      solves += world.last_profile().solves;
-    }
-    const double per_step = double(solves) / kSteps;
+    const double per_step = mean_solves(world, 240);
     std::printf("%s: %.3f solves per step\n", std::string(to_string(kind)).c_str(), per_step);
     EXPECT_LE(per_step, most) << to_string(kind);
     EXPECT_LT(world.penetration(0), 1e-3) << to_string(kind);
