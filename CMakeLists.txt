@@ -95,6 +95,7 @@ add_library(toonfem_core
   src/solve/element_rotation_system.cpp
   src/solve/capacitance.cpp
   src/solve/split_system.cpp
+  src/solve/warm_start.cpp
   src/solve/global_rotation_system.cpp
   src/solve/solvers.cpp
   src/collide/body_contact.cpp

@@ -267,6 +267,7 @@ Result<SolverSettings> parse_solver(ObjectReader& r) {
     TRY(o.integer("split_iterations", s.split_iterations));
     TRY(o.number("split_tolerance", s.split_tolerance));
     TRY(o.boolean("direct_fallback", s.direct_fallback));
+    TRY(o.boolean("predict_warm_start", s.predict_warm_start));
     if (o.has("preconditioner")) {
       std::string p;
       TRY(o.string("preconditioner", p));

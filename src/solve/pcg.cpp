@@ -43,7 +43,7 @@ class ChunkedVectors {
 }  // namespace
 
 PcgReport pcg_solve(const LinearOperator& A, const LinearOperator& M_inv, const VecX& b_in, VecX& x,
-                    const VelocityConstraints& c, const VecX& inverse_mass, const PcgSettings& s, Executor* ex) {
+                    const VelocityConstraints& c, const VecX& inverse_mass, const PcgSettings& s, Executor* ex, const VecX* impulse_start) {
   PcgReport report;
   const Index n = static_cast<Index>(inverse_mass.size());
   // The work vectors stay with the calling thread (solves of different bodies run on different
@@ -66,8 +66,9 @@ PcgReport pcg_solve(const LinearOperator& A, const LinearOperator& M_inv, const 
     return std::sqrt(vec.sum([&](Index i) { return v.segment<3>(3 * i).squaredNorm() * inverse_mass[i]; }));
   };
   // The impulse the solve distributes: b − M x₀ (the step's forces times h, without the inertia
-  // M v(n) a warm start carries), in the free directions.
-  vec.each([&](Index i) { r.segment<3>(3 * i) = b_in.segment<3>(3 * i) - x.segment<3>(3 * i) / inverse_mass[i]; });
+  // M v(n) a warm start carries), in the free directions, measured from the caller's warm start.
+  const VecX& x_ref = impulse_start ? *impulse_start : x;
+  vec.each([&](Index i) { r.segment<3>(3 * i) = b_in.segment<3>(3 * i) - x_ref.segment<3>(3 * i) / inverse_mass[i]; });
   filter(r);
   const Real impulse = mass_norm_inv(r);
   if (x.isZero(0)) Ap.setZero();  // a cold start (correction passes): A 0 = 0 without a product

@@ -10,6 +10,7 @@
 #include "solve/element_rotation_system.hpp"
 #include "solve/global_rotation_system.hpp"
 #include "solve/split_system.hpp"
+#include "solve/warm_start.hpp"
 #include "toonfem/math/mass_properties.hpp"
 #include "toonfem/parallel/executor.hpp"
 #include "toonfem/solve/solver.hpp"
@@ -174,6 +175,7 @@ class PcgSolver final : public DeformableSolver {
 
   Status prepare(Real h, const std::vector<char>& fixed) override {
     const Material& m = rest_->material;
+    if (h != h_ || fixed != pins_.fixed_nodes) predictor_.reset();  // (prepare runs every step)
     h_ = h;
     mass_scale_ = 1 + h * m.mass_damping;            // M + h α M
     stiffness_scale_ = h * m.stiffness_damping + h * h;  // h β K + h² K
@@ -205,6 +207,7 @@ class PcgSolver final : public DeformableSolver {
   }
 
   SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
+    const bool first_of_step = stale_;
     if (stale_) {  // once per step's rotations, not once per (re-)solve
       if (preconditioner_ == Preconditioner::block_jacobi) ers_.inverse_diagonal_blocks(mass_scale_, stiffness_scale_, block_inverse_);
       if (preconditioner_ == Preconditioner::rest_system) {
@@ -218,7 +221,11 @@ class PcgSolver final : public DeformableSolver {
     const auto P = [&](const VecX& in, VecX& out) { precondition(in, out); };
     v_start_ = v;
     const VecX& v_start = v_start_;
-    const PcgReport p = pcg_solve(A, P, rhs, v, c, inverse_mass_, settings_.pcg, ex_);
+    // The step's first solve starts from the caller's warm start plus the predicted correction,
+    // and is judged from the caller's (solve/warm_start.hpp); re-solves start from the last solution.
+    const bool predicted = first_of_step && settings_.predict_warm_start;
+    if (predicted) predictor_.predict(v_start, rest_->mass, v);
+    const PcgReport p = pcg_solve(A, P, rhs, v, c, inverse_mass_, settings_.pcg, ex_, predicted ? &v_start : nullptr);
     SolveReport r{p.iterations, p.relative_residual, p.converged, false, 0, 0};
     if (!p.converged && settings_.direct_fallback && 3 * rest_->num_nodes() <= settings_.direct_fallback_max_unknowns) {
       VecX direct = v_start;
@@ -248,6 +255,7 @@ class PcgSolver final : public DeformableSolver {
         }
       }
     }
+    if (settings_.predict_warm_start) predictor_.record(v);
     pending_.move_into(r);
     return r;
   }
@@ -256,6 +264,7 @@ class PcgSolver final : public DeformableSolver {
   void apply_system(const VecX& in, VecX& out) const override { ers_.apply_system(mass_scale_, stiffness_scale_, in, out); }
   void reset_rotations(const Mat3& R) override {
     ers_.reset_rotations(R);
+    predictor_.reset();
     if (grs_) grs_->reset_rotation(R);
     node_q_.assign(rest_->num_nodes(), Quat(R));
   }
@@ -286,6 +295,7 @@ class PcgSolver final : public DeformableSolver {
   std::vector<Quat> node_q_;
   bool stale_ = true;
   PendingFactors pending_;
+  detail::CorrectionPredictor predictor_;
 };
 
 class GlobalRotationSolver final : public DeformableSolver {

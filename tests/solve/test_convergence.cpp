@@ -5,6 +5,7 @@
 // majorises the co-rotated stiffness (what makes its passes descend).
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <random>
 
 #include "test_util.hpp"
@@ -187,6 +188,79 @@ TEST(Convergence, ManySplitPassesConvergeToTheImplicitStep) {
   ASSERT_TRUE(a.step().ok());
   ASSERT_TRUE(b.step().ok());
   EXPECT_LT((s.v - e.v).norm(), 0.02 * e.v.norm());
+}
+
+}  // namespace
+}  // namespace toonfem
+
+namespace toonfem {
+namespace {
+
+/// A soft beam pinned at one end, let go horizontal: it swings and bends (a smooth motion).
+struct SwingRun {
+  long iterations = 0;
+  VecX x;
+};
+SwingRun swing(SolverSettings s, int steps, const std::function<void(Body&, int)>& before_step = {}) {
+  static const auto rest = test::rest_model(
+      [] {
+        auto m = make_box_mesh_cells(Vec3(0.6, 0.1, 0.1), {12, 2, 2});
+        return transformed(m.value(), Mat3::Identity(), Vec3(0.3, 0, 0));
+      }(),
+      Material{2e5, 0.33, 1000, 0, 0});
+  World world(WorldSettings{Vec3(0, -9.81, 0), 0.01});
+  Body& body = world.add_body("beam", rest, s);
+  for (Index i = 0; i < body.num_nodes(); ++i) body.fixed[i] = rest->mesh.nodes(0, i) < 1e-9;
+  SwingRun run;
+  for (int n = 0; n < steps; ++n) {
+    if (before_step) before_step(body, n);
+    const StepStatus st = world.step();  // a kick is energy the monitor did not see coming: not a failure
+    EXPECT_FALSE(st.failed()) << st.message;
+    run.iterations += world.last_profile().iterations;
+  }
+  run.x = body.x;
+  return run;
+}
+
+TEST(Convergence, APredictedWarmStartCutsTheIterationsOfASwingingBodyNotItsAccuracy) {
+  for (SolverKind kind : {SolverKind::element, SolverKind::hybrid}) {
+    SolverSettings exact{kind}, plain{kind}, predicted{kind};
+    exact.pcg.tolerance = 1e-10;
+    exact.pcg.absolute_tolerance = 0;
+    plain.predict_warm_start = false;
+    const int steps = 150;
+    const SwingRun reference = swing(exact, steps), a = swing(plain, steps), b = swing(predicted, steps);
+    const Real error_plain = (a.x - reference.x).cwiseAbs().maxCoeff(), error_predicted = (b.x - reference.x).cwiseAbs().maxCoeff();
+    std::printf("%-7s swinging beam, %d steps: %.2f iterations per step from the warm start, %.2f predicted; "
+                "position error %.3g m and %.3g m\n",
+                std::string(to_string(kind)).c_str(), steps, double(a.iterations) / steps, double(b.iterations) / steps,
+                error_plain, error_predicted);
+    EXPECT_LT(b.iterations, 0.75 * a.iterations) << to_string(kind);
+    // The same tolerance from the same yardstick: as accurate as the plain start. Both errors scale
+    // with the tolerance (at 1e-3 and 1e-5 the predicted one was 0.4–2.6 times the plain one) and
+    // are micrometres here, against a swing of 0.3 m.
+    EXPECT_LT(error_predicted, 5 * error_plain) << to_string(kind);
+    EXPECT_LT(error_predicted, 1e-5) << to_string(kind);
+  }
+}
+
+TEST(Convergence, APredictedWarmStartFollowsAVelocityTheUserSets) {
+  // Every 25 steps the beam is kicked sideways (a velocity set between steps, as a game would):
+  // the prediction extrapolates the solve's correction to the world's warm start, which holds
+  // the kick, so the kicked steps cost no more than from the plain warm start.
+  const auto kick = [](Body& body, int n) {
+    if (n % 25 != 24) return;
+    for (Index i = 0; i < body.num_nodes(); ++i)
+      if (!body.fixed[i]) node(body.v, i).z() += (n % 50 == 24 ? 2.0 : -2.0) * body.rest().mesh.nodes(0, i);
+  };
+  for (SolverKind kind : {SolverKind::element, SolverKind::hybrid}) {
+    SolverSettings plain{kind}, predicted{kind};
+    plain.predict_warm_start = false;
+    const SwingRun a = swing(plain, 150, kick), b = swing(predicted, 150, kick);
+    std::printf("%-7s kicked beam: %ld iterations from the warm start, %ld predicted\n", std::string(to_string(kind)).c_str(),
+                a.iterations, b.iterations);
+    EXPECT_LT(b.iterations, a.iterations) << to_string(kind);
+  }
 }
 
 }  // namespace

@@ -42,10 +42,12 @@ struct PcgReport {
 };
 
 /// Solves S A x = S b with x = S y + z (z the prescribed components), starting from x.
+/// impulse_start (optional): the warm start the impulse b − M x₀ is measured from, when x holds a
+/// better guess than the caller's warm start (the yardstick is then the same whatever x holds).
 /// inverse_mass: 1/mᵢ per node (N). Vector operations run in fixed chunks over ex (may be null), so
 /// the result does not depend on the thread count.
 PcgReport pcg_solve(const LinearOperator& A, const LinearOperator& preconditioner, const VecX& b, VecX& x,
                     const VelocityConstraints& constraints, const VecX& inverse_mass, const PcgSettings& settings,
-                    Executor* ex = nullptr);
+                    Executor* ex = nullptr, const VecX* impulse_start = nullptr);
 
 }  // namespace toonfem

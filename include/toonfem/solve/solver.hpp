@@ -57,6 +57,10 @@ struct SolverSettings {
   /// direct factorisation of the same (constrained) system, for bodies up to this many unknowns (3N).
   bool direct_fallback = true;
   Index direct_fallback_max_unknowns = 600'000;
+  /// element, hybrid: a step's first solve starts from the caller's warm start plus the correction
+  /// the last steps predict (solve/warm_start.hpp); the tolerance is measured from the caller's
+  /// warm start either way, so this changes the iterations, not the accuracy.
+  bool predict_warm_start = true;
   /// split: the most passes a step makes (the first local–global, the others Newton-like
   /// corrections, solvers.cpp), and the residual at which it stops, relative to the impulse the
   /// step distributes (0: one local–global pass per solve, the peer's scheme).
