@@ -54,6 +54,28 @@ TEST(Scene, ParsesEveryKeyAndBuildsTheWorld) {
   EXPECT_NEAR(body.rest().total_mass, 500 * mesh_quality(body.rest().mesh).volume, 1e-9);
 }
 
+TEST(Scene, ReadsTheSolverSettings) {
+  auto j = base();
+  j["bodies"][0]["solver"] = "hybrid";
+  j["bodies"][0]["solver_settings"] = {{"tolerance", 1e-6},          {"max_iterations", 50},       {"direct_fallback", false},
+                                       {"predict_warm_start", false}, {"preconditioner", "laplacian"}, {"split_iterations", 3},
+                                       {"split_tolerance", 0.05}};
+  auto scene = parse_scene(j.dump(), "t.json", ".");
+  ASSERT_TRUE(scene.ok()) << scene.error().message();
+  const SolverSettings& s = scene->bodies[0].solver;
+  EXPECT_EQ(s.kind, SolverKind::hybrid);
+  EXPECT_DOUBLE_EQ(s.pcg.tolerance, 1e-6);
+  EXPECT_EQ(s.pcg.max_iterations, 50);
+  EXPECT_FALSE(s.direct_fallback);
+  EXPECT_FALSE(s.predict_warm_start);
+  EXPECT_EQ(s.preconditioner, Preconditioner::laplacian);
+  EXPECT_EQ(s.split_iterations, 3);
+  EXPECT_DOUBLE_EQ(s.split_tolerance, 0.05);
+  EXPECT_TRUE(SolverSettings{}.predict_warm_start);  // the default
+  j["bodies"][0]["solver_settings"] = {{"predict_warm_start", 1}};
+  EXPECT_EQ(parse_error(j.dump()).field, "bodies[0].solver_settings.predict_warm_start");
+}
+
 TEST(Scene, UnknownKeysAreErrorsNamingThem) {
   auto j = base();
   j["bodies"][0]["material"]["youngs_modulus"] = 1;
