@@ -118,7 +118,7 @@ void GlobalRotationSystem::solve_node_rotated(const std::vector<Mat3>& Q, const 
   scratch_a_.resize(in.size());
   for (Index i = 0; i < n; ++i)
     node(scratch_a_, i) = (!fixed_.empty() && fixed_[i]) ? Vec3::Zero() : Vec3(Q[i].transpose() * node(in, i));
-  factor_->solve(scratch_a_, scratch_b_, work_);
+  factor_->solve_single(scratch_a_, scratch_b_, work_);  // a preconditioner: the rounded factor will do
   out.resize(in.size());
   for (Index i = 0; i < n; ++i) node(out, i) = Q[i] * node(scratch_b_, i);
 }

@@ -26,7 +26,8 @@ class GlobalRotationSystem {
   void internal_forces(const VecX& x, VecX& f) const;
   /// out = Rg G0⁻¹ Rgᵀ in (fixed nodes' entries zero).
   void solve(const VecX& in, VecX& out) const;
-  /// out = Q G0⁻¹ Qᵀ in with one rotation per node (hybrid's preconditioner).
+  /// out = Q G0⁻¹ Qᵀ in with one rotation per node (hybrid's preconditioner, and the split solver's
+  /// correction passes'): with the factor rounded to single precision (NodeCholesky::solve_single).
   void solve_node_rotated(const std::vector<Mat3>& Q, const VecX& in, VecX& out) const;
   /// Solves G v = rhs + Cᵀλ under the contact constraints exactly on the factor (capacitance).
   void solve_constrained(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses);

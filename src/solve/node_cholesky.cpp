@@ -306,7 +306,16 @@ using V4 = Eigen::Array<Real, 4, 1>;  // a node's x, y, z (and padding): one 256
 inline Eigen::Map<V4, Eigen::Aligned32> at(std::vector<Real>& y, Index i) { return Eigen::Map<V4, Eigen::Aligned32>(&y[4 * i]); }
 }  // namespace
 
-void NodeCholesky::solve(const VecX& b, VecX& x, Workspace& w) const {
+void NodeCholesky::solve(const VecX& b, VecX& x, Workspace& w) const { solve_impl(b, x, w, val_.data()); }
+
+void NodeCholesky::solve_single(const VecX& b, VecX& x, Workspace& w) const {
+  if (structure_ != Structure::block) return solve(b, x, w);
+  std::call_once(single_once_, [&] { single_.assign(val_.begin(), val_.end()); });
+  solve_impl(b, x, w, single_.data());
+}
+
+template <class T>
+void NodeCholesky::solve_impl(const VecX& b, VecX& x, Workspace& w, const T* v) const {
   w.y.resize(4 * static_cast<std::size_t>(n_) + 4);
   // Align the padded vector to 32 bytes inside the buffer.
   Real* base = w.y.data();
@@ -319,19 +328,18 @@ void NodeCholesky::solve(const VecX& b, VecX& x, Workspace& w) const {
   }
   const int* rp = row_ptr_.data();
   const int* cl = col_.data();
-  const Real* v = val_.data();
   if (structure_ == Structure::scalar) {
     // L y = b, row by row (each row's sum in a fixed order), then Lᵀ x = y by columns of Lᵀ,
     // i.e. rows of L in reverse, scattering each solved value into the rows it couples to.
     for (Index r = 0; r < n_; ++r) {
       V4 acc = Y(r);
-      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) acc -= v[k] * Y(cl[k]);
+      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) acc -= Real(v[k]) * Y(cl[k]);
       Y(r) = acc * diag_inv_[r];
     }
     for (Index r = n_ - 1; r >= 0; --r) {
       const V4 xr = Y(r) * diag_inv_[r];
       Y(r) = xr;
-      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) Y(cl[k]) -= v[k] * xr;
+      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) Y(cl[k]) -= Real(v[k]) * xr;
     }
   } else {
     // Blocks as three rows padded to 4 (the padding and y's fourth entry are zero): forward,
@@ -339,7 +347,9 @@ void NodeCholesky::solve(const VecX& b, VecX& x, Workspace& w) const {
     // rows of B weighted by x's entries. Three vector multiply-adds per block either way.
     using M3 = Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>;
     using Map3 = Eigen::Map<const M3>;
-    const auto row = [&](int k, int i) { return Eigen::Map<const V4>(v + 12 * static_cast<std::size_t>(k) + 4 * i); };
+    const auto row = [&](int k, int i) {
+      return Eigen::Map<const Eigen::Array<T, 4, 1>>(v + 12 * static_cast<std::size_t>(k) + 4 * i).template cast<Real>();
+    };
     for (Index r = 0; r < n_; ++r) {
       V4 a0 = V4::Zero(), a1 = V4::Zero(), a2 = V4::Zero();
       for (int k = rp[r]; k < rp[r + 1] - 1; ++k) {
@@ -348,19 +358,19 @@ void NodeCholesky::solve(const VecX& b, VecX& x, Workspace& w) const {
         a1 += row(k, 1) * y;
         a2 += row(k, 2) * y;
       }
-      const Vec3 rest = Y(r).head<3>().matrix() - Vec3(a0.sum(), a1.sum(), a2.sum());
-      Y(r).head<3>() = (Map3(&diag_inv_[9 * r]) * rest).array();
+      const Vec3 rest = Y(r).template head<3>().matrix() - Vec3(a0.sum(), a1.sum(), a2.sum());
+      Y(r).template head<3>() = (Map3(&diag_inv_[9 * r]) * rest).array();
     }
     for (Index r = n_ - 1; r >= 0; --r) {
-      const Vec3 xr = Map3(&diag_inv_[9 * r]).transpose() * Y(r).head<3>().matrix();
-      Y(r).head<3>() = xr.array();
+      const Vec3 xr = Map3(&diag_inv_[9 * r]).transpose() * Y(r).template head<3>().matrix();
+      Y(r).template head<3>() = xr.array();
       for (int k = rp[r]; k < rp[r + 1] - 1; ++k) Y(cl[k]) -= xr[0] * row(k, 0) + xr[1] * row(k, 1) + xr[2] * row(k, 2);
     }
   }
   x.resize(3 * static_cast<Eigen::Index>(n_));
   for (Index k = 0; k < n_; ++k) {
     const Index i = perm_[k];
-    x.segment<3>(3 * i) = Y(k).head<3>().matrix();
+    x.template segment<3>(3 * i) = Y(k).template head<3>().matrix();
   }
 }
 

@@ -52,6 +52,10 @@ class NodeCholesky {
 
   /// x = A⁻¹ b for node-major 3N vectors (x and b may be the same vector).
   void solve(const VecX& b, VecX& x, Workspace& w) const;
+  /// The same with the factor's entries rounded to single precision (sums still in double), for
+  /// preconditioners: half the bytes a solve reads, and a relative change of the operator of about
+  /// 1e-7, far below any PCG tolerance. Block structure; the rounded copy is made on first use.
+  void solve_single(const VecX& b, VecX& x, Workspace& w) const;
   /// Scalar structure only: the n-vector S⁻¹ eᵢ (column i of S⁻¹), for capacitance matrices.
   void solve_unit(Index i, std::vector<Real>& out, Workspace& w) const;
 
@@ -90,6 +94,10 @@ class NodeCholesky {
     std::vector<std::unique_ptr<Real[]>> column;
   };
   std::unique_ptr<InverseColumns> inverse_;
+  mutable std::once_flag single_once_;
+  mutable std::vector<float> single_;  ///< val_ rounded (solve_single)
+  template <class T>
+  void solve_impl(const VecX& b, VecX& x, Workspace& w, const T* values) const;
 };
 
 }  // namespace toonfem::detail

@@ -136,6 +136,36 @@ TEST(NodeCholesky, BlockSolveMatchesReference) {
   }
 }
 
+TEST(NodeCholesky, TheSinglePrecisionSolveIsASymmetricPreconditionerNearTheExactOne) {
+  // A stiff system (h²K ≫ M, as a preconditioner meets it): the rounded factor's solve is within
+  // single precision's reach of the exact one, and symmetric to double round-off (PCG needs a
+  // symmetric preconditioner; a rounded L L̃ᵀ is one exactly).
+  auto rest = test::sphere_model(0.5, 1620);
+  const SparseMatrix G = block_system(*rest, 1e-1);
+  auto f = NodeCholesky::factor(G, NodeCholesky::Structure::block);
+  ASSERT_TRUE(f) << f.error().message();
+  std::mt19937 rng(5);
+  const VecX a = test::random_perturbation(G.rows(), 1.0, rng), b = test::random_perturbation(G.rows(), 1.0, rng);
+  NodeCholesky::Workspace w;
+  VecX exact, single_a, single_b;
+  (*f)->solve(a, exact, w);
+  (*f)->solve_single(a, single_a, w);
+  (*f)->solve_single(b, single_b, w);
+  const Real off = (single_a - exact).norm() / exact.norm();
+  std::printf("single-precision factor: relative change of the solve %.3g\n", off);
+  EXPECT_GT(off, 0);      // it is the rounded factor
+  EXPECT_LT(off, 1e-4);   // and near the exact solve
+  EXPECT_NEAR(b.dot(single_a), a.dot(single_b), 1e-12 * std::abs(b.dot(single_a)) + 1e-14);
+  // The scalar structure has no rounded copy: the same solve.
+  const SparseMatrix S = scalar_system(*rest, 1e-1);
+  auto fs = NodeCholesky::factor(S, NodeCholesky::Structure::scalar);
+  ASSERT_TRUE(fs);
+  VecX xs, ys;
+  (*fs)->solve(a, xs, w);
+  (*fs)->solve_single(a, ys, w);
+  EXPECT_EQ(xs, ys);
+}
+
 TEST(NodeBlockMatrix, ProductsAreTheSparseMatrixProductsAndEveryStoredEntryIsKept) {
   // The rest stiffness by node blocks (the global solver's internal forces) against Eigen's
   // compressed product, on real meshes; and a matrix with a lone stored entry in a block.
