@@ -78,6 +78,13 @@ bool facing(const Vec3& na, const Vec3& n) {
   return na.isZero(0) || na.dot(n) < -kSideOn;
 }
 
+/// Whether a's surface at a node (normal na) meets a face of the other body (normal n) side-on,
+/// at more than 84° from both facing it and lying along it.
+bool side_on(const Vec3& na, const Vec3& n) {
+  constexpr Real kSideOn = 0.1;  // cos 84°
+  return !na.isZero(0) && std::abs(na.dot(n)) < kSideOn;
+}
+
 /// Whether a contact at (gap, toi) is a better choice than `best` for the same node: the earliest
 /// crossing from in front, else the shallowest behind.
 bool better_contact(Real gap, Real toi, const BodyContact& best) {
@@ -171,6 +178,11 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
         }
         if (s0 + nd >= settings.skin && s0 >= settings.skin) continue;  // ends in front, and starts in front
         if (s0 > settings.skin && !facing(na, n)) continue;  // in front of a face side-on to a's surface here
+        // On a face within the skin and side-on to it: a node of a flat surface that touches a
+        // sliding box's front face touches it at its bottom edge, where the box's bottom holds
+        // it, and taking the face stopped the slide (3 m/s to 0.8 in a step; the box hopped at
+        // 1.1 m/s). Coincident surfaces (normals alike) and facing ones keep the face.
+        if (std::abs(s0) <= settings.skin && side_on(na, n)) continue;
         Real toi = 0;
         Vec3 q = p0 - s0 * n;  // behind (or touching): its projection onto the face
         if (s0 > 0 && nd < 0) {

@@ -629,9 +629,13 @@ void ContactSolver::collide_bodies() {
     const Real* last = pair_compliance_.find(key);
     ps.compliance = last ? *last : ps.rigid;
     ps.compliance = std::clamp(ps.compliance, std::min(ps.rigid, ps.free_node), ps.free_node);
+    ps.tangential = ps.compliance;
   }
   std::vector<Real>&need = work_.need, &vn = work_.vn, &delta = work_.delta, &dvn = work_.dvn;
   for (auto* v : {&need, &vn, &delta, &dvn}) detail::resize_with_room(*v, nc);
+  std::vector<Vec3>&ut_before = work_.ut, &dft = work_.dft;
+  detail::resize_with_room(ut_before, nc), detail::resize_with_room(dft, nc);
+  std::vector<std::pair<Real, Real>>& tangential_secant = work_.tangential_secant;  // per pair: Σ Δu_t·ΔJ_t, Σ |ΔJ_t|²
   std::vector<std::pair<Real, Real>>& secant = work_.secant;  // per pair: Σ Δvₙ, Σ ΔJ of a round
   // Islands: the bodies joined by contacts. Each island's rounds stop on its own convergence (a
   // settled heap is not re-solved because a ball landing elsewhere still needs rounds).
@@ -705,12 +709,40 @@ void ContactSolver::collide_bodies() {
       BodyContact& c = contacts[k];
       const Vec3 u = relative_velocity(c, view);
       const Vec3 ut = u - c.normal.dot(u) * c.normal;
-      Vec3 jt = c.friction - ut / compliance;
+      Vec3 jt = c.friction - ut / std::max(compliance, pair_state[pair_index[k]].tangential);
       const Real limit = settings_.friction * total;
-      if (jt.norm() > limit) jt *= limit / jt.norm();
+      const bool sliding = jt.norm() > limit;
+      if (sliding) jt *= limit / jt.norm();
+      ut_before[k] = ut;
+      dft[k] = sliding ? Vec3::Zero() : Vec3(jt - c.friction);  // measured on the gripping contacts only
       c.friction = jt;
     });
     apply_impulses();
+    // The friction changes' own response: the Rayleigh quotient Σ Δu_t·ΔJ_t / Σ |ΔJ_t|² of each
+    // pair's round. Updating every contact with the compliance of the pair's collective (sliding)
+    // mode is a Jacobi step that does not converge where another mode is more compliant: the
+    // torsion of a stiff box standing on its base (2.25 against 1.125 for sliding, per unit
+    // impulse at every contact) oscillated for ever, the box's nodes shaking at up to 4 cm/s.
+    detail::assign_with_room(tangential_secant, body_pairs.size(), std::pair<Real, Real>{0, 0});
+    for_contacts([&](std::size_t k) {
+      if (!unsettled[contacts[k].body_a]) return;
+      const BodyContact& c = contacts[k];
+      const Vec3 u = relative_velocity(c, view);
+      const Vec3 ut = u - c.normal.dot(u) * c.normal;
+      dvn[k] = dft[k].dot(ut - ut_before[k]);  // (dvn reused as scratch; rewritten below)
+    });
+    for (std::size_t k = 0; k < nc; ++k) {
+      if (!unsettled[contacts[k].body_a]) continue;
+      auto& t = tangential_secant[pair_index[k]];
+      t.first += dvn[k];
+      t.second += dft[k].squaredNorm();
+    }
+    for (std::size_t p = 0; p < body_pairs.size(); ++p) {
+      const auto& t = tangential_secant[p];
+      PairState& ps = pair_state[p];
+      // Never below the collective compliance: this only ever damps the updates.
+      if (t.second > 0 && t.first > 0) ps.tangential = std::clamp(t.first / t.second, ps.compliance, std::max(ps.compliance, ps.free_node));
+    }
     detail::assign_with_room(secant, body_pairs.size(), std::pair<Real, Real>{0, 0});
     for_contacts([&](std::size_t k) { dvn[k] = unsettled[contacts[k].body_a] ? relative_normal_velocity(contacts[k], view) - vn[k] : 0; });
     for (std::size_t k = 0; k < nc; ++k) {

@@ -2,6 +2,7 @@
 // 40 balls in a box, contact events and determinism.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <map>
 
 #include "test_util.hpp"
@@ -157,6 +158,42 @@ TEST_P(BodyContactSolvers, ABoxRestsOnAThinBodyWithLargeTrianglesPinnedOrLying) 
     EXPECT_LT(fastest, 0.5) << (pinned ? "pinned" : "lying");  // a 1 mm drop: nothing faster than the landing
     EXPECT_LT(box.v.cwiseAbs().maxCoeff(), 1e-2) << (pinned ? "pinned" : "lying");
     EXPECT_LT(largest_penetration(world), 1e-3) << (pinned ? "pinned" : "lying");
+  }
+}
+
+TEST_P(BodyContactSolvers, AStiffBoxOnASlabComesToRest) {
+  // The box of the test above, over 5 s instead of at one step. Friction was updated with the
+  // compliance of the pair's sliding mode, at which the box's torsion (twice as compliant) sits at
+  // its stability limit: the rounds rang and the resting box's nodes shook at 6–9 mm/s (90th
+  // percentile of steps 60–300) with bursts of 1.7–11 cm/s, with every solver. Friction now steps
+  // with the compliance it measures on the gripping contacts (docs/collision.md, Response).
+  for (const bool pinned : {true, false}) {
+    World world;
+    Material stiff;
+    stiff.young_modulus = 1e7;
+    Body& slab = world.add_body("slab", test::rest_model(make_box_mesh_cells(Vec3(4, 0.2, 1), {8, 1, 2}), stiff),
+                                SolverSettings{SolverKind::global});
+    Real top = 0.1;
+    if (pinned) {
+      slab.fixed.assign(slab.num_nodes(), 1);
+    } else {
+      world.add_plane(GroundPlane{});
+      slab.place(Mat3::Identity(), Vec3(0, 0.1, 0));
+      top = 0.2;
+    }
+    Body& box = world.add_body("box", test::rest_model(make_box_mesh_cells(Vec3::Constant(0.2), {2, 2, 2}), stiff), solver());
+    box.place(Mat3::Identity(), Vec3(-1.2, top + 0.1 + 1e-3, 0));
+    std::vector<Real> fastest;
+    for (int n = 0; n < 300; ++n) {
+      ASSERT_FALSE(world.step().failed()) << n;
+      if (n >= 60) fastest.push_back(box.v.cwiseAbs().maxCoeff());
+    }
+    std::sort(fastest.begin(), fastest.end());
+    const Real p90 = fastest[fastest.size() * 9 / 10], worst = fastest.back();
+    std::printf("%-7s box on a %s slab, steps 60-300: fastest node median %.4f, 90th percentile %.4f, worst %.4f m/s\n",
+                std::string(to_string(GetParam())).c_str(), pinned ? "pinned" : "lying", fastest[fastest.size() / 2], p90, worst);
+    EXPECT_LT(p90, 5.5e-3) << (pinned ? "pinned" : "lying");
+    EXPECT_LT(worst, 3e-2) << (pinned ? "pinned" : "lying");
   }
 }
 
@@ -425,6 +462,43 @@ TEST(BodyContact, AHeapSolvedInContactSpaceIsDeterministicForAnyThreadCount) {
   ASSERT_EQ(serial.size(), three.size());
   EXPECT_EQ((serial - threaded).cwiseAbs().maxCoeff(), 0.0);
   EXPECT_EQ((serial - three).cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(BodyContact, SlabNodesOnASlidingBoxsBottomEdgesAreNoContactsWithItsSideOnFaces) {
+  // A box (0.1 m cells) on a slab (0.1 m cells) with its front and back faces through rows of the
+  // slab's top nodes (x = -1.1 and -1.3): those nodes lie on the faces' bottom edges, within the
+  // skin of the faces and side-on to them. Taken as contacts, they stopped a 3 m/s slide in a
+  // step (3 → 0.8 m/s) and made the box hop at 1.1 m/s (once the box's friction settled it there:
+  // it had crept off the rows before). The box's bottom holds them.
+  const auto surface_body = [](const TetMesh& m, const Vec3& offset) {
+    VecX x(3 * m.nodes.cols());
+    for (Index i = 0; i < m.nodes.cols(); ++i) node(x, i) = m.nodes.col(i) + offset;
+    return std::pair{x, m.boundary};
+  };
+  auto slab_mesh = make_box_mesh_cells(Vec3(4, 0.2, 1), {40, 2, 10});
+  auto box_mesh = make_box_mesh_cells(Vec3::Constant(0.2), {2, 2, 2});
+  ASSERT_TRUE(slab_mesh && box_mesh);
+  auto [xb, tb] = surface_body(*slab_mesh, Vec3::Zero());            // top at y = 0.1
+  auto [xa, ta] = surface_body(*box_mesh, Vec3(-1.2, 0.2, 0));       // bottom at 0.1, front at x = -1.1
+  auto slab = SphereTree::build(xb, tb), box = SphereTree::build(xa, ta);
+  ASSERT_TRUE(slab && box);
+  VecX va = VecX::Zero(xa.size()), vb = VecX::Zero(xb.size());
+  for (Index i = 0; i < va.size() / 3; ++i) va[3 * i] = 3;
+  const VecX ma = VecX::Ones(va.size() / 3), mb = VecX::Ones(vb.size() / 3);
+  std::vector<char> none;
+  ContactBody A{&xa, &va, &va, &ma, &none, &*box}, B{&xb, &vb, &vb, &mb, &none, &*slab};
+  prepare_contact_body(A);
+  prepare_contact_body(B);
+  const BodyContactSettings settings;
+  const Real h = 1.0 / 60;
+  std::vector<BodyContact> out;
+  find_body_contacts(0, A, settings.skin + 3 * h, 1, B, settings.skin, h, settings, out);
+  for (const BodyContact& c : out) {
+    const Vec3 p = c.body_a == 1 ? Vec3(node(xb, c.node)) : Vec3(node(xa, c.node));
+    EXPECT_LT(std::abs(c.normal.x()), 0.5) << "node " << c.node << " of body " << c.body_a << " at " << p.transpose()
+                                           << " against a face side-on to it";
+  }
+  EXPECT_FALSE(out.empty());  // the bodies do touch, bottom on top
 }
 
 TEST(BodyContact, ANodeJustAboveAThinBodyTouchesItsNearFaceAndNeverItsFarOne) {

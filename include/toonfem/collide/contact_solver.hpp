@@ -272,12 +272,15 @@ class ContactSolver {
   /// unit impulse) and the bounds it is kept within.
   struct PairState {
     Real compliance = 0, rigid = 0, free_node = 0;
+    Real tangential = 0;  ///< the compliance friction updates use (measured on the mode they excite)
     int contacts = 0;
   };
   /// collide_bodies' per-step scratch, kept for its storage.
   struct Workspace {
     std::vector<Sphere> roots;
     std::vector<Real> margins, need, vn, delta, dvn, change;
+    std::vector<std::pair<Real, Real>> tangential_secant;
+    std::vector<Vec3> ut, dft;  // per contact: relative tangential velocity before a round, its friction change
     std::vector<ContactBody> view;
     std::vector<std::pair<Index, Index>> pairs, body_pairs, again_pairs;
     std::vector<Index> order, bodies, ended, island, solved;  // island: per body in contact, its island's root
