@@ -3,7 +3,7 @@
 // std::vector::resize and assign allocate exactly what they are asked for, so a buffer sized to
 // each step's contact count reallocates at every new high, and a jostling pile meets a new high in
 // one buffer or another in many of its steps. These reserve half as much again (at least twice the
-// old capacity) whenever the buffer must grow: a few reallocations per run.
+// old capacity, and at least 256 bytes) whenever the buffer must grow: a few reallocations per run.
 #pragma once
 
 #include <algorithm>
@@ -12,9 +12,14 @@
 
 namespace toonfem::detail {
 
+/// The least a buffer grows to: a few cache lines (32 doubles), so the small per-body buffers of
+/// a pile's balls (a dozen contacts each) do not grow through 1, 2, 4, … as its contacts come.
+template <class T>
+inline constexpr std::size_t kFirstRoom = std::max<std::size_t>(1, 256 / sizeof(T));
+
 template <class T, class A>
 void reserve_room(std::vector<T, A>& v, std::size_t n) {
-  if (n > v.capacity()) v.reserve(std::max(n + n / 2, 2 * v.capacity()));
+  if (n > v.capacity()) v.reserve(std::max({n + n / 2, 2 * v.capacity(), kFirstRoom<T>}));
 }
 template <class T, class A>
 void resize_with_room(std::vector<T, A>& v, std::size_t n) {
