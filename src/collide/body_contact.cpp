@@ -66,6 +66,8 @@ void broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& marg
 
 namespace {
 
+constexpr Real kSideOn = 0.1;  // cos 84°: normals nearer than this to perpendicular meet side-on
+
 /// Whether a node whose surface around it faces na can touch a face (or point) of the other body
 /// whose outward normal is n: the two surfaces must face each other. A node of a flat surface lies
 /// in the plane of the bottom of a body sliding on it, on the bottom edge of its front face: the
@@ -73,17 +75,11 @@ namespace {
 /// one step (a box sliding at 3 m/s on a slab body hopped, 9 times its weight in one step).
 /// Asked of nodes in front by more than the skin: a node on the surface or behind it (touching,
 /// penetrating, two coincident bodies) keeps every face.
-bool facing(const Vec3& na, const Vec3& n) {
-  constexpr Real kSideOn = 0.1;  // cos 84°
-  return na.isZero(0) || na.dot(n) < -kSideOn;
-}
+bool facing(const Vec3& na, const Vec3& n) { return na.isZero(0) || na.dot(n) < -kSideOn; }
 
 /// Whether a's surface at a node (normal na) meets a face of the other body (normal n) side-on,
 /// at more than 84° from both facing it and lying along it.
-bool side_on(const Vec3& na, const Vec3& n) {
-  constexpr Real kSideOn = 0.1;  // cos 84°
-  return !na.isZero(0) && std::abs(na.dot(n)) < kSideOn;
-}
+bool side_on(const Vec3& na, const Vec3& n) { return !na.isZero(0) && std::abs(na.dot(n)) < kSideOn; }
 
 /// Whether a contact at (gap, toi) is a better choice than `best` for the same node: the earliest
 /// crossing from in front, else the shallowest behind.
