@@ -635,6 +635,8 @@ void ContactSolver::collide_bodies() {
   for (auto* v : {&need, &vn, &delta, &dvn}) detail::resize_with_room(*v, nc);
   std::vector<Vec3>&ut_before = work_.ut, &dft = work_.dft;
   detail::resize_with_room(ut_before, nc), detail::resize_with_room(dft, nc);
+  std::vector<Real>& dtn = work_.dtn;  // per contact: a round's Δu_t·ΔJ_t
+  detail::resize_with_room(dtn, nc);
   std::vector<std::pair<Real, Real>>& tangential_secant = work_.tangential_secant;  // per pair: Σ Δu_t·ΔJ_t, Σ |ΔJ_t|²
   std::vector<std::pair<Real, Real>>& secant = work_.secant;  // per pair: Σ Δvₙ, Σ ΔJ of a round
   // Islands: the bodies joined by contacts. Each island's rounds stop on its own convergence (a
@@ -724,35 +726,28 @@ void ContactSolver::collide_bodies() {
     // torsion of a stiff box standing on its base (2.25 against 1.125 for sliding, per unit
     // impulse at every contact) oscillated for ever, the box's nodes shaking at up to 4 cm/s.
     detail::assign_with_room(tangential_secant, body_pairs.size(), std::pair<Real, Real>{0, 0});
+    detail::assign_with_room(secant, body_pairs.size(), std::pair<Real, Real>{0, 0});
     for_contacts([&](std::size_t k) {
-      if (!unsettled[contacts[k].body_a]) return;
+      if (!unsettled[contacts[k].body_a]) return dvn[k] = dtn[k] = 0, void();
       const BodyContact& c = contacts[k];
       const Vec3 u = relative_velocity(c, view);
-      const Vec3 ut = u - c.normal.dot(u) * c.normal;
-      dvn[k] = dft[k].dot(ut - ut_before[k]);  // (dvn reused as scratch; rewritten below)
+      const Real un = c.normal.dot(u);
+      dvn[k] = un - vn[k];
+      dtn[k] = dft[k].dot(u - un * c.normal - ut_before[k]);
     });
     for (std::size_t k = 0; k < nc; ++k) {
       if (!unsettled[contacts[k].body_a]) continue;
-      auto& t = tangential_secant[pair_index[k]];
-      t.first += dvn[k];
+      auto &r = secant[pair_index[k]], &t = tangential_secant[pair_index[k]];
+      r.first += dvn[k];
+      r.second += delta[k];
+      t.first += dtn[k];
       t.second += dft[k].squaredNorm();
     }
     for (std::size_t p = 0; p < body_pairs.size(); ++p) {
-      const auto& t = tangential_secant[p];
+      const auto &r = secant[p], &t = tangential_secant[p];
       PairState& ps = pair_state[p];
-      // Never below the collective compliance: this only ever damps the updates.
+      // Never below the collective compliance (this round's, before its secant): this only ever damps the updates.
       if (t.second > 0 && t.first > 0) ps.tangential = std::clamp(t.first / t.second, ps.compliance, std::max(ps.compliance, ps.free_node));
-    }
-    detail::assign_with_room(secant, body_pairs.size(), std::pair<Real, Real>{0, 0});
-    for_contacts([&](std::size_t k) { dvn[k] = unsettled[contacts[k].body_a] ? relative_normal_velocity(contacts[k], view) - vn[k] : 0; });
-    for (std::size_t k = 0; k < nc; ++k) {
-      auto& r = secant[pair_index[k]];
-      r.first += dvn[k];
-      r.second += delta[k];
-    }
-    for (std::size_t p = 0; p < body_pairs.size(); ++p) {
-      const auto& r = secant[p];
-      PairState& ps = pair_state[p];
       if (std::abs(r.second) > 0 && r.first / r.second > 0)
         ps.compliance = std::clamp(r.first / r.second, std::min(ps.rigid, ps.free_node), ps.free_node);
     }

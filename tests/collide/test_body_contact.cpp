@@ -129,26 +129,34 @@ TEST_P(BodyContactSolvers, AStackOfThreeSoftBodiesRestsOnTheGround) {
   EXPECT_LT(largest_penetration(world), 1e-3);
 }
 
+/// A stiff 0.2 m box (2 × 2 × 2 cells, E = 1e7 Pa) set 1 mm above a 4 × 0.2 × 1 m slab of 0.5 m
+/// cells (global), the slab pinned or lying on the ground; top: the slab's top.
+Body& stiff_box_on_slab(World& world, bool pinned, const SolverSettings& box_solver, Real& top) {
+  Material stiff;
+  stiff.young_modulus = 1e7;
+  Body& slab = world.add_body("slab", test::rest_model(make_box_mesh_cells(Vec3(4, 0.2, 1), {8, 1, 2}), stiff),
+                              SolverSettings{SolverKind::global});
+  top = 0.1;
+  if (pinned) {
+    slab.fixed.assign(slab.num_nodes(), 1);
+  } else {
+    world.add_plane(GroundPlane{});
+    slab.place(Mat3::Identity(), Vec3(0, 0.1, 0));
+    top = 0.2;
+  }
+  Body& box = world.add_body("box", test::rest_model(make_box_mesh_cells(Vec3::Constant(0.2), {2, 2, 2}), stiff), box_solver);
+  box.place(Mat3::Identity(), Vec3(-1.2, top + 0.1 + 1e-3, 0));
+  return box;
+}
+
 TEST_P(BodyContactSolvers, ABoxRestsOnAThinBodyWithLargeTrianglesPinnedOrLying) {
   // A 0.2 m slab of 0.5 m cells: a node of the box above it lies behind the slab's bottom face
   // too, within the reach of that face's leaf, and counted as 0.3 m deep inside until the inside
   // of the slab was asked: the box was driven down into the slab at the separation speed.
   for (const bool pinned : {true, false}) {
     World world;
-    Material stiff;
-    stiff.young_modulus = 1e7;
-    Body& slab = world.add_body("slab", test::rest_model(make_box_mesh_cells(Vec3(4, 0.2, 1), {8, 1, 2}), stiff),
-                                SolverSettings{SolverKind::global});
-    Real top = 0.1;
-    if (pinned) {
-      slab.fixed.assign(slab.num_nodes(), 1);
-    } else {
-      world.add_plane(GroundPlane{});
-      slab.place(Mat3::Identity(), Vec3(0, 0.1, 0));
-      top = 0.2;
-    }
-    Body& box = world.add_body("box", test::rest_model(make_box_mesh_cells(Vec3::Constant(0.2), {2, 2, 2}), stiff), solver());
-    box.place(Mat3::Identity(), Vec3(-1.2, top + 0.1 + 1e-3, 0));
+    Real top = 0;
+    Body& box = stiff_box_on_slab(world, pinned, solver(), top);
     Real fastest = 0;
     for (int n = 0; n < 60; ++n) {
       ASSERT_FALSE(world.step().failed()) << n;
@@ -169,20 +177,8 @@ TEST_P(BodyContactSolvers, AStiffBoxOnASlabComesToRest) {
   // with the compliance it measures on the gripping contacts (docs/collision.md, Response).
   for (const bool pinned : {true, false}) {
     World world;
-    Material stiff;
-    stiff.young_modulus = 1e7;
-    Body& slab = world.add_body("slab", test::rest_model(make_box_mesh_cells(Vec3(4, 0.2, 1), {8, 1, 2}), stiff),
-                                SolverSettings{SolverKind::global});
-    Real top = 0.1;
-    if (pinned) {
-      slab.fixed.assign(slab.num_nodes(), 1);
-    } else {
-      world.add_plane(GroundPlane{});
-      slab.place(Mat3::Identity(), Vec3(0, 0.1, 0));
-      top = 0.2;
-    }
-    Body& box = world.add_body("box", test::rest_model(make_box_mesh_cells(Vec3::Constant(0.2), {2, 2, 2}), stiff), solver());
-    box.place(Mat3::Identity(), Vec3(-1.2, top + 0.1 + 1e-3, 0));
+    Real top = 0;
+    Body& box = stiff_box_on_slab(world, pinned, solver(), top);
     std::vector<Real> fastest;
     for (int n = 0; n < 300; ++n) {
       ASSERT_FALSE(world.step().failed()) << n;
