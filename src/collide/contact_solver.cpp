@@ -115,7 +115,22 @@ void ContactSolver::refit() {
 namespace {
 
 constexpr Real kSkin = 1e-4;  // m: contacts this close persist
-constexpr std::size_t kPairContactsReserved = 32;  // node-level contacts a pair's list has room for at first
+// The narrow phase's pairs are searched in fixed chunks, each writing its own list (in pair order:
+// their concatenation does not depend on the thread count). A list per pair, with room for a
+// typical pair, held 8.8 MB in a 1000-ball pile; a chunk's count varies less than a pair's.
+constexpr Index kPairGrain = 8;
+constexpr std::size_t kChunkContactsReserved = 64;  // node-level contacts a chunk's list has room for at first
+
+/// Sizes a per-step pool to n, growing it by a quarter beyond what is asked when it must grow, its
+/// old storage released first (a pool's contents do not carry over from step to step).
+template <class T>
+void grow_pool(std::vector<T>& pool, std::size_t n) {
+  if (n > pool.capacity()) {
+    std::vector<T>().swap(pool);
+    pool.reserve(n + n / 4);
+  }
+  pool.resize(n);
+}
 
 }  // namespace
 
@@ -774,35 +789,48 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
   const std::vector<char>& unsettled = work_.unsettled;
   const std::size_t nc = contacts.size();
   std::vector<Index>& bodies = work_.solved;  // the unsettled islands' bodies
-  for (Index b : bodies) scratch_[b].space_contacts.clear();
+  for (Index b : bodies) scratch_[b].space_count = 0;
   detail::resize_with_room(work_.slot_a, nc), detail::resize_with_room(work_.slot_b, nc), detail::resize_with_room(work_.basis, nc);
   detail::resize_with_room(work_.u0, nc), detail::resize_with_room(work_.lambda, nc);
   for (std::size_t k = 0; k < nc; ++k) {
     const BodyContact& c = contacts[k];
     if (!unsettled[c.body_a]) continue;
     if (c.body_a == c.body_b) return false;
-    std::vector<Index>& la = scratch_[c.body_a].space_contacts;
-    std::vector<Index>& lb = scratch_[c.body_b].space_contacts;
-    work_.slot_a[k] = static_cast<Index>(la.size());
-    work_.slot_b[k] = static_cast<Index>(lb.size());
-    la.push_back(static_cast<Index>(k));
-    lb.push_back(static_cast<Index>(k));
+    work_.slot_a[k] = static_cast<Index>(scratch_[c.body_a].space_count++);
+    work_.slot_b[k] = static_cast<Index>(scratch_[c.body_b].space_count++);
     const auto [t1, t2] = tangents(c.normal);
     work_.basis[k].row(0) = c.normal;
     work_.basis[k].row(1) = t1;
     work_.basis[k].row(2) = t2;
+  }
+  std::size_t points = 0, packed = 0;
+  for (Index b : bodies) {
+    Scratch& s = scratch_[b];
+    s.space_first = points, s.space_packed = packed;
+    points += s.space_count, packed += PackedCompliance::size(s.space_count);
+  }
+  grow_pool(work_.space_contacts, points), grow_pool(work_.space_compliance, packed);
+  grow_pool(work_.space_dv, 3 * points);
+  std::fill(work_.space_dv.begin(), work_.space_dv.end(), Real(0));
+  for (std::size_t k = 0; k < nc; ++k) {
+    const BodyContact& c = contacts[k];
+    if (!unsettled[c.body_a]) continue;
+    work_.space_contacts[scratch_[c.body_a].space_first + work_.slot_a[k]] = static_cast<Index>(k);
+    work_.space_contacts[scratch_[c.body_b].space_first + work_.slot_b[k]] = static_cast<Index>(k);
   }
   // Each body's compliance at its rows: body_a's node moves with +v, body_b's triangle with
   // −Σ wⱼ vⱼ (the relative velocity), and an impulse along a row enters the rhs the same way.
   executor_->parallel_for(static_cast<Index>(bodies.size()), [&](Index q) {
     const Index b = bodies[q];
     Scratch& s = scratch_[b];
-    const Index rows = 3 * static_cast<Index>(s.space_contacts.size());
-    detail::resize_with_room(s.space_points, s.space_contacts.size());
-    for (std::size_t j = 0; j < s.space_contacts.size(); ++j) {
-      const BodyContact& c = contacts[s.space_contacts[j]];
-      ContactPoint& p = s.space_points[j];
-      p.basis = work_.basis[s.space_contacts[j]];
+    // The points are the compliance's input only: a buffer of the thread's.
+    std::vector<ContactPoint>& body_points = detail::thread_scratch<std::vector<ContactPoint>>(0);
+    detail::resize_with_room(body_points, s.space_count);
+    for (std::size_t j = 0; j < s.space_count; ++j) {
+      const Index k = work_.space_contacts[s.space_first + j];
+      const BodyContact& c = contacts[k];
+      ContactPoint& p = body_points[j];
+      p.basis = work_.basis[k];
       if (c.body_a == b) {
         p.nodes = {c.node, c.node, c.node};
         p.weights = Vec3(1, 0, 0);
@@ -811,22 +839,19 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
         p.weights = -c.weights;
       }
     }
-    detail::resize_with_room(s.space_compliance, static_cast<std::size_t>(rows * rows));
-    detail::assign_with_room(s.space_dv, static_cast<std::size_t>(rows), Real(0));
-    s.space_ok = bodies_[b]->solver().contact_compliance(contact_constraints(b), s.space_points, s.space_compliance.data());
+    s.space_ok = bodies_[b]->solver().contact_compliance(contact_constraints(b), body_points, work_.space_compliance.data() + s.space_packed);
   });
   if (!std::all_of(bodies.begin(), bodies.end(), [&](Index b) { return scratch_[b].space_ok; })) return false;
-  using Map = Eigen::Map<const Eigen::MatrixXd>;
+  const auto diagonal_block = [&](const Scratch& s, Index j) {
+    return Mat3(Eigen::Map<const Eigen::Matrix3f>(work_.space_compliance.data() + s.space_packed + PackedCompliance::block(j, j)).cast<Real>());
+  };
   detail::resize_with_room(work_.diag, nc);
   for (std::size_t k = 0; k < nc; ++k) {
     const BodyContact& c = contacts[k];
     if (!unsettled[c.body_a]) continue;
     work_.u0[k] = work_.basis[k] * relative_velocity(c, view);
     work_.lambda[k] = work_.basis[k] * (c.impulse * c.normal + c.friction);
-    const Scratch &sa = scratch_[c.body_a], &sb = scratch_[c.body_b];
-    const Index ra = 3 * static_cast<Index>(sa.space_contacts.size()), rb = 3 * static_cast<Index>(sb.space_contacts.size());
-    const Index ja = 3 * work_.slot_a[k], jb = 3 * work_.slot_b[k];
-    work_.diag[k] = Map(sa.space_compliance.data(), ra, ra).block<3, 3>(ja, ja) + Map(sb.space_compliance.data(), rb, rb).block<3, 3>(jb, jb);
+    work_.diag[k] = diagonal_block(scratch_[c.body_a], work_.slot_a[k]) + diagonal_block(scratch_[c.body_b], work_.slot_b[k]);
   }
   // Projected Gauss–Seidel, each island on its own (they share no body: in parallel, and
   // deterministic) in contact order: the normal impulse towards the contact's target, then
@@ -845,10 +870,11 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
   run_starts(by_island, starts);
   const auto relax = [&](std::size_t k) {
     const BodyContact& c = contacts[k];
-    Scratch &sa = scratch_[c.body_a], &sb = scratch_[c.body_b];
-    const Index ra = 3 * static_cast<Index>(sa.space_contacts.size()), rb = 3 * static_cast<Index>(sb.space_contacts.size());
+    const Scratch &sa = scratch_[c.body_a], &sb = scratch_[c.body_b];
     const Index ja = 3 * work_.slot_a[k], jb = 3 * work_.slot_b[k];
-    const Vec3 u = work_.u0[k] + Eigen::Map<const Vec3>(sa.space_dv.data() + ja) + Eigen::Map<const Vec3>(sb.space_dv.data() + jb);
+    Real* const dva = work_.space_dv.data() + 3 * sa.space_first;
+    Real* const dvb = work_.space_dv.data() + 3 * sb.space_first;
+    const Vec3 u = work_.u0[k] + Eigen::Map<const Vec3>(dva + ja) + Eigen::Map<const Vec3>(dvb + jb);
     const Mat3& W = work_.diag[k];
     // A contact whose points the obstacles hold on both sides (every node sticking) has no
     // compliance along its normal, or none across it: it takes no impulse, or no friction.
@@ -868,13 +894,21 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
     const Vec3 delta = next - lambda;
     if (delta.isZero(0)) return Real(0);
     work_.lambda[k] = next;
-    // Both bodies' rows move by their compliance columns at this contact.
-    const auto add_columns = [&](const Real* Wcol, Index n, Real* dv) {
-      const Real *c0 = Wcol, *c1 = Wcol + n, *c2 = Wcol + 2 * n;
-      for (Index r = 0; r < n; ++r) dv[r] += c0[r] * delta[0] + c1[r] * delta[1] + c2[r] * delta[2];
+    // Both bodies' rows move by their compliance columns at this contact: block column j is
+    // block row j of the lower triangle, transposed, then the blocks below the diagonal.
+    const auto add_column = [&](const Scratch& s, Real* dv, Index j) {
+      const std::size_t np = s.space_count;
+      const float* W = work_.space_compliance.data() + s.space_packed;
+      const float* B = W + PackedCompliance::block(j, 0);
+      for (Index p = 0; p < j; ++p, B += 9, dv += 3)
+        for (int r = 0; r < 3; ++r) dv[r] += B[3 * r] * delta[0] + B[3 * r + 1] * delta[1] + B[3 * r + 2] * delta[2];
+      for (std::size_t p = static_cast<std::size_t>(j); p < np; ++p, dv += 3) {
+        B = W + PackedCompliance::block(p, static_cast<std::size_t>(j));
+        for (int r = 0; r < 3; ++r) dv[r] += B[r] * delta[0] + B[r + 3] * delta[1] + B[r + 6] * delta[2];
+      }
     };
-    add_columns(sa.space_compliance.data() + ja * ra, ra, sa.space_dv.data());
-    add_columns(sb.space_compliance.data() + jb * rb, rb, sb.space_dv.data());
+    add_column(sa, dva, work_.slot_a[k]);
+    add_column(sb, dvb, work_.slot_b[k]);
     return (W * delta).cwiseAbs().maxCoeff();
   };
   // Each island in contact order. (Colouring a large island, so that the contacts of a colour,
@@ -901,20 +935,25 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
 const std::vector<std::vector<BodyContact>>& ContactSolver::find_pair_contacts(const std::vector<std::pair<Index, Index>>& pairs,
                                                                               const std::vector<Real>& margins,
                                                                               const std::vector<ContactBody>& view) {
-  std::vector<std::vector<BodyContact>>& found = work_.found;  // each pair writes its own list
-  if (found.size() < pairs.size()) {
-    // Each slot starts with room for a typical pair's contacts: slots are reused by whichever
-    // pair lands in them, so small first capacities would grow again whenever the pairs reorder.
+  std::vector<std::vector<BodyContact>>& found = work_.found;  // each chunk of pairs writes its own list
+  const Index np = static_cast<Index>(pairs.size());
+  const std::size_t chunks = static_cast<std::size_t>(chunk_count(np, kPairGrain));
+  if (found.size() < chunks) {
+    // Each list starts with room for a typical chunk's contacts: lists are reused by whichever
+    // pairs land in them, so small first capacities would grow again whenever the pairs reorder.
     const std::size_t from = found.size();
-    found.resize(pairs.size());
-    for (std::size_t k = from; k < found.size(); ++k) found[k].reserve(kPairContactsReserved);
+    found.resize(chunks);
+    for (std::size_t k = from; k < found.size(); ++k) found[k].reserve(kChunkContactsReserved);
   }
-  executor_->parallel_for(static_cast<Index>(pairs.size()), [&](Index k) {
-    const auto [a, b] = pairs[k];
-    found[k].clear();
-    find_body_contacts(a, view[a], margins[a], b, view[b], margins[b], h_, settings_, found[k]);
+  for_chunks(executor_, np, kPairGrain, [&](Index begin, Index end, Index chunk) {
+    std::vector<BodyContact>& list = found[static_cast<std::size_t>(chunk)];
+    list.clear();
+    for (Index k = begin; k < end; ++k) {
+      const auto [a, b] = pairs[k];
+      find_body_contacts(a, view[a], margins[a], b, view[b], margins[b], h_, settings_, list);
+    }
   });
-  for (std::size_t k = pairs.size(); k < found.size(); ++k) found[k].clear();  // lists past this call's pairs are empty
+  for (std::size_t k = chunks; k < found.size(); ++k) found[k].clear();  // lists past this call's chunks are empty
   return found;
 }
 

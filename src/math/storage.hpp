@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <unordered_map>
 #include <vector>
 
 namespace toonfem::detail {
@@ -30,6 +31,18 @@ template <class T, class A>
 void assign_with_room(std::vector<T, A>& v, std::size_t n, const T& value) {
   reserve_room(v, n);
   v.assign(n, value);
+}
+
+/// The calling thread's scratch of type T for vectors of `size` entries, made on first use and
+/// kept for the thread's life. For scratch that no call leaves anything in: the world steps its
+/// bodies in parallel, so a body needs such buffers only while one of its calls runs, and one set
+/// per thread and size (bodies of one rest model share a size) replaces one per body (a 1000-ball
+/// pile held 10 MB of them). Keyed by size so that bodies of different sizes stepped in turn on
+/// one thread do not resize (reallocate) each other's buffers.
+template <class T>
+T& thread_scratch(std::ptrdiff_t size) {
+  thread_local std::unordered_map<std::ptrdiff_t, T> sets;
+  return sets[size];
 }
 
 }  // namespace toonfem::detail

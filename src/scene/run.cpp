@@ -103,9 +103,9 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   std::vector<std::size_t> trace_file(nb);
   // Rows not yet appended to the trace's temporary: at most kTraceFlushBytes and one row (a row is
   // under 512 bytes), in a buffer reserved once. Each append opens and closes the file, so a
-  // body's rows go out six at a time (2 KB), with 2.5 KB per body held.
+  // body's rows go out a few at a time (1 KB), with 1.5 KB per body held.
   std::vector<std::string> trace_rows(nb);
-  constexpr std::size_t kTraceFlushBytes = 2048;
+  constexpr std::size_t kTraceFlushBytes = 1024;
   for (Index b = 0; b < nb; ++b) {
     auto f = files.add((dir / "trace" / (world.body(b).name() + ".csv")).string());
     if (!f) return f.take_error();

@@ -100,6 +100,21 @@ void CapacitanceSolver::solve(const NodeCholesky& F, const std::vector<Mat3>& Q,
                 false, false, b, c, v, impulses, w);
 }
 
+namespace {
+
+// Scratch of one call (nothing in it outlives the call), per thread and body size
+// (thread_scratch): as members of each body's solver these held 7 MB in a 1000-ball pile.
+struct CallScratch {
+  VecX vb, rhs;
+  std::vector<std::array<const Real*, 3>> point_columns;  // compliance(): per point, its nodes' inverse columns
+  std::vector<Mat3> point_basis;                          // per point, its basis in the factor's frame
+  std::vector<Real> coupling;                             // the constraint rows' coupling to the contact rows, m × rows
+};
+
+CallScratch& call_scratch(const NodeCholesky& F) { return thread_scratch<CallScratch>(F.num_nodes()); }
+
+}  // namespace
+
 template <class Rotate>
 void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, bool partial, const VecX& b,
                                       const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses,
@@ -228,7 +243,8 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     const Eigen::MatrixXd full = D.selfadjointView<Eigen::Upper>();
     lambda = full.ldlt().solve(Eigen::VectorXd(residual));
   }
-  VecX& vb = vb_;
+  CallScratch& scratch = call_scratch(F);
+  VecX& vb = scratch.vb;
   if (shared) {
     vb = v0_;  // v = v₀ + F⁻¹ Cᵀλ, from the constrained nodes' columns (a node's rows together)
     for (std::size_t a = 0; a < m;) {
@@ -238,9 +254,10 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
       add_column(k, u, vb);
     }
   } else {
-    rhs_ = b_body_;
-    for (std::size_t a = 0; a < m; ++a) rhs_.segment<3>(3 * c.normals[a].node) += lambda[a] * normals[a];
-    F.solve(rhs_, vb, w);
+    VecX& rhs = scratch.rhs;
+    rhs = b_body_;
+    for (std::size_t a = 0; a < m; ++a) rhs.segment<3>(3 * c.normals[a].node) += lambda[a] * normals[a];
+    F.solve(rhs, vb, w);
   }
   for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = rotate(i, Vec3(vb.segment<3>(3 * i)), false);
   // Exactly on the constraint (round-off of the dense solve aside).
@@ -253,7 +270,7 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
 }
 
 bool CapacitanceSolver::compliance(const NodeCholesky& F, const Mat3& Q, const VelocityConstraints& c, std::span<const ContactPoint> points,
-                                   Real* W, NodeCholesky::Workspace& w) {
+                                   float* W, NodeCholesky::Workspace& w) {
   if (!F.shares_inverse_columns() || &F != factor_last_ || Q != Q_last_ || c.any_fixed()) return false;
   const std::size_t m = c.normals.size();
   if (m > 0 && (!factored_ || rows_.size() != m)) return false;
@@ -268,53 +285,48 @@ bool CapacitanceSolver::compliance(const NodeCholesky& F, const Mat3& Q, const V
   };
   const std::size_t np = points.size();
   const Index rows = 3 * static_cast<Index>(np);
-  point_columns_.resize(np);
-  point_basis_.resize(np);
+  CallScratch& scratch = call_scratch(F);
+  std::vector<std::array<const Real*, 3>>& point_columns = scratch.point_columns;
+  std::vector<Mat3>& point_basis = scratch.point_basis;
+  point_columns.resize(np);
+  point_basis.resize(np);
   for (std::size_t p = 0; p < np; ++p) {
-    for (int t = 0; t < 3; ++t) point_columns_[p][t] = points[p].weights[t] != 0 ? F.inverse_column(points[p].nodes[t], w) : nullptr;
-    point_basis_[p] = points[p].basis * Q;  // rows: the basis in the factor's frame
+    for (int t = 0; t < 3; ++t) point_columns[p][t] = points[p].weights[t] != 0 ? F.inverse_column(points[p].nodes[t], w) : nullptr;
+    point_basis[p] = points[p].basis * Q;  // rows: the basis in the factor's frame
   }
-  // The weighted sum of F⁻¹'s blocks between two points' nodes.
-  const auto between = [&](std::size_t p, std::size_t q) {
-    Mat3 M = Mat3::Zero();
-    for (int t = 0; t < 3; ++t) {
-      if (!point_columns_[q][t]) continue;
-      for (int r = 0; r < 3; ++r)
-        if (point_columns_[p][r]) M += (points[p].weights[r] * points[q].weights[t]) * inverse_block(point_columns_[q][t], points[p].nodes[r]);
-    }
-    return M;
-  };
-  Eigen::Map<Eigen::MatrixXd> out(W, rows, rows);
-  for (std::size_t p = 0; p < np; ++p)
-    for (std::size_t q = 0; q <= p; ++q) {
-      const Mat3 Wpq = point_basis_[p] * between(p, q) * point_basis_[q].transpose();
-      out.block<3, 3>(3 * static_cast<Index>(p), 3 * static_cast<Index>(q)) = Wpq;
-      out.block<3, 3>(3 * static_cast<Index>(q), 3 * static_cast<Index>(p)) = Wpq.transpose();
-    }
-  // The computed inverse is symmetric up to round-off only: the diagonal blocks' two estimates.
-  for (std::size_t p = 0; p < np; ++p) {
-    auto d = out.block<3, 3>(3 * static_cast<Index>(p), 3 * static_cast<Index>(p));
-    const Mat3 sym = 0.5 * (Mat3(d) + Mat3(d).transpose());
-    d = sym;
-  }
-  if (m == 0) return true;
   // The constraints take back what they hold: W −= Bᵀ D⁻¹ B with B = C F⁻¹ J (J: the points'
   // rows), by the Cholesky factor L of D that the last solve left in dense_: W −= (L⁻¹B)ᵀ (L⁻¹B).
-  coupling_.resize(m * static_cast<std::size_t>(rows));
-  Eigen::Map<Eigen::MatrixXd> B(coupling_.data(), static_cast<Index>(m), rows);
-  for (std::size_t a = 0; a < m; ++a) {
-    const Index i = c.normals[a].node;
-    const Vec3& n = rows_[a].second;
-    for (std::size_t p = 0; p < np; ++p) {
-      Vec3 r = Vec3::Zero();  // nᵀ Σ wₜ (F⁻¹)_{i, nodeₜ}, as a column
-      for (int t = 0; t < 3; ++t)
-        if (point_columns_[p][t]) r += points[p].weights[t] * (inverse_block(point_columns_[p][t], i).transpose() * n);
-      B.block<1, 3>(static_cast<Index>(a), 3 * static_cast<Index>(p)) = (point_basis_[p] * r).transpose();
+  scratch.coupling.resize(m * static_cast<std::size_t>(rows));
+  Eigen::Map<Eigen::MatrixXd> B(scratch.coupling.data(), static_cast<Index>(m), rows);
+  if (m > 0) {
+    for (std::size_t a = 0; a < m; ++a) {
+      const Index i = c.normals[a].node;
+      const Vec3& n = rows_[a].second;
+      for (std::size_t p = 0; p < np; ++p) {
+        Vec3 r = Vec3::Zero();  // nᵀ Σ wₜ (F⁻¹)_{i, nodeₜ}, as a column
+        for (int t = 0; t < 3; ++t)
+          if (point_columns[p][t]) r += points[p].weights[t] * (inverse_block(point_columns[p][t], i).transpose() * n);
+        B.block<1, 3>(static_cast<Index>(a), 3 * static_cast<Index>(p)) = (point_basis[p] * r).transpose();
+      }
     }
+    const Eigen::Map<const Eigen::MatrixXd> L(dense_.data(), static_cast<Index>(m), static_cast<Index>(m));
+    L.triangularView<Eigen::Lower>().solveInPlace(B);
   }
-  const Eigen::Map<const Eigen::MatrixXd> L(dense_.data(), static_cast<Index>(m), static_cast<Index>(m));
-  L.triangularView<Eigen::Lower>().solveInPlace(B);
-  out.noalias() -= B.transpose() * B;
+  // Each block of the lower triangle: the weighted sum of F⁻¹'s blocks between the two points'
+  // nodes, in their bases, less what the constraints hold.
+  for (std::size_t p = 0; p < np; ++p)
+    for (std::size_t q = 0; q <= p; ++q) {
+      Mat3 M = Mat3::Zero();
+      for (int t = 0; t < 3; ++t) {
+        if (!point_columns[q][t]) continue;
+        for (int r = 0; r < 3; ++r)
+          if (point_columns[p][r]) M += (points[p].weights[r] * points[q].weights[t]) * inverse_block(point_columns[q][t], points[p].nodes[r]);
+      }
+      Mat3 Wpq = point_basis[p] * M * point_basis[q].transpose();
+      if (p == q) Wpq = 0.5 * (Wpq + Wpq.transpose()).eval();  // the computed inverse is symmetric up to round-off only
+      if (m > 0) Wpq.noalias() -= B.middleCols<3>(3 * static_cast<Index>(p)).transpose() * B.middleCols<3>(3 * static_cast<Index>(q));
+      Eigen::Map<Eigen::Matrix3f>(W + PackedCompliance::block(p, q)) = Wpq.cast<float>();
+    }
   return true;
 }
 

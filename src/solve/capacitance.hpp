@@ -35,11 +35,12 @@ class CapacitanceSolver {
   void solve(const NodeCholesky& F, const std::vector<Mat3>& Q, const VecX& b, const VelocityConstraints& c, VecX& v,
              std::vector<Real>* impulses, NodeCholesky::Workspace& w);
   /// The compliance at contact points (three rows each, see ContactPoint) under the constraints c
-  /// of the last solve: W (3P × 3P, column-major) with W_kl the change of row k's velocity per
-  /// unit impulse along row l, v = Q F⁻¹ Qᵀ (b + Cᵀλ) with C v = c held. Needs a factor that keeps
-  /// its inverse columns, the last solve's factor and rotation, and the Delassus factor of c's rows
-  /// at hand (the last solve with rows left it); false otherwise, W untouched.
-  bool compliance(const NodeCholesky& F, const Mat3& Q, const VelocityConstraints& c, std::span<const ContactPoint> points, Real* W,
+  /// of the last solve: W (3P × 3P, symmetric, packed as PackedCompliance says; found in double,
+  /// stored rounded) with W_kl the change of row k's velocity per unit impulse along row l,
+  /// v = Q F⁻¹ Qᵀ (b + Cᵀλ) with C v = c held. Needs a factor that keeps its inverse columns, the
+  /// last solve's factor and rotation, and the Delassus factor of c's rows at hand (the last solve
+  /// with rows left it); false otherwise, W untouched.
+  bool compliance(const NodeCholesky& F, const Mat3& Q, const VelocityConstraints& c, std::span<const ContactPoint> points, float* W,
                   NodeCholesky::Workspace& w);
   /// Forgets the cached blocks (the factor changed).
   void reset();
@@ -73,10 +74,6 @@ class CapacitanceSolver {
   std::vector<Real> residual_, dense_;  // the m constraints' residual (then λ) and Delassus matrix
   std::vector<std::pair<Index, Vec3>> rows_;  // the last call's rows (node, normal in the factor's frame)
   bool factored_ = false;                     // dense_ holds the Cholesky factor of the rows_' D
-  VecX vb_, rhs_;
-  std::vector<std::array<const Real*, 3>> point_columns_;  // compliance(): per point, its nodes' inverse columns
-  std::vector<Mat3> point_basis_;                          // per point, its basis in the factor's frame
-  std::vector<Real> coupling_;             // the constraint rows' coupling to the contact rows, m × rows
   Mat3 Q_last_ = Mat3::Zero();
   const NodeCholesky* factor_last_ = nullptr;
 };

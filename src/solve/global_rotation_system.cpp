@@ -2,6 +2,7 @@
 
 #include <Eigen/Dense>
 
+#include "math/storage.hpp"
 #include "toonfem/math/mass_properties.hpp"
 
 namespace toonfem::detail {
@@ -92,57 +93,64 @@ void GlobalRotationSystem::rotate(const Mat3& R, const VecX& in, VecX& out) {
   for (Eigen::Index i = 0; i < in.size() / 3; ++i) out.segment<3>(3 * i) = R * in.segment<3>(3 * i);
 }
 
+GlobalRotationSystem::CallScratch& GlobalRotationSystem::call_scratch() const { return thread_scratch<CallScratch>(rest_.num_nodes()); }
+
 void GlobalRotationSystem::internal_forces(const VecX& x, VecX& f) const {
+  CallScratch& s = call_scratch();
   // u = Rgᵀ (x − c) − (X − c0): K0 annihilates translations, but only up to round-off, and a body
   // far from the origin or moving fast would feel that round-off as force.
   const Vec3 c = mass_center(rest_.mass, x);
-  scratch_a_.resize(x.size());
+  s.a.resize(x.size());
   for (Index i = 0; i < rest_.num_nodes(); ++i)
-    node(scratch_a_, i) = R_.transpose() * (node(x, i) - c) - (node(rest_.X, i) - rest_.rest_com);
-  K0_.multiply(scratch_a_, scratch_b_);
-  rotate(R_, scratch_b_, f);
+    node(s.a, i) = R_.transpose() * (node(x, i) - c) - (node(rest_.X, i) - rest_.rest_com);
+  K0_.multiply(s.a, s.b);
+  rotate(R_, s.b, f);
   f = -f;
   if (free_) remove_net_force(rest_.mass, f);
 }
 
 void GlobalRotationSystem::solve(const VecX& in, VecX& out) const {
-  rotate(R_.transpose(), in, scratch_a_);
+  CallScratch& s = call_scratch();
+  rotate(R_.transpose(), in, s.a);
   for (std::size_t i = 0; i < fixed_.size(); ++i)
-    if (fixed_[i]) node(scratch_a_, static_cast<Index>(i)).setZero();
-  factor_->solve(scratch_a_, scratch_b_, work_);
-  rotate(R_, scratch_b_, out);
+    if (fixed_[i]) node(s.a, static_cast<Index>(i)).setZero();
+  factor_->solve(s.a, s.b, s.work);
+  rotate(R_, s.b, out);
 }
 
 void GlobalRotationSystem::solve_node_rotated(const std::vector<Mat3>& Q, const VecX& in, VecX& out) const {
+  CallScratch& s = call_scratch();
   const Index n = rest_.num_nodes();
-  scratch_a_.resize(in.size());
+  s.a.resize(in.size());
   for (Index i = 0; i < n; ++i)
-    node(scratch_a_, i) = (!fixed_.empty() && fixed_[i]) ? Vec3::Zero() : Vec3(Q[i].transpose() * node(in, i));
-  factor_->solve_single(scratch_a_, scratch_b_, work_);  // a preconditioner: the rounded factor will do
+    node(s.a, i) = (!fixed_.empty() && fixed_[i]) ? Vec3::Zero() : Vec3(Q[i].transpose() * node(in, i));
+  factor_->solve_single(s.a, s.b, s.work);  // a preconditioner: the rounded factor will do
   out.resize(in.size());
-  for (Index i = 0; i < n; ++i) node(out, i) = Q[i] * node(scratch_b_, i);
+  for (Index i = 0; i < n; ++i) node(out, i) = Q[i] * node(s.b, i);
 }
 
 void GlobalRotationSystem::solve_constrained(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses) {
-  contacts_.solve(*factor_, R_, rhs, c, v, impulses, work_);
+  contacts_.solve(*factor_, R_, rhs, c, v, impulses, call_scratch().work);
 }
 
 void GlobalRotationSystem::apply(const VecX& in, VecX& out) const {
-  rotate(R_.transpose(), in, scratch_a_);
-  K0_.multiply(scratch_a_, scratch_b_);
-  scratch_b_ *= stiffness_scale_;
-  for (Index i = 0; i < rest_.num_nodes(); ++i) node(scratch_b_, i) += mass_scale_ * rest_.mass[i] * node(scratch_a_, i);
-  rotate(R_, scratch_b_, out);
+  CallScratch& s = call_scratch();
+  rotate(R_.transpose(), in, s.a);
+  K0_.multiply(s.a, s.b);
+  s.b *= stiffness_scale_;
+  for (Index i = 0; i < rest_.num_nodes(); ++i) node(s.b, i) += mass_scale_ * rest_.mass[i] * node(s.a, i);
+  rotate(R_, s.b, out);
 }
 
 Real GlobalRotationSystem::energy(const VecX& x, const RotationExtraction& settings) const {
+  CallScratch& s = call_scratch();
   const Mat3 R = shape_matching_rotation(x, q_, settings).toRotationMatrix();
   const Vec3 c = mass_center(rest_.mass, x);
-  VecX& u = scratch_a_;  // the same scratch as apply(): energies are read between solves
+  VecX& u = s.a;  // the same scratch as apply(): energies are read between solves
   u.resize(x.size());
   for (Index i = 0; i < rest_.num_nodes(); ++i) node(u, i) = R.transpose() * (node(x, i) - c) - (node(rest_.X, i) - rest_.rest_com);
-  K0_.multiply(u, scratch_b_);
-  return 0.5 * u.dot(scratch_b_);
+  K0_.multiply(u, s.b);
+  return 0.5 * u.dot(s.b);
 }
 
 }  // namespace toonfem::detail

@@ -33,13 +33,13 @@ class GlobalRotationSystem {
   void solve_constrained(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses);
   /// The compliance of contact rows under c, the last solve_constrained()'s constraints
   /// (CapacitanceSolver::compliance); false where it is not at hand.
-  bool compliance(const VelocityConstraints& c, std::span<const ContactPoint> points, Real* W) {
-    return factor_ && contacts_.compliance(*factor_, R_, c, points, W, work_);
+  bool compliance(const VelocityConstraints& c, std::span<const ContactPoint> points, float* W) {
+    return factor_ && contacts_.compliance(*factor_, R_, c, points, W, call_scratch().work);
   }
   /// The same with one rotation per node (Q G0 Qᵀ v = rhs + Cᵀλ).
   void solve_constrained(const std::vector<Mat3>& Q, const VecX& rhs, const VelocityConstraints& c, VecX& v,
                          std::vector<Real>* impulses) {
-    node_contacts_.solve(*factor_, Q, rhs, c, v, impulses, work_);
+    node_contacts_.solve(*factor_, Q, rhs, c, v, impulses, call_scratch().work);
   }
   /// out = Rg G0 Rgᵀ in.
   void apply(const VecX& in, VecX& out) const;
@@ -54,6 +54,13 @@ class GlobalRotationSystem {
  private:
   Quat shape_matching_rotation(const VecX& x, Quat warm, const RotationExtraction& settings) const;
   static void rotate(const Mat3& R, const VecX& in, VecX& out);
+  // Scratch of one call (nothing in it outlives the call), per thread (detail::thread_scratch):
+  // as members of each body's system these held 4.7 MB in a 1000-ball pile.
+  struct CallScratch {
+    NodeCholesky::Workspace work;
+    VecX a, b;
+  };
+  CallScratch& call_scratch() const;
 
   const RestModel& rest_;
   const NodeBlockMatrix& K0_;  // the rest stiffness, shared by the rest model's bodies
@@ -64,8 +71,6 @@ class GlobalRotationSystem {
   Real mass_scale_ = 1, stiffness_scale_ = 0;
   Quat q_ = Quat::Identity();
   Mat3 R_ = Mat3::Identity();
-  mutable NodeCholesky::Workspace work_;
-  mutable VecX scratch_a_, scratch_b_;
   CapacitanceSolver contacts_, node_contacts_;
 };
 

@@ -340,7 +340,7 @@ class GlobalRotationSolver final : public DeformableSolver {
     pending_.move_into(r);
     return r;
   }
-  bool contact_compliance(const VelocityConstraints& c, std::span<const ContactPoint> points, Real* W) override {
+  bool contact_compliance(const VelocityConstraints& c, std::span<const ContactPoint> points, float* W) override {
     // Prescribed velocities are rows of the solve that c does not list: not the last solve's rows.
     // A free body's solve without contact rows also restores its angular momentum afterwards
     // (keep_angular_momentum_of_external_forces); W leaves that correction out.

@@ -198,6 +198,18 @@ Vec3 point_velocity(const ContactPoint& p, const VecX& v) {
   return p.basis * u;
 }
 
+/// The full matrix of a compliance packed as PackedCompliance says, over `points` points.
+Eigen::MatrixXd unpacked(const std::vector<float>& W, std::size_t points) {
+  Eigen::MatrixXd full(3 * points, 3 * points);
+  for (std::size_t p = 0; p < points; ++p)
+    for (std::size_t q = 0; q <= p; ++q) {
+      const Mat3 B = Eigen::Map<const Eigen::Matrix3f>(W.data() + PackedCompliance::block(p, q)).cast<Real>();
+      full.block<3, 3>(3 * p, 3 * q) = B;
+      full.block<3, 3>(3 * q, 3 * p) = B.transpose();
+    }
+  return full;
+}
+
 /// Adds an impulse J (in the point's basis) at contact point p to the right-hand side.
 void add_point_impulse(const ContactPoint& p, const Vec3& J, VecX& rhs) {
   for (int t = 0; t < 3; ++t) node(rhs, p.nodes[t]) += p.weights[t] * (p.basis.transpose() * J);
@@ -232,11 +244,11 @@ TEST(ContactCompliance, GlobalIsTheResponseOfItsConstrainedSolveToImpulsesAtCont
   points[1].basis = test::random_rotation(rng);
   VecX v0 = VecX::Zero(rhs.size());
   solver->solve(rhs, v0, c);
-  std::vector<Real> W(36);
+  std::vector<float> W(PackedCompliance::size(2));
+  ASSERT_EQ(W.size(), 27u);
   ASSERT_TRUE(solver->contact_compliance(c, points, W.data()));
-  const Eigen::Map<const Eigen::Matrix<Real, 6, 6>> Wm(W.data());
-  EXPECT_LT((Wm - Wm.transpose()).norm(), 1e-9 * Wm.norm());
   using Mat6 = Eigen::Matrix<Real, 6, 6>;
+  const Mat6 Wm = unpacked(W, 2);
   EXPECT_GT(Eigen::SelfAdjointEigenSolver<Mat6>(Wm).eigenvalues().minCoeff(), 0);
   Eigen::Matrix<Real, 6, 6> measured;
   for (int l = 0; l < 6; ++l) {
@@ -246,13 +258,15 @@ TEST(ContactCompliance, GlobalIsTheResponseOfItsConstrainedSolveToImpulsesAtCont
     solver->solve(pushed, v, c);
     for (int p = 0; p < 2; ++p) measured.block<3, 1>(3 * p, l) = point_velocity(points[p], v) - point_velocity(points[p], v0);
   }
-  EXPECT_LT((measured - Wm).norm(), 1e-8 * Wm.norm()) << "W\n" << Wm << "\nmeasured\n" << measured;
+  // To the rounding of single precision, each entry within 2⁻²⁴ of itself.
+  EXPECT_LT((measured - Wm).cwiseAbs().maxCoeff(), 1e-7 * Wm.cwiseAbs().maxCoeff()) << "W\n" << Wm << "\nmeasured\n" << measured;
   // The constrained rows hold: the compliance is less than the free one along every row.
-  std::vector<Real> free_W(36);
+  std::vector<float> free_W(W.size());
   VelocityConstraints none;
   solver->solve(rhs, v0, none);
   ASSERT_TRUE(solver->contact_compliance(none, points, free_W.data()));
-  for (int k = 0; k < 6; ++k) EXPECT_LT(Wm(k, k), free_W[7 * k] + 1e-15);
+  const Mat6 free_Wm = unpacked(free_W, 2);
+  for (int k = 0; k < 6; ++k) EXPECT_LE(Wm(k, k), free_Wm(k, k));
   // Rows whose Delassus factor no solve left, pins, or a solver without a kept factor: no compliance.
   VelocityConstraints moved = c;
   moved.normals[0].node = 5;

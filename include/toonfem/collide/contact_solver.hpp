@@ -153,11 +153,10 @@ class ContactSolver {
     RigidMotion predicted;
     bool bounded = false;
     bool limit_ready = false;
-    // solve_in_contact_space: the body's contacts (indices into body_contacts_), their points
-    // (rows: normal, two tangents), the compliance at those rows and their velocity change so far.
-    std::vector<Index> space_contacts;
-    std::vector<ContactPoint> space_points;
-    std::vector<Real> space_compliance, space_dv;
+    // solve_in_contact_space: where the body's contacts begin in the step's pools (Workspace's
+    // space_*: contact indices and velocity rows from space_first, its packed compliance from
+    // space_packed), and how many there are.
+    std::size_t space_first = 0, space_count = 0, space_packed = 0;
     bool space_ok = false;
   };
 
@@ -295,7 +294,14 @@ class ContactSolver {
     std::vector<std::size_t> pair_index;
     std::vector<PairState> pair_state;
     std::vector<std::pair<Real, Real>> secant;
-    std::vector<std::vector<BodyContact>> found;  // per pair of the narrow phase
+    std::vector<std::vector<BodyContact>> found;  // per chunk of the narrow phase's pairs (find_pair_contacts)
+    // solve_in_contact_space's pools, one stretch per body (Scratch::space_*): each body's
+    // contacts (indices into body_contacts_), the velocity change of their rows (normal, two
+    // tangents) so far, and the compliance at those rows (PackedCompliance). Pooled, not per body:
+    // a pile's per-body buffers, each grown to its own high, held 10 MB more.
+    std::vector<Index> space_contacts;
+    std::vector<Real> space_dv;
+    std::vector<float> space_compliance;
   } work_;
   std::vector<std::array<Index, 3>> pair_sides_;                  // collect_events: (body, other body, contact)
   std::vector<std::pair<std::pair<Index, Index>, ContactEvent>> pair_events_;  // collect_events: per (body, other body)

@@ -5,6 +5,7 @@
 // constraint inside the solve, the rest of the body moves instead.
 #pragma once
 
+#include <cstddef>
 #include <array>
 #include <vector>
 
@@ -32,6 +33,17 @@ struct ContactPoint {
   std::array<Index, 3> nodes{};
   Vec3 weights = Vec3::Zero();  ///< zero weights: unused nodes
   Mat3 basis = Mat3::Identity();
+};
+
+/// Where DeformableSolver::contact_compliance puts a symmetric compliance over P contact points:
+/// its lower block triangle, the 3 × 3 blocks (p, q ≤ p) of block row p after those of row p − 1,
+/// each column-major, in single precision. (A 1000-ball pile holds one per body in contact: as
+/// full double matrices they took 38 MB, a third of the run.)
+struct PackedCompliance {
+  /// Entries of the compliance over `points` points.
+  static constexpr std::size_t size(std::size_t points) { return 9 * (points * (points + 1) / 2); }
+  /// Offset of block (p, q), p ≥ q.
+  static constexpr std::size_t block(std::size_t p, std::size_t q) { return 9 * (p * (p + 1) / 2 + q); }
 };
 
 struct VelocityConstraints {

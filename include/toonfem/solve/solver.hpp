@@ -136,11 +136,12 @@ class DeformableSolver {
   virtual bool handles_control() const { return false; }
 
   /// The contact-space compliance of the last solve at contact points (ContactPoint, three rows
-  /// each): W (3P × 3P, column-major) with W_kl the change of row k's velocity per unit impulse
-  /// along row l, the constraints c (those of the last solve) held. It lets a contact solver find
-  /// the impulses of many contacts without a solve per trial. false where the solver cannot give
-  /// it cheaply and exactly (the default; then the contact solver iterates with solves).
-  virtual bool contact_compliance(const VelocityConstraints& c, std::span<const ContactPoint> points, Real* W) {
+  /// each): W (3P × 3P, symmetric, stored as PackedCompliance says) with W_kl the change of row
+  /// k's velocity per unit impulse along row l, the constraints c (those of the last solve) held.
+  /// It lets a contact solver find the impulses of many contacts without a solve per trial. false
+  /// where the solver cannot give it cheaply and exactly (the default; then the contact solver
+  /// iterates with solves).
+  virtual bool contact_compliance(const VelocityConstraints& c, std::span<const ContactPoint> points, float* W) {
     (void)c, (void)points, (void)W;
     return false;
   }
