@@ -98,11 +98,7 @@ void ContactSolver::refit_all() {
 }
 
 void ContactSolver::refit_tree(Index b) {
-  const VecX& x = bodies_[b]->x;
-  VecX& at = scratch_[b].x_refit;
-  if (at.size() == x.size() && at == x) return;
-  trees_[b].refit(x);
-  at = x;
+  trees_[b].refit(bodies_[b]->x);  // (which returns at once where the surface has not moved since)
 }
 
 void ContactSolver::refit() {
@@ -119,15 +115,15 @@ constexpr Real kSkin = 1e-4;  // m: contacts this close persist
 // their concatenation does not depend on the thread count). A list per pair, with room for a
 // typical pair, held 8.8 MB in a 1000-ball pile; a chunk's count varies less than a pair's.
 constexpr Index kPairGrain = 8;
-constexpr std::size_t kChunkContactsReserved = 64;  // node-level contacts a chunk's list has room for at first
+constexpr std::size_t kChunkContactsReserved = 32;  // node-level contacts a chunk's list has room for at first
 
-/// Sizes a per-step pool to n, growing it by a quarter beyond what is asked when it must grow, its
+/// Sizes a per-step pool to n, growing it by an eighth beyond what is asked when it must grow, its
 /// old storage released first (a pool's contents do not carry over from step to step).
 template <class T>
 void grow_pool(std::vector<T>& pool, std::size_t n) {
   if (n > pool.capacity()) {
     std::vector<T>().swap(pool);
-    pool.reserve(n + n / 4);
+    pool.reserve(n + n / 8);
   }
   pool.resize(n);
 }
@@ -301,12 +297,13 @@ void ContactSolver::resolve_under_contacts(Index b) {
   const VelocityConstraints& c = contact_constraints(b);
   // Sliding contacts push against their slip with μ λ (λ from the previous solve).
   const bool sliding = std::any_of(s.hits.begin(), s.hits.end(), [](const Scratch::Hit& h) { return !h.friction.isZero(0); });
+  VecX& rhs_friction = detail::thread_scratch<VecX>(s.rhs.size());  // the rhs with those pushes
   if (sliding) {
-    s.rhs_friction = s.rhs;
+    rhs_friction = s.rhs;
     for (const Scratch::Hit& hit : s.hits)
-      if (!hit.sticking) node(s.rhs_friction, hit.contact.node) += hit.friction;
+      if (!hit.sticking) node(rhs_friction, hit.contact.node) += hit.friction;
   }
-  const SolveReport r = bodies_[b]->solver().solve(sliding ? s.rhs_friction : s.rhs, s.v_new, c, &s.solve_impulses);
+  const SolveReport r = bodies_[b]->solver().solve(sliding ? rhs_friction : s.rhs, s.v_new, c, &s.solve_impulses);
   // Each hit's impulses: G v = rhs + Σ λ n on its rows (λ > 0 along n pushes).
   std::size_t row = 0;
   for (Scratch::Hit& hit : s.hits) {

@@ -276,6 +276,8 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     if (auto s = exporter->finish(); !s) return s.take_error();
   if (opt.on_finish)
     if (auto s = opt.on_finish(world); !s) return s.take_error();
+  exporter.reset();
+  built->reset();  // the world is done with: its memory is the summary's to reuse
   // Last, and only for a run that was not stopped: its presence says every output is complete.
   if (io::interrupted()) return io::interrupted_error();
   if (auto s = io::write_file_atomic((dir / "stats.json").string(), stats_json(summary)); !s) return s.take_error();

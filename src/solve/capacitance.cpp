@@ -179,9 +179,10 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
   std::vector<int>& slots = slots_;
   std::vector<Vec3>& normals = normals_;  // in the factor's frame
   if (rows_.capacity() < m) {
-    // Room for twice the rows (at least 24) in every per-row buffer at once: a body whose contact
-    // count grows a little (a ball settling onto one more node) then allocates nothing.
-    const std::size_t room = std::max<std::size_t>(2 * m, 24);
+    // Room for half as many rows again (at least 24) in every per-row buffer at once: a body whose
+    // contact count grows a little (a ball settling onto one more node) then allocates nothing.
+    // (Twice the rows held four times the dense system's m²: 1.4 MB in a 1000-ball pile.)
+    const std::size_t room = std::max<std::size_t>(m + m / 2, 24);
     residual_.reserve(room), normals.reserve(room), slots.reserve(room), columns_.reserve(room), rows_.reserve(room);
     dense_.reserve(room * room);
   }

@@ -36,13 +36,18 @@ std::optional<StepStatus> EnergyMonitor::observe(const World& world) {
   for (Index b = 0; b < nb; ++b) {
     const Body& body = world.body(b);
     Watch& w = watch_[b];
-    if (w.x_last.size() != body.x.size()) w = Watch{};
+    if (w.nodes != body.num_nodes()) w = Watch{.nodes = body.num_nodes()};
+    // Positions are kept only while user forces act (most bodies have none); a force set since the
+    // last step, whose work is then unknown, makes the window's energy unjudged.
+    const bool pushed = !body.user_force.isZero(0);
     if (w.started) {
-      w.work += body.user_force.dot(body.x - w.x_last);
+      if (pushed && w.x_last.size() == body.x.size()) w.work += body.user_force.dot(body.x - w.x_last);
+      else if (pushed) w.source = true;
       w.source = w.source || fed(world, b);
       ++w.steps;
     }
-    w.x_last = body.x;
+    if (pushed) w.x_last = body.x;
+    else w.x_last.resize(0);
     if (w.started && w.steps < kWindow) continue;
     const Real kinetic = body.kinetic_energy(), elastic = body.elastic_energy();
     const Real E = kinetic + elastic + body.gravity_potential(g);

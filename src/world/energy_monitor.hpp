@@ -37,7 +37,8 @@ class EnergyMonitor {
     Real energy = 0;         // E at the window's start, J
     Real scale = 0;          // its energy scale, J
     Real work = 0;           // of the user forces since, J
-    VecX x_last;             // positions at the last step's end, for the user forces' work
+    Index nodes = -1;        // of the body watched
+    VecX x_last;             // positions at the last step's end while user forces act (else empty), for their work
     int steps = 0;
   };
   std::vector<Watch> watch_;

@@ -381,8 +381,9 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
       if (!on(b)) return;
       Body& body = *bodies_[b];
       Scratch& s = scratch_[b];
-      s.f_control.setZero(body.x.size());
-      s.f_momentum.setZero(body.x.size());
+      // Empty for a body without the controller (a 1000-ball pile: 1.1 MB each).
+      if (body.squash_stretch || !body.goals.empty()) s.f_momentum.setZero(body.x.size());
+      else s.f_momentum.resize(0);
       update_body_control(*this, b, h, s.f_momentum);  // squash, anticipation, stretch, follow-through, goals
     });
   }
@@ -415,12 +416,17 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
     executor_->parallel_for(nb, [&](Index b) {
       if (!on(b)) return;
       Body& body = *bodies_[b];
+      VecX& fc = scratch_[b].f_control;  // empty for a body without control forces
       if (body.solver().handles_control()) {
         body.solver().set_control_strain(&body.control_strain);
+        fc.resize(0);
         return;
       }
-      if (body.control_strain.empty() || !failures_[b].empty()) return;
-      VecX& fc = scratch_[b].f_control;
+      if (body.control_strain.empty() || !failures_[b].empty()) {
+        fc.resize(0);
+        return;
+      }
+      fc.setZero(body.x.size());
       add_control_forces(body.rest(), body.solver(), body.control_strain, fc);
       if (!body.has_pinned_nodes()) remove_net_torque(body.rest().mass, body.x, fc);
     });
@@ -440,7 +446,10 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
       Body& body = *bodies_[b];
       Scratch& s = scratch_[b];
       ContactBodyStep& c = contact_.body_step(b);
-      c.rhs = h * (s.f_in + s.f_ext + s.f_control + s.f_momentum);
+      c.rhs = s.f_in + s.f_ext;
+      if (s.f_control.size() > 0) c.rhs += s.f_control;
+      if (s.f_momentum.size() > 0) c.rhs += s.f_momentum;
+      c.rhs *= h;
       for (Index i = 0; i < body.num_nodes(); ++i) node(c.rhs, i) += body.rest().mass[i] * node(body.v, i);
       // Warm start: v(n) plus the external impulse, exact for uniform fields such as gravity.
       c.v_new = body.v;

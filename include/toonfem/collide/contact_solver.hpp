@@ -110,8 +110,6 @@ class ContactSolver {
  private:
   struct Scratch : ContactBodyStep {
     VecX rhs_free;                // the rhs without body–body contact impulses
-    VecX x_refit;                 // the positions the body's sphere tree was last refit to
-    VecX rhs_friction;            // rhs plus the sliding contacts' friction impulses
     std::vector<Real> impulse;    // normal impulse of each hit, N·s
     struct Hit {
       ObstacleContact contact;
@@ -162,7 +160,8 @@ class ContactSolver {
 
   /// Refits body b's sphere tree to its positions, unless it was last refit to the same ones.
   void refit_tree(Index b);
-  /// The narrow phase of each pair, in parallel: one list per pair, ordered as find_body_contacts orders it.
+  /// The narrow phase of each pair, in parallel: one list per chunk of pairs (kPairGrain), each in
+  /// pair order and ordered within a pair as find_body_contacts orders it.
   const std::vector<std::vector<BodyContact>>& find_pair_contacts(const std::vector<std::pair<Index, Index>>& pairs,
                                                                   const std::vector<Real>& margins,
                                                                   const std::vector<ContactBody>& view);
