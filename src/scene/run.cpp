@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 
 #include "toonfem/io/atomic_file.hpp"
@@ -66,13 +67,16 @@ std::string stats_json(const RunSummary& s) {
 }  // namespace
 
 Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const Tetrahedralizer& tetrahedralize) {
-  Scene scene = scene_in;
+  // A copy of the scene only where the options change it (a 1000-body scene is 0.7 MB).
+  std::optional<Scene> edited;
+  if (opt.duration || opt.solver) edited.emplace(scene_in);
+  const Scene& scene = edited ? *edited : scene_in;
   if (opt.duration) {
     if (auto s = validate_duration(*opt.duration, scene.world.time_step, "--duration"); !s) return s.take_error();
-    scene.duration = *opt.duration;
+    edited->duration = *opt.duration;
   }
   if (opt.solver)
-    for (BodySpec& b : scene.bodies) b.solver.kind = *opt.solver;
+    for (BodySpec& b : edited->bodies) b.solver.kind = *opt.solver;
   RunSummary summary;
   summary.out_dir = opt.out_dir.empty() ? (std::filesystem::path("out") / scene.name).string() : opt.out_dir;
   // Locked before the world is built: a second run on the folder is refused before it meshes.

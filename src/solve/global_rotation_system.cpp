@@ -46,6 +46,18 @@ void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_dampin
   keep_angular_momentum_of_external_forces(mass, mass_damping, h, x, mass_frame(mass, x), f_in, rhs, v);
 }
 
+Vec3 torque_about_origin(const VecX& x, const VecX& f) {
+  Vec3 t = Vec3::Zero();
+  for (Index i = 0; i < x.size() / 3; ++i) t += Vec3(node(x, i)).cross(Vec3(node(f, i)));
+  return t;
+}
+
+void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x, const MassFrame& frame,
+                                              const Vec3& internal_torque, const VecX& rhs, VecX& v) {
+  const Vec3 target = torque_about_origin(x, rhs) - h * internal_torque;
+  restore_angular_momentum(mass, x, frame, target / (1 + h * mass_damping), v);
+}
+
 void restore_linear_momentum(const RestModel& rest, Real h, const VecX& rhs, VecX& v) {
   Vec3 target = Vec3::Zero(), actual = Vec3::Zero();
   for (Index i = 0; i < rest.num_nodes(); ++i) {

@@ -92,6 +92,11 @@ void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_dampin
                                               const VecX& f_in, const VecX& rhs, VecX& v);
 void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x,
                                               const VecX& f_in, const VecX& rhs, VecX& v);
+/// The same with the internal forces' torque Σ xᵢ × f_in,ᵢ given in place of the forces.
+void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x, const MassFrame& frame,
+                                              const Vec3& internal_torque, const VecX& rhs, VecX& v);
+/// Σ xᵢ × fᵢ.
+Vec3 torque_about_origin(const VecX& x, const VecX& f);
 /// An inexact solution does not conserve linear momentum, while the exact one does: with 1ᵀK = 0
 /// and Σ f_in = 0, summing G v = b over nodes gives (1 + hα) Σ mᵢ vᵢ = Σ bᵢ. For a free body the
 /// uniform velocity shift that restores this is the M-orthogonal projection of the error onto

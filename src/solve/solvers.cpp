@@ -317,7 +317,7 @@ class GlobalRotationSolver final : public DeformableSolver {
     grs_.internal_forces(x, f);
     x_ = x;
     frame_.reset();
-    f_in_ = f;
+    internal_torque_ = detail::torque_about_origin(x, f);
   }
   SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
     SolveReport r;
@@ -330,7 +330,8 @@ class GlobalRotationSolver final : public DeformableSolver {
         grs_.solve(rhs, v);
       // Removes the spurious torque of a single rotation.
       if (grs_.free_body())
-        detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, frame_.of(rest_->mass, x_), f_in_, rhs, v);
+        detail::keep_angular_momentum_of_external_forces(rest_->mass, rest_->material.mass_damping, h_, x_, frame_.of(rest_->mass, x_),
+                                                         internal_torque_, rhs, v);
       if (impulses) impulses->clear();
     } else {
       // Contacts: exactly, on the factor (capacitance). Their impulses change the momentum
@@ -355,7 +356,10 @@ class GlobalRotationSolver final : public DeformableSolver {
   SolverSettings settings_;
   detail::GlobalRotationSystem grs_;
   Real h_ = 0;
-  VecX x_, f_in_;  // of the current step, for the momentum correction
+  // Of the current step, for the momentum correction: the positions and the internal forces'
+  // torque about the origin (not the forces: 1.1 MB in a 1000-ball pile).
+  VecX x_;
+  Vec3 internal_torque_ = Vec3::Zero();
   LazyMassFrame frame_;  // of x_
   PendingFactors pending_;
 };
