@@ -2,6 +2,7 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 set(toonfem_test_sources
   math/test_rotation.cpp
+  math/test_storage.cpp
   parallel/test_executor.cpp
   mesh/test_tet_mesh.cpp
   fem/test_tet_kernels.cpp

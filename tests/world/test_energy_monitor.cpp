@@ -60,5 +60,34 @@ TEST(EnergyMonitor, UserForcesAreAnExternalSource) {
   EXPECT_GT(ball.kinetic_energy(), 1.0);
 }
 
+TEST(EnergyMonitor, AUserForceSetBetweenStepsIsASourceAndTheWorkOfOneIsCountedNotExcused) {
+  // The monitor keeps a body's positions only while a user force acts on it. A force the user
+  // sets between steps (no positions kept) must not read as energy from nowhere; a pushed body
+  // that also gains energy from nowhere must still be reported: the force's work is counted.
+  World world(WorldSettings{.gravity = Vec3::Zero()});
+  Body& late = world.add_body("pushed later", test::sphere_model(0.5, 156));
+  late.place(Mat3::Identity(), Vec3(-3, 0, 0));
+  Body& pumped = world.add_body("pushed and pumped", test::sphere_model(0.5, 156));
+  pumped.place(Mat3::Identity(), Vec3(3, 0, 0));
+  const auto push = [](Body& b, Real a) {
+    b.user_force = VecX::Zero(b.x.size());
+    for (Index i = 0; i < b.num_nodes(); ++i) node(b.user_force, i) = Vec3(a, 0, 0) * b.rest().mass[i];
+  };
+  push(pumped, 5);
+  int reported_pumped = -1;
+  for (int n = 0; n < 60; ++n) {
+    if (n == 10) push(late, 50);
+    if (n == 30) late.user_force.setZero();
+    const StepStatus s = world.step();
+    if (n > 0) pumped.v *= 1.05;
+    if (s.code == StepCode::energy_growth) {
+      EXPECT_EQ(s.body, 1) << "step " << n << ": " << s.message;
+      if (reported_pumped < 0) reported_pumped = n;
+    }
+  }
+  EXPECT_GE(reported_pumped, 0) << "a user force excused the energy from nowhere";
+  EXPECT_GT(late.kinetic_energy(), 1.0);
+}
+
 }  // namespace
 }  // namespace toonfem
