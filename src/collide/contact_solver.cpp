@@ -297,7 +297,10 @@ void ContactSolver::resolve_under_contacts(Index b) {
   const VelocityConstraints& c = contact_constraints(b);
   // Sliding contacts push against their slip with μ λ (λ from the previous solve).
   const bool sliding = std::any_of(s.hits.begin(), s.hits.end(), [](const Scratch::Hit& h) { return !h.friction.isZero(0); });
-  VecX& rhs_friction = detail::thread_scratch<VecX>(s.rhs.size());  // the rhs with those pushes
+  struct FrictionScratch {
+    VecX rhs;  // the rhs with those pushes
+  };
+  VecX& rhs_friction = detail::thread_scratch<FrictionScratch>(s.rhs.size()).rhs;
   if (sliding) {
     rhs_friction = s.rhs;
     for (const Scratch::Hit& hit : s.hits)
@@ -821,7 +824,10 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
     const Index b = bodies[q];
     Scratch& s = scratch_[b];
     // The points are the compliance's input only: a buffer of the thread's.
-    std::vector<ContactPoint>& body_points = detail::thread_scratch<std::vector<ContactPoint>>(0);
+    struct PointScratch {
+      std::vector<ContactPoint> points;
+    };
+    std::vector<ContactPoint>& body_points = detail::thread_scratch<PointScratch>(0).points;
     detail::resize_with_room(body_points, s.space_count);
     for (std::size_t j = 0; j < s.space_count; ++j) {
       const Index k = work_.space_contacts[s.space_first + j];

@@ -38,7 +38,9 @@ void assign_with_room(std::vector<T, A>& v, std::size_t n, const T& value) {
 /// bodies in parallel, so a body needs such buffers only while one of its calls runs, and one set
 /// per thread and size (bodies of one rest model share a size) replaces one per body (a 1000-ball
 /// pile held 10 MB of them). Keyed by size so that bodies of different sizes stepped in turn on
-/// one thread do not resize (reallocate) each other's buffers.
+/// one thread do not resize (reallocate) each other's buffers. T is a type of the caller's own (a
+/// struct of its buffers): two callers asking for the same T and size get the same object, so a
+/// shared type such as VecX would let a nested call overwrite its caller's scratch.
 template <class T>
 T& thread_scratch(std::ptrdiff_t size) {
   thread_local std::unordered_map<std::ptrdiff_t, T> sets;

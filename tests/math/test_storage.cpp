@@ -10,22 +10,26 @@
 namespace toonfem {
 namespace {
 
+struct Buffers {
+  VecX v;
+};
+
 TEST(Storage, ThreadScratchIsOneObjectPerThreadAndSizeThatKeepsItsStorage) {
-  VecX& a = detail::thread_scratch<VecX>(12);
+  VecX& a = detail::thread_scratch<Buffers>(12).v;
   a.setConstant(12, 1.0);
   const Real* storage = a.data();
   // Another size is another object: a body of another size stepped on this thread leaves a's
   // storage alone (no reallocation back and forth).
-  VecX& b = detail::thread_scratch<VecX>(30);
+  VecX& b = detail::thread_scratch<Buffers>(30).v;
   EXPECT_NE(&a, &b);
   b.setZero(30);
-  VecX& again = detail::thread_scratch<VecX>(12);
+  VecX& again = detail::thread_scratch<Buffers>(12).v;
   EXPECT_EQ(&again, &a);
   EXPECT_EQ(again.data(), storage);
   EXPECT_EQ(again.size(), 12);
   // Another thread has its own.
   VecX* other = nullptr;
-  std::thread([&] { other = &detail::thread_scratch<VecX>(12); }).join();
+  std::thread([&] { other = &detail::thread_scratch<Buffers>(12).v; }).join();
   EXPECT_NE(other, &a);
 }
 
