@@ -351,6 +351,53 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
   // impact's contact impulses fight, 1.27 times its momentum change). Without this the friction
   // of a pile's impacts left nodes up to 1.8% of a ball's radius inside their neighbours.
   normal_sweeps(true);
+  // The normals are the contacts' at the start of the step. A soft body's faces also turn within
+  // it (7.9° in a step at a 1000-ball pile's impacts), and a node landed on the start plane then
+  // ends up to 1.3% of a ball's radius behind its face as it is at the end. Last, each contact's
+  // normal is turned as its triangle turns over the step (from the face at x to the face at
+  // x + h v, the least rotation), and the contact is pushed (never pulled) along it until its end
+  // gap, the start gap plus the node's motion relative to the triangle's point along the turned
+  // normal, meets the target the sweeps above met along the start normal (zero, or no deeper than
+  // a start inside allows at max_separation_speed). Where the triangle does not turn this asks
+  // nothing more of them. The normal moves with every push: a few sweeps, each with the normals
+  // of the velocities as they stand.
+  const auto face_normal = [](const Vec3& a, const Vec3& b, const Vec3& c) -> Vec3 {
+    const Vec3 n = (b - a).cross(c - a);
+    const Real twice_area = n.norm();
+    return twice_area > 0 ? Vec3(n / twice_area) : Vec3::Zero();
+  };
+  for (int it = 0; it < s.iterations; ++it) {
+    Real change = 0;
+    for (std::size_t k = 0; k < contacts.size(); ++k) {
+      BodyContact& c = contacts[k];
+      const Lever& l = levers[k];
+      if (!(l.inv_eff > 0)) continue;
+      const ContactBody& A = bodies[c.body_a];
+      const ContactBody& B = bodies[c.body_b];
+      const auto start = [&](const ContactBody& body, Index i) { return Vec3(node(*body.x, i)); };
+      const auto end = [&](const ContactBody& body, Index i) { return Vec3(node(*body.x, i) + h * node(*body.v, i)); };
+      const Tri& t = c.triangle;
+      const Vec3 s0 = start(B, t[0]), s1 = start(B, t[1]), s2 = start(B, t[2]);
+      const Vec3 e0 = end(B, t[0]), e1 = end(B, t[1]), e2 = end(B, t[2]);
+      const Vec3 n0 = face_normal(s0, s1, s2), n1 = face_normal(e0, e1, e2);
+      const Real turn_cos = n0.dot(n1);
+      if (n0.isZero(0) || n1.isZero(0) || !(turn_cos > -0.5)) continue;  // degenerate, or folded over
+      const Vec3 w = n0.cross(n1);  // the least rotation taking n0 to n1, applied to the normal
+      const Vec3 n = (c.normal + w.cross(c.normal) + w.cross(w.cross(c.normal)) / (1 + turn_cos)).normalized();
+      const Vec3 q0 = c.weights[0] * s0 + c.weights[1] * s1 + c.weights[2] * s2;
+      const Vec3 q1 = c.weights[0] * e0 + c.weights[1] * e1 + c.weights[2] * e2;
+      const Real gap = c.gap + n.dot(end(A, c.node) - q1) - c.normal.dot(start(A, c.node) - q0);
+      const Real target = c.gap >= 0 ? 0 : std::min<Real>(0, c.gap + h * s.max_separation_speed);
+      if (gap >= target) continue;
+      const Real J = (target - gap) / (h * l.inv_eff);
+      apply_both(c, l, J * n);
+      const Real along = J * n.dot(c.normal);  // kept as the contact's normal impulse and friction
+      c.impulse += along;
+      c.friction += J * n - along * c.normal;
+      change = std::max(change, (target - gap) / h);
+    }
+    if (change <= kSweepConverged) break;
+  }
   // Restitution (kept velocity only).
   for (std::size_t k = 0; k < contacts.size(); ++k) {
     BodyContact& c = contacts[k];

@@ -621,5 +621,50 @@ TEST(BodyContact, NoContactIsLeftApproachingAfterTheFrictionOfItsNeighbours) {
     }
 }
 
+// A soft body's face turns within a step. A node that slides over it and lands on the face's
+// start plane ends behind the face as it is at the end of the step (a 1000-ball pile: 1.3% of a
+// radius); the node-level pass lands it on the turned face, with equal and opposite impulses.
+TEST(BodyContact, ANodeSlidingOverATurningFaceEndsOnTheFaceAsItIsAtTheEndOfTheStep) {
+  const Real h = 1.0 / 60;
+  for (const Real spin : {0.0, 4.0, 8.0}) {  // rad/s about −x: the face turns by spin·h (up to 7.6°)
+    VecX xa(3), va(3), xb(9), vb(9);
+    xa << 0, 0.001, -1.0 / 3;
+    va << 0, -1, 3;  // down onto the face at its centroid, and along it towards the rising corner
+    xb << -1, 0, -1, 1, 0, -1, 0, 0, 1;
+    const Vec3 centroid(0, 0, -1.0 / 3);  // the face turns about it, its far corner rising
+    for (int i = 0; i < 3; ++i) vb.segment<3>(3 * i) = Vec3(-spin, 0, 0).cross(Vec3(xb.segment<3>(3 * i)) - centroid);
+    const VecX ma = VecX::Constant(1, 1.0), mb = VecX::Constant(3, 1.0);
+    const std::vector<char> free_a(1, 0), free_b(3, 0);
+    VecX keep_a = va, keep_b = vb;
+    std::vector<ContactBody> bodies(2);
+    bodies[0] = {&xa, &va, &keep_a, &ma, &free_a, nullptr};
+    bodies[1] = {&xb, &vb, &keep_b, &mb, &free_b, nullptr};
+    const Vec3 momentum = ma[0] * va.head<3>() + vb.segment<3>(0) + vb.segment<3>(3) + vb.segment<3>(6);
+    std::vector<BodyContact> contacts(1);
+    BodyContact& c = contacts[0];
+    c.body_a = 0, c.node = 0, c.body_b = 1;
+    c.triangle = {0, 1, 2};  // wound against the contact normal, as a test may: only its turn counts
+    c.weights = Vec3::Constant(1.0 / 3);  // the point below the node: an impulse there turns nothing
+    c.normal = Vec3::UnitY();
+    c.gap = 0.001;
+    BodyContactSettings settings;
+    settings.friction = 0;  // the node slides on
+    resolve_body_contacts(contacts, bodies, h, settings);
+    // The face and the node at the end of the step.
+    const auto end = [&](const VecX& x, const VecX& v, Index i) { return Vec3(x.segment<3>(3 * i) + h * v.segment<3>(3 * i)); };
+    const Vec3 e0 = end(xb, vb, 0), e1 = end(xb, vb, 1), e2 = end(xb, vb, 2);
+    Vec3 n = (e1 - e0).cross(e2 - e0).normalized();
+    if (n.y() < 0) n = -n;
+    const Real end_gap = n.dot(end(xa, va, 0) - e0);
+    EXPECT_GE(end_gap, -1e-7) << "spin " << spin;
+    EXPECT_LT(end_gap, 1e-6) << "spin " << spin << ": pushed past the face";
+    const Vec3 after = ma[0] * va.head<3>() + vb.segment<3>(0) + vb.segment<3>(3) + vb.segment<3>(6);
+    EXPECT_LT((after - momentum).norm(), 1e-12 * momentum.norm()) << "spin " << spin;
+    EXPECT_GT(c.impulse, 0);
+    if (spin == 0)  // a face that does not turn: exactly the start plane's landing
+      EXPECT_NEAR(relative_normal_velocity(c, bodies), contact_target(c, h, settings), 1e-12);
+  }
+}
+
 }  // namespace
 }  // namespace toonfem
