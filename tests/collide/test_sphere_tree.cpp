@@ -121,7 +121,9 @@ TEST_P(SphereTrees, QueriesAgreeWithBruteForceOnRandomDeformedPairs) {
       });
       for (Index t : near_brute) ASSERT_TRUE(near_tree.count(t)) << "triangle " << t << " missed";
     }
-    if (trial == 0) EXPECT_GT(close, 0) << "the pair should touch somewhere";
+    if (trial == 0) {
+      EXPECT_GT(close, 0) << "the pair should touch somewhere";
+    }
   }
 }
 
@@ -136,8 +138,12 @@ TEST_P(SphereTrees, SignedDistanceTellsInsideFromOutside) {
     const Vec3 p(u(rng), u(rng), u(rng));
     const Real sd = tree->signed_distance(rest->X, p, 10);
     // The polyhedral sphere lies between radius 0.5·cos(facet angle) and 0.5.
-    if (p.norm() > 0.5 + 1e-9) EXPECT_GT(sd, 0) << p.transpose();
-    if (p.norm() < 0.45) EXPECT_LT(sd, 0) << p.transpose();
+    if (p.norm() > 0.5 + 1e-9) {
+      EXPECT_GT(sd, 0) << p.transpose();
+    }
+    if (p.norm() < 0.45) {
+      EXPECT_LT(sd, 0) << p.transpose();
+    }
   }
 }
 

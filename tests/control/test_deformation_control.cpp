@@ -106,7 +106,7 @@ TEST_P(Control, ControlForcesHaveNoNetForceAndTheCorrectionRemovesTheirTorque) {
   std::mt19937 rng(32);
   auto solver = make_solver(rest, SolverSettings{GetParam()});
   const VecX x = rest->X + test::random_perturbation(rest->X.size(), 0.05, rng);
-  solver->prepare(1.0 / 60, {});
+  ASSERT_TRUE(solver->prepare(1.0 / 60, {}));
   solver->update_rotations(x);
   std::vector<Vec6> xi(rest->num_tets());
   for (Vec6& e : xi) e = Vec6(test::random_perturbation(6, 0.3, rng));

@@ -96,7 +96,9 @@ TEST_P(SquashEnergy, DroppedFromRestNoApexIsHigherThanTheOneBeforeAndNoBounceGai
   std::printf(" m; at the end the centre moves at %.3f m/s\n", b.final_speed);
   // Ten bounces, or fewer and then at rest (classic, e = 0.8, settles after eight or nine).
   ASSERT_GE(b.apexes.size(), 5u);
-  if (b.apexes.size() < 10u) EXPECT_LT(b.final_speed, 0.05) << "fewer than ten bounces, and not at rest";
+  if (b.apexes.size() < 10u) {
+    EXPECT_LT(b.final_speed, 0.05) << "fewer than ten bounces, and not at rest";
+  }
   EXPECT_LT(b.apexes[0], 2.2) << "the first bounce rose above the drop height";
   for (std::size_t k = 1; k < b.apexes.size(); ++k) EXPECT_LE(b.apexes[k], b.apexes[k - 1]) << "apex " << k;
   ASSERT_GE(b.squashes.size(), 3u);

@@ -240,7 +240,9 @@ TEST(Scene, FixedBoxPinsNodesAndEmptyBoxIsAnError) {
   for (int n = 0; n < 30; ++n) (*world)->step();
   Index k = 0;
   for (Index i = 0; i < body.num_nodes(); ++i)
-    if (body.fixed[i]) EXPECT_EQ(Vec3(node(body.x, i)), pinned[k++]);
+    if (body.fixed[i]) {
+      EXPECT_EQ(Vec3(node(body.x, i)), pinned[k++]);
+    }
   j["bodies"][0]["fixed"]["inside_box"]["min"] = {5, 5, 5};
   j["bodies"][0]["fixed"]["inside_box"]["max"] = {6, 6, 6};
   auto empty = build_world(parse_scene(j.dump(), "t.json", ".").value());
@@ -307,7 +309,7 @@ TEST(Scene, NamesAreCheckedUpFrontAndQuotedShort) {
     return parse_error(j.dump());
   };
   const std::string huge(1'000'000, 'n');
-  for (const std::string name : {std::string(".."), std::string("."), std::string("a/b"), std::string("a\\b"),
+  for (const std::string& name : {std::string(".."), std::string("."), std::string("a/b"), std::string("a\\b"),
                                  std::string(".hidden"), std::string(""), std::string(65, 'x'), std::string("tab\tname"), huge}) {
     EXPECT_EQ(error_for("scene", name).field, "name") << name.substr(0, 80);
     EXPECT_EQ(error_for("body", name).field, "bodies[0].name") << name.substr(0, 80);

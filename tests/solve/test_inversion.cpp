@@ -71,7 +71,7 @@ TEST_P(Inversion, ABallCrushedFlatThroughItselfRecoversToPositiveVolumeWithinOne
   // Crushed to a tenth of its height and through itself (y → −0.1 y about the centre), and
   // mirrored in x and flattened to 0.3 in z (every element at a saddle of its warm-started
   // rotation, where the unrotated force first makes it more inverted).
-  for (const Vec3 crush : {Vec3(1, -0.1, 1), Vec3(-1, 1, 0.3)}) {
+  for (const Vec3& crush : {Vec3(1, -0.1, 1), Vec3(-1, 1, 0.3)}) {
     World world(WorldSettings{.gravity = Vec3::Zero(), .time_step = 1.0 / 60});
     Body& ball = world.add_body("ball", test::sphere_model(0.5, 720), SolverSettings{GetParam()});
     ball.place(Mat3::Identity(), Vec3(0, 2, 0));

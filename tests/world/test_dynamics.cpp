@@ -282,8 +282,11 @@ TEST_P(Stability, DroppedSphereStaysFiniteAndComesToRest) {
   // Below about ρ g r ≈ 5 kPa a ball cannot carry its own weight and spreads into a puddle on the
   // ground (finite and at rest is then all there is to ask); stiffer balls stand. Where a soft
   // ball comes to rest depends on how its impact spread the footprint that friction then holds.
-  if (c.young_modulus >= 1e7) EXPECT_GT(body.center_of_mass().y(), 0.45);
-  else if (c.young_modulus >= 1e5) EXPECT_GT(body.center_of_mass().y(), 0.25);
+  if (c.young_modulus >= 1e7) {
+    EXPECT_GT(body.center_of_mass().y(), 0.45);
+  } else if (c.young_modulus >= 1e5) {
+    EXPECT_GT(body.center_of_mass().y(), 0.25);
+  }
 }
 
 std::vector<StabilityCase> stability_cases() {

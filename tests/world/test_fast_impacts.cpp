@@ -155,7 +155,9 @@ TEST(FastImpactSubsteps, OnlyTheIslandOfTheImpactIsSubstepped) {
   for (int n = 0; n < 10; ++n) {
     rig.world.step();
     most = std::max<Real>(most, rig.world.last_profile().substeps);
-    if (rig.world.last_profile().substeps > 1) EXPECT_EQ(rig.world.last_profile().substepped_bodies, 2);
+    if (rig.world.last_profile().substeps > 1) {
+      EXPECT_EQ(rig.world.last_profile().substepped_bodies, 2);
+    }
   }
   EXPECT_GT(most, 8);
   // The far ball's clock and motion: it fell freely for 10 steps of h (no gravity here: at rest).
@@ -221,7 +223,9 @@ TEST(OverlappingStarts, ABallStartedInsideTheGroundClimbsOutAtTheSeparationSpeed
     const Real y1 = w.body(0).center_of_mass().y();
     fastest = std::max(fastest, (y1 - y) / w.settings().time_step);
     y = y1;
-    if (n + 1 == climb) EXPECT_NEAR(y, -1 + bound * climb * w.settings().time_step, 0.02) << "rises at the bound";
+    if (n + 1 == climb) {
+      EXPECT_NEAR(y, -1 + bound * climb * w.settings().time_step, 0.02) << "rises at the bound";
+    }
   }
   EXPECT_LT(fastest, bound * 1.01) << "was shot out at 254 m/s from 5 m";
   EXPECT_LT(w.penetration(0), 1e-3) << "out after 2 s";
