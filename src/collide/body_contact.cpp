@@ -125,6 +125,9 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
   const Real reach = region.radius;
   thread_local std::vector<Index> leaves;
   leaves.clear();
+  // Room for every leaf of the tree at once: a thread's first pair then allocates once, not at
+  // every doubling (seven times for a small ball's 60 leaves, in the step a thread first meets one).
+  if (leaves.capacity() < tree.nodes().size()) leaves.reserve(tree.nodes().size());
   tree.for_each_leaf_near(region.center, region.radius + margin, [&](Index lb) { leaves.push_back(lb); });
   if (leaves.empty()) return;
   for (const Index i : A.tree->vertices()) {

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cstddef>
 #include <unordered_map>
 #include <vector>
@@ -41,10 +42,27 @@ void assign_with_room(std::vector<T, A>& v, std::size_t n, const T& value) {
 /// one thread do not resize (reallocate) each other's buffers. T is a type of the caller's own (a
 /// struct of its buffers): two callers asking for the same T and size get the same object, so a
 /// shared type such as VecX would let a nested call overwrite its caller's scratch.
+/// The first few sizes a thread meets live in place, so that a thread's first use of a kind of
+/// scratch allocates only the buffers themselves (a pile's worker thread may first reach a code
+/// path late in a run, when its steps are expected to allocate next to nothing).
 template <class T>
 T& thread_scratch(std::ptrdiff_t size) {
-  thread_local std::unordered_map<std::ptrdiff_t, T> sets;
-  return sets[size];
+  constexpr int kInPlace = 4;
+  struct Sets {
+    std::array<std::ptrdiff_t, kInPlace> size;
+    std::array<T, kInPlace> in_place;
+    std::unordered_map<std::ptrdiff_t, T> more;
+    Sets() { size.fill(-1); }
+  };
+  thread_local Sets sets;
+  for (int k = 0; k < kInPlace; ++k) {
+    if (sets.size[k] == size) return sets.in_place[k];
+    if (sets.size[k] < 0) {
+      sets.size[k] = size;
+      return sets.in_place[k];
+    }
+  }
+  return sets.more[size];
 }
 
 }  // namespace toonfem::detail

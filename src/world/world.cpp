@@ -2,6 +2,7 @@
 // whole, so StepProfile columns are wall times of phases (the paper's Table 1 columns).
 #include "toonfem/world/world.hpp"
 
+#include "math/storage.hpp"
 #include "solve/global_rotation_system.hpp"
 #include "world/energy_monitor.hpp"
 #include "toonfem/control/body_control.hpp"
@@ -360,7 +361,8 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
     if (on(b)) failures_[b].clear();
   contact_.begin_step(obstacles_, time_, h, steps_, executor_.get(), active);
 
-  {  // 1. external forces: gravity and user forces
+  {  // 1. external forces: the step's start kept (for a non-finite body's restore) and drags;
+     //    gravity and user forces enter the solve's right-hand side in 5
     PhaseTimer timer(prof.external_ms);
     executor_->parallel_for(nb, [&](Index b) {
       if (!on(b)) return;
@@ -368,8 +370,6 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
       Scratch& s = scratch_[b];
       s.x_prev = body.x;
       s.v_prev = body.v;
-      s.f_ext = body.user_force;
-      for (Index i = 0; i < body.num_nodes(); ++i) node(s.f_ext, i) += body.rest().mass[i] * g;
       // A drag: its implicit spring as the grabbed node's velocity in every solve of the step.
       body.solver().set_prescribed_velocities(drag_constraints(body, h));
     });
@@ -446,14 +446,22 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
       Body& body = *bodies_[b];
       Scratch& s = scratch_[b];
       ContactBodyStep& c = contact_.body_step(b);
-      c.rhs = s.f_in + s.f_ext;
+      // External forces, user forces and gravity (nothing between phase 1 and here changes them):
+      // a buffer of the thread's, not one per body.
+      struct ExternalScratch {
+        VecX f;
+      };
+      VecX& f_ext = detail::thread_scratch<ExternalScratch>(body.x.size()).f;
+      f_ext = body.user_force;
+      for (Index i = 0; i < body.num_nodes(); ++i) node(f_ext, i) += body.rest().mass[i] * g;
+      c.rhs = s.f_in + f_ext;
       if (s.f_control.size() > 0) c.rhs += s.f_control;
       if (s.f_momentum.size() > 0) c.rhs += s.f_momentum;
       c.rhs *= h;
       for (Index i = 0; i < body.num_nodes(); ++i) node(c.rhs, i) += body.rest().mass[i] * node(body.v, i);
       // Warm start: v(n) plus the external impulse, exact for uniform fields such as gravity.
       c.v_new = body.v;
-      for (Index i = 0; i < body.num_nodes(); ++i) node(c.v_new, i) += (h / body.rest().mass[i]) * node(s.f_ext, i);
+      for (Index i = 0; i < body.num_nodes(); ++i) node(c.v_new, i) += (h / body.rest().mass[i]) * node(f_ext, i);
       // Solved under the contacts this warm start predicts (and last step's body contact impulses).
       contact_.first_solve(b);
       // A controlled body is prestressed, and the linearised step's h²K, which annihilates spins

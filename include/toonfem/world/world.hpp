@@ -215,7 +215,7 @@ class World {
   // Per-body scratch of the step's phases 1–5, reused between steps (the solve's rhs and
   // velocities are in the contact solver's ContactBodyStep).
   struct Scratch {
-    VecX f_ext, f_control, f_momentum, f_in, x_prev, v_prev;
+    VecX f_control, f_momentum, f_in, x_prev, v_prev;
   };
   std::vector<Scratch> scratch_;
   std::vector<SolveReport> solves_;
