@@ -364,11 +364,6 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
   // a start inside allows at max_separation_speed). Where the triangle does not turn this asks
   // nothing more of them. The normal moves with every push: a few sweeps, each with the normals
   // of the velocities as they stand.
-  const auto face_normal = [](const Vec3& a, const Vec3& b, const Vec3& c) -> Vec3 {
-    const Vec3 n = (b - a).cross(c - a);
-    const Real twice_area = n.norm();
-    return twice_area > 0 ? Vec3(n / twice_area) : Vec3::Zero();
-  };
   for (int it = 0; it < s.iterations; ++it) {
     Real change = 0;
     for (std::size_t k = 0; k < contacts.size(); ++k) {
@@ -382,7 +377,7 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
       const Tri& t = c.triangle;
       const Vec3 s0 = start(B, t[0]), s1 = start(B, t[1]), s2 = start(B, t[2]);
       const Vec3 e0 = end(B, t[0]), e1 = end(B, t[1]), e2 = end(B, t[2]);
-      const Vec3 n0 = face_normal(s0, s1, s2), n1 = face_normal(e0, e1, e2);
+      const Vec3 n0 = triangle_normal(s0, s1, s2), n1 = triangle_normal(e0, e1, e2);
       const Real turn_cos = n0.dot(n1);
       if (n0.isZero(0) || n1.isZero(0) || !(turn_cos > -0.5)) continue;  // degenerate, or folded over
       const Vec3 w = n0.cross(n1);  // the least rotation taking n0 to n1, applied to the normal
