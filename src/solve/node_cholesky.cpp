@@ -287,6 +287,20 @@ bool NodeCholesky::adopt_factor(Index dofs, const int* col_ptr, const int* row_i
       }
     }
   }
+  if (!block) {
+    // L's columns below the diagonal as well (Lᵀ by rows): the backward solve then gathers each
+    // unknown's sum as the forward one does, instead of scattering into rows a later step reads.
+    below_ptr_.assign(n_ + 1, 0);
+    below_row_.clear();
+    below_val_.clear();
+    below_row_.reserve(col_.size() - n_);
+    below_val_.reserve(col_.size() - n_);
+    for (Index J = 0; J < n_; ++J) {
+      for (int k = col_ptr[J]; k < col_ptr[J + 1]; ++k)
+        if (row_idx[k] != J) below_row_.push_back(row_idx[k]), below_val_.push_back(values[k]);
+      below_ptr_[J + 1] = static_cast<int>(below_row_.size());
+    }
+  }
   diag_inv_.assign(static_cast<std::size_t>(block ? 9 : 1) * n_, 0.0);
   for (Index r = 0; r < n_; ++r) {
     const Real* d = &val_[static_cast<std::size_t>(width) * (row_ptr_[r + 1] - 1)];
@@ -329,17 +343,38 @@ void NodeCholesky::solve_impl(const VecX& b, VecX& x, Workspace& w, const T* v) 
   const int* rp = row_ptr_.data();
   const int* cl = col_.data();
   if (structure_ == Structure::scalar) {
-    // L y = b, row by row (each row's sum in a fixed order), then Lᵀ x = y by columns of Lᵀ,
-    // i.e. rows of L in reverse, scattering each solved value into the rows it couples to.
+    // L y = b row by row, then Lᵀ x = y row by row of Lᵀ (L's columns) in reverse, each sum in
+    // a fixed order.
+    // Four accumulators per row, added in a fixed order: one would chain every multiply-add of a
+    // row on the last (the forward solve was bound by that latency, not by its loads).
     for (Index r = 0; r < n_; ++r) {
-      V4 acc = Y(r);
-      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) acc -= Real(v[k]) * Y(cl[k]);
-      Y(r) = acc * diag_inv_[r];
+      V4 a0 = Y(r), a1 = V4::Zero(), a2 = V4::Zero(), a3 = V4::Zero();
+      int k = rp[r];
+      const int end = rp[r + 1] - 1;
+      for (; k + 4 <= end; k += 4) {
+        a0 -= Real(v[k]) * Y(cl[k]);
+        a1 -= Real(v[k + 1]) * Y(cl[k + 1]);
+        a2 -= Real(v[k + 2]) * Y(cl[k + 2]);
+        a3 -= Real(v[k + 3]) * Y(cl[k + 3]);
+      }
+      for (; k < end; ++k) a0 -= Real(v[k]) * Y(cl[k]);
+      Y(r) = ((a0 + a1) + (a2 + a3)) * diag_inv_[r];
     }
+    const int* bp = below_ptr_.data();
+    const int* br = below_row_.data();
+    const Real* bv = below_val_.data();
     for (Index r = n_ - 1; r >= 0; --r) {
-      const V4 xr = Y(r) * diag_inv_[r];
-      Y(r) = xr;
-      for (int k = rp[r]; k < rp[r + 1] - 1; ++k) Y(cl[k]) -= Real(v[k]) * xr;
+      V4 a0 = Y(r), a1 = V4::Zero(), a2 = V4::Zero(), a3 = V4::Zero();
+      int k = bp[r];
+      const int end = bp[r + 1];
+      for (; k + 4 <= end; k += 4) {
+        a0 -= bv[k] * Y(br[k]);
+        a1 -= bv[k + 1] * Y(br[k + 1]);
+        a2 -= bv[k + 2] * Y(br[k + 2]);
+        a3 -= bv[k + 3] * Y(br[k + 3]);
+      }
+      for (; k < end; ++k) a0 -= bv[k] * Y(br[k]);
+      Y(r) = ((a0 + a1) + (a2 + a3)) * diag_inv_[r];
     }
   } else {
     // Blocks as three rows padded to 4 (the padding and y's fourth entry are zero): forward,

@@ -85,6 +85,8 @@ class NodeCholesky {
   std::vector<Index> perm_;        ///< perm_[k] = original node at position k
   std::vector<int> row_ptr_, col_; ///< L by node rows; each row's last entry is its diagonal
   std::vector<Real> val_;          ///< scalar: one value per entry; block: 12 (three rows of 3, each padded to 4)
+  std::vector<int> below_ptr_, below_row_;  ///< scalar: L's columns below the diagonal (Lᵀ by rows)
+  std::vector<Real> below_val_;
   std::vector<Real> diag_inv_;     ///< scalar: 1/Lᵢᵢ; block: the inverse of the lower-triangular diagonal block (row-major 3×3)
   double flops_ = 0, seconds_ = 0;
   std::string backend_;
