@@ -219,7 +219,13 @@ void ContactSolver::find_contacts(Index b) {
     Scratch::Hit hit = old;  // keeps its friction state: sticking stays, sliding keeps its impulse
     hit.contact = *c;
     hit.secant_ready = false;  // last step's slip is of another state
-    if (!hit.sticking) hit.friction -= c->normal * c->normal.dot(hit.friction);  // tangential to the new normal
+    if (hit.sticking && !can_grip(b, *c, o)) hit.sticking = false;  // set sliding since (a kick, a drag): no push yet
+    if (!hit.sticking) {
+      hit.friction -= c->normal * c->normal.dot(hit.friction);  // tangential to the new normal
+      // A push along the node's slip now is of another state, not an overshoot of this one (which
+      // the passes would take for one and stick): the passes aim it afresh.
+      if (hit.friction.dot(slip(b, *c)) > 0) hit.friction.setZero();
+    }
     s.hits.push_back(hit);
   }
   add_new_contacts(b, true);
@@ -240,20 +246,38 @@ bool ContactSolver::add_new_contacts(Index b, bool predicting) {
     Index& k = s.slot[i];
     if (k < 0) {
       k = static_cast<Index>(s.hits.size());
-      s.hits.push_back(new_hit(*c, o));
+      s.hits.push_back(new_hit(b, *c, o));
       added = true;
     } else if (s.hits[k].obstacle != o && c->depth > s.hits[k].contact.depth) {
-      s.hits[k] = new_hit(*c, o);
+      s.hits[k] = new_hit(b, *c, o);
       added = true;
     }
   });
   return added;
 }
 
-ContactSolver::Scratch::Hit ContactSolver::new_hit(const ObstacleContact& c, Index o) const {
+ContactSolver::Scratch::Hit ContactSolver::new_hit(Index b, const ObstacleContact& c, Index o) const {
   Scratch::Hit hit{c, o};
-  hit.sticking = obstacles_[o].friction > 0;  // a new contact grips; the solve's impulse decides
+  hit.sticking = can_grip(b, c, o);  // a new contact grips unless it slides too fast; the solve's impulse decides
   return hit;
+}
+
+bool ContactSolver::can_grip(Index b, const ObstacleContact& c, Index o) const {
+  // A contact can only stick if its friction can stop its slip within the step: at most μ times
+  // the normal speed the node brings into the obstacle (what its normal impulse takes out, per
+  // unit mass), taken twice over (the body around the node can lend it more). A fast-sliding
+  // node set sticking instead grips with an impulse far outside its cone, which tips the body
+  // within the solve: the nodes behind it pull, are released for the step and lose their
+  // friction (a box sliding at 3 m/s braked at 0.59 μ g so, step after step).
+  const Real mu = obstacles_[o].friction;
+  if (!(mu > 0)) return false;
+  constexpr Real kLend = 2, kStoppedSlip = 1e-3;  // m/s
+  return slip(b, c).norm() <= kLend * mu * std::max<Real>(c.approach, 0) + kStoppedSlip;
+}
+
+Vec3 ContactSolver::slip(Index b, const ObstacleContact& c) const {
+  const Vec3 u = Vec3(node(scratch_[b].v_new, c.node)) - c.surface_velocity;
+  return u - c.normal * c.normal.dot(u);
 }
 
 namespace {
@@ -405,7 +429,7 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
     s.landed[i] = 1;  // moved after the solve: no impulse of the solve to read
     if (slot[i] < 0) {
       slot[i] = static_cast<Index>(hits.size());
-      hits.push_back(new_hit(*c, o));
+      hits.push_back(new_hit(b, *c, o));
     }
   });
 }
@@ -425,8 +449,7 @@ bool ContactSolver::update_friction(Index b, Scratch::Hit& hit) const {
     hit.secant_ready = false;
     return true;
   }
-  const Vec3 u = Vec3(node(scratch_[b].v_new, c.node)) - c.surface_velocity;
-  const Vec3 ut = u - c.normal * c.normal.dot(u);
+  const Vec3 ut = slip(b, c);
   const Real ut_norm = ut.norm();
   const Real m = bodies_[b]->rest().mass[c.node];
   // The slip's scale below which it counts as stopped: what the friction impulse changes in it.

@@ -99,21 +99,21 @@ TEST(ContactSolver, ABoxRestsOnTheGroundWithItsWeightAsTheNormalImpulse) {
   for (Index i = 0; i < b.num_nodes(); ++i) EXPECT_LT(Vec3(node(b.v, i)).norm(), 1e-6);
 }
 
-/// A box (E = 1e7 Pa) set sliding along the ground at v0 with friction μ: its centre of mass's
-/// velocity at `seconds` after, and its deceleration fitted between 0.1 s and `seconds`.
+/// A box (E = 1e7 Pa unless said) set sliding along the ground at v0 with friction μ: its centre
+/// of mass's velocity at `seconds` after, and its deceleration fitted between 0.1 s and `seconds`.
 struct Slide {
   Real velocity;
   Real deceleration;
 };
 
-Slide slide(Real v0, Real mu, Real seconds, std::array<Index, 3> cells) {
+Slide slide(Real v0, Real mu, Real seconds, std::array<Index, 3> cells, SolverKind kind = SolverKind::element, Real E = 1e7) {
   Rig rig;
   GroundPlane ground;
   ground.friction = mu;
   rig.obstacles.push_back(make_obstacle(ground));
-  Material stiff;
-  stiff.young_modulus = 1e7;
-  Body& b = rig.add(test::rest_model(make_box_mesh_cells(Vec3::Constant(0.2), cells), stiff), Vec3(0, 0.1, 0));
+  Material material;
+  material.young_modulus = E;
+  Body& b = rig.add(test::rest_model(make_box_mesh_cells(Vec3::Constant(0.2), cells), material), Vec3(0, 0.1, 0), kind);
   for (int n = 0; n < 30; ++n) rig.step();  // settle
   b.set_rigid_velocity(Vec3(v0, 0, 0), Vec3::Zero());
   const int early = static_cast<int>(std::lround(0.1 / rig.h)), steps = static_cast<int>(std::lround(seconds / rig.h));
@@ -126,26 +126,36 @@ Slide slide(Real v0, Real mu, Real seconds, std::array<Index, 3> cells) {
   return {v, (v_early - v) / (seconds - 0.1)};
 }
 
-// KNOWN DEFECT (issue 10), so disabled: per-node sliding friction follows each node's normal
-// impulse, which swings from solve to solve as the friction tilts the box, and the contact passes
-// do not settle it. Measured: the box brakes at 2.59 m/s² (−12%) on 2 × 2 × 2 cells and 5.30 m/s²
-// (+80%) on 4 × 4 × 4 against μ g = 2.94. Friction on the patch's total normal impulse settles
-// (2.88–2.95 m/s² on both), but with the release order it needs it broke squash rebounds and
-// large steps; run with --gtest_also_run_disabled_tests.
-TEST(ContactSolver, DISABLED_SlidingFrictionDeceleratesAtMuGAndSticksWhenTheSlipStops) {
-  // Sliding: dv/dt = −μ g, on a coarse and a finer mesh (per node, the normal impulses swing as
-  // friction tilts the box; the patch's total is its weight).
-  const Real mu = 0.3;
-  for (const auto cells : {std::array<Index, 3>{2, 2, 2}, std::array<Index, 3>{4, 4, 4}}) {
-    const Slide s = slide(3, mu, 0.5, cells);
-    EXPECT_NEAR(s.deceleration, mu * 9.81, 0.03 * mu * 9.81) << cells[0] << " cells";
-    EXPECT_NEAR(s.velocity, 3 - mu * 9.81 * 0.5, 0.1) << cells[0] << " cells";  // within two steps' braking
-  }
+class SlidingFriction : public ::testing::TestWithParam<SolverKind> {};
+
+// Was a known defect until 2026-12-22: a node that started a step sticking while its body slid
+// (a contact landed at the end of the last step, or a resting one when the box was set sliding)
+// gripped with an impulse far outside its cone, the box tipped within the solve, the nodes behind
+// pulled and were released for the step, and only one or two nodes kept any friction: the box
+// braked at 0.59 μ g (2 × 2 × 2 cells, global and hybrid) step after step. A contact now starts
+// sliding when its slip is more than its friction can stop within the step.
+TEST_P(SlidingFriction, ABoxBrakesAtMuGAndStopsAndStays) {
+  // Sliding: dv/dt = −μ g on coarse and finer meshes, soft, default and stiff.
+  const Real mu = 0.3, g = 9.81;
+  for (const auto cells : {std::array<Index, 3>{2, 2, 2}, std::array<Index, 3>{4, 4, 4}})
+    for (const Real E : {1e5, 1e7, 1e9}) {
+      const Slide s = slide(3, mu, 0.5, cells, GetParam(), E);
+      EXPECT_NEAR(s.deceleration, mu * g, 0.01 * mu * g) << cells[0] << " cells, E " << E;
+      EXPECT_NEAR(s.velocity, 3 - mu * g * 0.5, 0.02) << cells[0] << " cells, E " << E;
+    }
+  for (const Real m : {0.1, 0.5}) EXPECT_NEAR(slide(3, m, 0.5, {4, 4, 4}, GetParam()).deceleration, m * g, 0.01 * m * g) << "mu " << m;
   // Without friction nothing slows it.
-  EXPECT_NEAR(slide(3, 0, 0.5, {2, 2, 2}).velocity, 3, 1e-6);
-  // Slow enough to stop within the time: it stops and stays (sticking, no creep back).
-  EXPECT_NEAR(slide(0.5, mu, 0.5, {2, 2, 2}).velocity, 0, 1e-6);
+  EXPECT_NEAR(slide(3, 0, 0.5, {2, 2, 2}, GetParam()).velocity, 3, 1e-6);
+  // Slow enough to stop within the time: it stops and stays (sticking, no creep back). The split
+  // solver's passes stop at their tolerance, which leaves a few µm/s of elastic ringing.
+  const Real still = GetParam() == SolverKind::split ? 1e-5 : 1e-6;
+  EXPECT_NEAR(slide(0.5, mu, 0.5, {2, 2, 2}, GetParam()).velocity, 0, still);
+  EXPECT_NEAR(slide(0.5, mu, 0.5, {4, 4, 4}, GetParam()).velocity, 0, still);
 }
+
+INSTANTIATE_TEST_SUITE_P(EverySolver, SlidingFriction,
+                         ::testing::Values(SolverKind::element, SolverKind::global, SolverKind::hybrid, SolverKind::split),
+                         [](const auto& info) { return std::string(to_string(info.param)); });
 
 TEST(ContactSolver, TwoBodiesMeetingHeadOnConserveMomentumAndDoNotPassThrough) {
   for (const Real offset : {0.0, 0.05}) {

@@ -184,7 +184,11 @@ class ContactSolver {
   /// find_reachable_obstacles() again if a re-solve made body b faster than it assumed.
   void check_reachable_obstacles(Index b);
   /// A contact found this step: it sticks where the obstacle has friction.
-  Scratch::Hit new_hit(const ObstacleContact& c, Index o) const;
+  Scratch::Hit new_hit(Index b, const ObstacleContact& c, Index o) const;
+  /// Whether body b's contact c with obstacle o can stick: its slip is no more than its friction can stop in the step.
+  bool can_grip(Index b, const ObstacleContact& c, Index o) const;
+  /// The tangential velocity of c's node relative to the obstacle's surface (body b's v_new).
+  Vec3 slip(Index b, const ObstacleContact& c) const;
   /// Body b's pins and obstacle contacts as the rows of its solve (in its scratch).
   const VelocityConstraints& contact_constraints(Index b);
   /// Solves body b again under its current obstacle contacts; the report adds to the step's.
