@@ -441,9 +441,16 @@ bool ContactSolver::update_friction(Index b, Scratch::Hit& hit) const {
   const Real bound = mu * std::max<Real>(hit.lambda, 0);
   // What a sliding contact pushes with: μ λ, at most what stops the node were the body rigid.
   const Real push = std::min(bound, friction_limit(b, c));
+  // A sticking contact leaves its cone only when its grip exceeds μ λ by more than a thousandth, as
+  // a sliding one counts as stopped when its slip is a thousandth of what its friction can change.
+  // Without that margin a contact on the rim of its cone flipped between the two states pass after
+  // pass: the rim nodes of a resting box hold its bottom face's Poisson spread with exactly μ λ
+  // (it spread until they did), and a resting box took all six passes every step (element and
+  // hybrid, whose solves are inexact, always; global often) instead of one.
+  constexpr Real kRim = 1e-3;
   if (hit.sticking) {
     const Real jt = hit.tangential.norm();
-    if (jt <= bound * (1 + 1e-9)) return false;
+    if (jt <= bound * (1 + kRim)) return false;
     hit.sticking = false;  // leaves the cone: slides, pushed back along the grip
     hit.friction = hit.tangential * (push / jt);
     hit.secant_ready = false;
@@ -453,7 +460,7 @@ bool ContactSolver::update_friction(Index b, Scratch::Hit& hit) const {
   const Real ut_norm = ut.norm();
   const Real m = bodies_[b]->rest().mass[c.node];
   // The slip's scale below which it counts as stopped: what the friction impulse changes in it.
-  const Real stopped = 1e-6 + 1e-3 * bound / m;
+  const Real stopped = 1e-6 + kRim * bound / m;
   const bool pushing = !hit.friction.isZero(0);
   if (ut_norm <= stopped || (pushing && ut.dot(hit.friction) > 0)) {
     hit.sticking = true;  // the friction stopped the slip or overshot: it grips

@@ -193,6 +193,36 @@ TEST_P(ObstacleSolvers, ABallAtRestOnTheGroundIsSolvedOncePerStep) {
   EXPECT_LT(ball.com_velocity().norm(), 0.02);
 }
 
+TEST_P(ObstacleSolvers, ABoxAtRestOnAFrictionGroundIsSolvedOncePerStep) {
+  // A box resting on the ground with μ = 0.3: the rim nodes of its bottom face hold the face's
+  // Poisson spread with exactly μ λ (it spreads until they do), on the rim of their cones. They
+  // flipped between sticking and sliding pass after pass, and a resting box took up to all six
+  // contact passes every step (element 6, hybrid 3.3–6, global 1–1.6 here). A contact now
+  // leaves its cone by more than a thousandth of μ λ before it slides, as a slip counts as stopped
+  // below a thousandth of what its friction changes.
+  for (const auto [cells, nu] : {std::pair<Index, Real>{2, 0.3}, {4, 0.3}, {4, 0.45}}) {
+    Material m;
+    m.young_modulus = 1e7;
+    m.poisson_ratio = nu;
+    World world(WorldSettings{Vec3(0, -9.81, 0), 1.0 / 60});
+    GroundPlane ground;
+    ground.friction = 0.3;
+    world.add_plane(ground);
+    Body& box = world.add_body("box", test::rest_model(make_box_mesh_cells(Vec3::Constant(0.2), {cells, cells, cells}), m),
+                               SolverSettings{GetParam()});
+    box.place(Mat3::Identity(), Vec3(0, 0.1, 0));
+    for (int n = 0; n < 60; ++n) ASSERT_FALSE(world.step().failed());  // settles
+    const double per_step = mean_solves(world, 120);
+    std::printf("%s, %ld cells, nu %.2f: %.3f solves per step at rest\n", std::string(to_string(GetParam())).c_str(), long(cells), nu, per_step);
+    // (Not the split solver: its passes stop at a tolerance of 1e-2, and its rim contacts still
+    // flip on that; it takes 2.7 to 6 solves a step here, 5.8 to 6 before.)
+    if (GetParam() != SolverKind::split) EXPECT_LE(per_step, 1.2) << cells << " cells, nu " << nu;
+    Real fastest = 0;
+    for (Index i = 0; i < box.num_nodes(); ++i) fastest = std::max(fastest, Vec3(node(box.v, i)).norm());
+    EXPECT_LT(fastest, 1e-5) << cells << " cells, nu " << nu;
+  }
+}
+
 TEST(ObstacleFriction, ASlidingNodesPushSettlesWithinTheStepsPasses) {
   // A soft ball whose mesh is not symmetric (a 720-tet sphere, every node moved by up to 1 cm)
   // dropped on the ground with μ = 0.5: the rim of its contact patch creeps, and its nodes slide
