@@ -187,19 +187,27 @@ std::optional<ObstacleContact> obstacle_contact(const Obstacle& o, const Pose& n
     const Real len = d.norm();
     Real t = 0;
     SurfacePoint s = s0;
-    for (int it = 0; it < 64 && len > 0; ++it) {
+    bool settled = len == 0;  // the advancement reached the end or a touch
+    for (int it = 0; it < 64 && !settled; ++it) {
       t += s.distance / len;
       if (t >= 1) {
         const SurfacePoint s1 = closest_surface_point(o.shape, q1);
         if (s1.distance <= kTouch) hit = s1;
+        settled = true;
         break;
       }
       s = closest_surface_point(o.shape, q0 + t * d);
       if (s.distance <= kTouch) {
         hit = s;
-        break;
+        settled = true;
       }
     }
+    // The advancement creeps up on a surface the motion grazes (each iteration closes a share of
+    // the gap as small as the normal part of the motion over its length): a node sliding 33 mm
+    // along a wall while closing 2.3 mm from 0.64 mm away was still 6 µm short after the 64
+    // iterations, reported no contact and ended 1.7 mm inside the wall. Where it ends inside is a
+    // contact, at the surface point the advancement had come within microns of.
+    if (!settled && closest_surface_point(o.shape, q1).distance <= kTouch) hit = s;
     if (!hit && skin > 0 && s0.distance <= skin) hit = s0;
   }
   if (!hit) return std::nullopt;

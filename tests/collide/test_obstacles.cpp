@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <random>
+#include <tuple>
 
 #include "test_util.hpp"
 #include "toonfem/collide/obstacle.hpp"
@@ -26,6 +27,31 @@ TEST(Obstacles, ShapeDistancesAreExact) {
   EXPECT_NEAR(closest_surface_point(cap, Vec3(1, 1, 0)).distance, 0.75, 1e-15);
   EXPECT_NEAR(closest_surface_point(cap, Vec3(0, 3, 0)).distance, 0.75, 1e-15);
   EXPECT_NEAR(closest_surface_point(PlaneShape{Vec3::UnitY(), 1}, Vec3(5, 3, 2)).distance, 2, 1e-15);
+}
+
+TEST(Obstacles, ANodeGrazingASurfaceThatEndsBehindItIsAContact) {
+  // A node sliding along a wall (or the ground) fast while closing on it slowly: 0.64 mm away,
+  // moving 33 mm along it and 2.3 mm into it within the step (2 m/s and 0.14 m/s at 60 Hz). The
+  // conservative advancement closes only 7% of the gap per iteration on such a motion, and was
+  // still 6 µm short after its 64: the node was reported free and ended 1.7 mm inside (a pile
+  // ball sliding down the box's wall, 1.1% of its radius).
+  const Real h = 1.0 / 60;
+  Obstacle wall;
+  wall.shape = BoxShape{Vec3(3, 20, 0.05)};
+  wall.pose.position = Vec3(0, 20, 2.93);  // its inner face at z = 2.88
+  Obstacle ground = make_obstacle(GroundPlane{});
+  for (const auto& [o, x, v, normal] :
+       {std::tuple{wall, Vec3(1.5, 0.43, 2.88 - 0.00064), Vec3(0, -2, 0.14), Vec3(0, 0, -1)},
+        std::tuple{ground, Vec3(1.5, 0.00064, 0.2), Vec3(2, -0.14, 0), Vec3(0, 1, 0)}}) {
+    const Pose& pose = o.pose;
+    const auto c = obstacle_contact(o, pose, pose, x, v, h);
+    ASSERT_TRUE(c) << "normal " << normal.transpose();
+    EXPECT_TRUE(c->normal.isApprox(normal, 1e-9)) << c->normal.transpose();
+    EXPECT_NEAR(c->depth, 0.14 * h - 0.00064, 1e-9);  // the end's depth behind the face
+    EXPECT_NEAR(c->landing, -0.00064 / h, 1e-9);      // n·v that ends the step on the face
+    // Moving along it without closing in: no contact.
+    EXPECT_FALSE(obstacle_contact(o, pose, pose, x, v - normal.dot(v) * normal, h));
+  }
 }
 
 TEST(Obstacles, AClosedTriangleMeshAgreesWithTheBoxItBounds) {
