@@ -385,7 +385,7 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
       const Vec3 q0 = c.weights[0] * s0 + c.weights[1] * s1 + c.weights[2] * s2;
       const Vec3 q1 = c.weights[0] * e0 + c.weights[1] * e1 + c.weights[2] * e2;
       const Real gap = c.gap + n.dot(end(A, c.node) - q1) - c.normal.dot(start(A, c.node) - q0);
-      const Real target = c.gap >= 0 ? 0 : std::min<Real>(0, c.gap + h * s.max_separation_speed);
+      const Real target = c.gap + h * contact_target(c, h, s);  // the end gap the sweeps above aimed at
       if (gap >= target) continue;
       const Real J = (target - gap) / (h * l.inv_eff);
       apply_both(c, l, J * n);

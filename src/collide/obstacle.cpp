@@ -188,7 +188,7 @@ std::optional<ObstacleContact> obstacle_contact(const Obstacle& o, const Pose& n
     Real t = 0;
     SurfacePoint s = s0;
     bool settled = len == 0;  // the advancement reached the end or a touch
-    for (int it = 0; it < 64 && !settled; ++it) {
+    for (int it = 0; it < 64 && len > 0; ++it) {
       t += s.distance / len;
       if (t >= 1) {
         const SurfacePoint s1 = closest_surface_point(o.shape, q1);
@@ -200,6 +200,7 @@ std::optional<ObstacleContact> obstacle_contact(const Obstacle& o, const Pose& n
       if (s.distance <= kTouch) {
         hit = s;
         settled = true;
+        break;
       }
     }
     // The advancement creeps up on a surface the motion grazes (each iteration closes a share of

@@ -33,12 +33,7 @@ void restore_angular_momentum(const VecX& mass, const VecX& x, const MassFrame& 
 
 void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x, const MassFrame& frame,
                                               const VecX& f_in, const VecX& rhs, VecX& v) {
-  // G v = rhs would carry the angular momentum of rhs − h f_in, Σ xᵢ × (M v(n) + h f_ext + …)ᵢ,
-  // scaled by mass damping, if the internal forces and the linearised step added none.
-  Vec3 target = Vec3::Zero();
-  for (Index i = 0; i < static_cast<Index>(mass.size()); ++i)
-    target += Vec3(node(x, i)).cross(Vec3(node(rhs, i) - h * node(f_in, i)));
-  restore_angular_momentum(mass, x, frame, target / (1 + h * mass_damping), v);
+  keep_angular_momentum_of_external_forces(mass, mass_damping, h, x, frame, torque_about_origin(x, f_in), rhs, v);
 }
 
 void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x,
@@ -54,6 +49,8 @@ Vec3 torque_about_origin(const VecX& x, const VecX& f) {
 
 void keep_angular_momentum_of_external_forces(const VecX& mass, Real mass_damping, Real h, const VecX& x, const MassFrame& frame,
                                               const Vec3& internal_torque, const VecX& rhs, VecX& v) {
+  // G v = rhs would carry the angular momentum of rhs − h f_in, Σ xᵢ × (M v(n) + h f_ext + …)ᵢ,
+  // scaled by mass damping, if the internal forces and the linearised step added none.
   const Vec3 target = torque_about_origin(x, rhs) - h * internal_torque;
   restore_angular_momentum(mass, x, frame, target / (1 + h * mass_damping), v);
 }

@@ -347,35 +347,22 @@ void NodeCholesky::solve_impl(const VecX& b, VecX& x, Workspace& w, const T* v) 
     // a fixed order.
     // Four accumulators per row, added in a fixed order: one would chain every multiply-add of a
     // row on the last (the forward solve was bound by that latency, not by its loads).
-    for (Index r = 0; r < n_; ++r) {
+    // Y(r) − Σ values[k] Y(index[k]) over [begin, end), in four accumulators added in a fixed order.
+    const auto reduce = [&](Index r, const auto* values, const int* index, int begin, int end) {
       V4 a0 = Y(r), a1 = V4::Zero(), a2 = V4::Zero(), a3 = V4::Zero();
-      int k = rp[r];
-      const int end = rp[r + 1] - 1;
+      int k = begin;
       for (; k + 4 <= end; k += 4) {
-        a0 -= Real(v[k]) * Y(cl[k]);
-        a1 -= Real(v[k + 1]) * Y(cl[k + 1]);
-        a2 -= Real(v[k + 2]) * Y(cl[k + 2]);
-        a3 -= Real(v[k + 3]) * Y(cl[k + 3]);
+        a0 -= Real(values[k]) * Y(index[k]);
+        a1 -= Real(values[k + 1]) * Y(index[k + 1]);
+        a2 -= Real(values[k + 2]) * Y(index[k + 2]);
+        a3 -= Real(values[k + 3]) * Y(index[k + 3]);
       }
-      for (; k < end; ++k) a0 -= Real(v[k]) * Y(cl[k]);
-      Y(r) = ((a0 + a1) + (a2 + a3)) * diag_inv_[r];
-    }
+      for (; k < end; ++k) a0 -= Real(values[k]) * Y(index[k]);
+      return V4((a0 + a1) + (a2 + a3));
+    };
+    for (Index r = 0; r < n_; ++r) Y(r) = reduce(r, v, cl, rp[r], rp[r + 1] - 1) * diag_inv_[r];
     const int* bp = below_ptr_.data();
-    const int* br = below_row_.data();
-    const Real* bv = below_val_.data();
-    for (Index r = n_ - 1; r >= 0; --r) {
-      V4 a0 = Y(r), a1 = V4::Zero(), a2 = V4::Zero(), a3 = V4::Zero();
-      int k = bp[r];
-      const int end = bp[r + 1];
-      for (; k + 4 <= end; k += 4) {
-        a0 -= bv[k] * Y(br[k]);
-        a1 -= bv[k + 1] * Y(br[k + 1]);
-        a2 -= bv[k + 2] * Y(br[k + 2]);
-        a3 -= bv[k + 3] * Y(br[k + 3]);
-      }
-      for (; k < end; ++k) a0 -= bv[k] * Y(br[k]);
-      Y(r) = ((a0 + a1) + (a2 + a3)) * diag_inv_[r];
-    }
+    for (Index r = n_ - 1; r >= 0; --r) Y(r) = reduce(r, below_val_.data(), below_row_.data(), bp[r], bp[r + 1]) * diag_inv_[r];
   } else {
     // Blocks as three rows padded to 4 (the padding and y's fourth entry are zero): forward,
     // one accumulator per block row, summed across at the row's end; backward, Bᵀ x as the
