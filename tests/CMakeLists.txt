@@ -6,6 +6,7 @@ set(toonfem_test_sources
   parallel/test_executor.cpp
   mesh/test_tet_mesh.cpp
   fem/test_tet_kernels.cpp
+  fem/test_element_lanes.cpp
   solve/test_solvers.cpp
   solve/test_node_cholesky.cpp
   solve/test_convergence.cpp
@@ -44,7 +45,9 @@ if(TOONFEM_HAVE_GMSH AND NOT TOONFEM_TEST_SUBSET)
   target_sources(toonfem_tests PRIVATE mesher/test_tetrahedralize.cpp)
   target_link_libraries(toonfem_tests PRIVATE toonfem::mesher)
 endif()
-target_compile_options(toonfem_tests PRIVATE ${TOONFEM_WARNINGS})
+# The tests read internal headers (src/): their inline kernels are built as the library's are, or
+# one symbol would exist in two instruction sets and the linker would keep either.
+target_compile_options(toonfem_tests PRIVATE ${TOONFEM_WARNINGS} ${TOONFEM_ARCH_FLAGS})
 gtest_discover_tests(toonfem_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 # Heap allocations per step (its own binary: it interposes malloc; not with the sanitizers, which do too).
@@ -53,7 +56,7 @@ if(NOT TOONFEM_SANITIZE AND NOT TOONFEM_TEST_SUBSET)
   target_link_libraries(toonfem_allocation_tests PRIVATE toonfem::core GTest::gtest)
   target_include_directories(toonfem_allocation_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
   target_compile_definitions(toonfem_allocation_tests PRIVATE TOONFEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TOONFEM_BINARY_DIR="${PROJECT_BINARY_DIR}")
-  target_compile_options(toonfem_allocation_tests PRIVATE ${TOONFEM_WARNINGS})
+  target_compile_options(toonfem_allocation_tests PRIVATE ${TOONFEM_WARNINGS} ${TOONFEM_ARCH_FLAGS})
   gtest_discover_tests(toonfem_allocation_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endif()
 

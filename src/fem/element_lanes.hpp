@@ -13,6 +13,9 @@
 
 #include <algorithm>
 #include <vector>
+#if defined(__AVX512F__) && defined(__AVX512VL__)
+#include <immintrin.h>
+#endif
 
 #include "toonfem/math/rotation.hpp"
 #include "toonfem/math/types.hpp"
@@ -61,6 +64,24 @@ struct ElementLanes {
 /// The four corners' values of a 3N vector (positions, velocities), as lanes: P[a][c].
 inline void gather_corners(const ElementLanes& L, Index b, const Real* x, Vec3L P[4]) {
   const Index* nd = &L.nodes[static_cast<std::size_t>(4 * b) * kLanes];
+#if defined(__AVX512F__) && defined(__AVX512VL__)
+  if constexpr (kLanes == 8) {
+    // Each lane's node as one masked 4-wide load (x, y, z, 0), then an 8 × 3 transpose.
+    const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), hi = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+    for (int a = 0; a < 4; ++a) {
+      const Index* n = nd + a * kLanes;
+      const auto row = [&](int l) { return _mm256_maskz_loadu_pd(0x7, x + 3 * static_cast<std::size_t>(n[l])); };
+      __m512d w[4];
+      for (int j = 0; j < 4; ++j) w[j] = _mm512_insertf64x4(_mm512_castpd256_pd512(row(j)), row(j + 4), 1);
+      const __m512d t0 = _mm512_unpacklo_pd(w[0], w[1]), t1 = _mm512_unpackhi_pd(w[0], w[1]);
+      const __m512d t2 = _mm512_unpacklo_pd(w[2], w[3]), t3 = _mm512_unpackhi_pd(w[2], w[3]);
+      _mm512_storeu_pd(P[a][0].data(), _mm512_permutex2var_pd(t0, lo, t2));
+      _mm512_storeu_pd(P[a][1].data(), _mm512_permutex2var_pd(t1, lo, t3));
+      _mm512_storeu_pd(P[a][2].data(), _mm512_permutex2var_pd(t0, hi, t2));
+    }
+    return;
+  }
+#endif
   for (int a = 0; a < 4; ++a)
     for (int l = 0; l < kLanes; ++l) {
       const Real* p = x + 3 * static_cast<std::size_t>(nd[a * kLanes + l]);
@@ -238,12 +259,12 @@ inline Vec3L transpose_times(const Mat3L& A, const Vec3L& v) {
   return o;
 }
 
-/// Per-corner values are stored slot-major, `width` values per slot s = (4 b + a) kLanes + l
-/// (contiguous, so a node's gather reads one short run per incident element).
+/// Per-corner values are stored lane-major: the `width` values of corner a of block b are `width`
+/// lanes in a row (value k of slot s = (4 b + a) kLanes + l at ((4 b + a) width + k) kLanes + l), so
+/// an element pass stores whole vectors and a node's gather reads `width` values kLanes apart.
 inline void store_corner(Index b, int a, const Lane* values, int width, Real* out) {
   Real* o = out + static_cast<std::size_t>((4 * b + a) * kLanes) * width;
-  for (int l = 0; l < kLanes; ++l)
-    for (int k = 0; k < width; ++k) o[l * width + k] = values[k][l];
+  for (int k = 0; k < width; ++k) Eigen::Map<Lane>(o + k * kLanes) = values[k];
 }
 
 /// Node forces fₐ = sign V P gₐ of a first Piola–Kirchhoff-like tensor P (for (3): P = R σ, sign
@@ -272,8 +293,9 @@ void gather_corner_values(const ElementLanes& L, const Real* corners, Index begi
   for (Index i = begin; i < end; ++i) {
     Real sum[width] = {};
     for (Index j = ptr[i]; j < ptr[i + 1]; ++j) {
-      const Real* c = corners + static_cast<std::size_t>(slots[j]) * width;
-      for (int k = 0; k < width; ++k) sum[k] += c[k];
+      const std::size_t s = static_cast<std::size_t>(slots[j]), lane = s % kLanes;
+      const Real* c = corners + (s - lane) * width + lane;
+      for (int k = 0; k < width; ++k) sum[k] += c[k * kLanes];
     }
     Real* fi = f + static_cast<std::size_t>(width) * i;
     for (int k = 0; k < width; ++k) fi[k] = add ? fi[k] + sum[k] : sum[k];
