@@ -259,12 +259,25 @@ inline Vec3L transpose_times(const Mat3L& A, const Vec3L& v) {
   return o;
 }
 
-/// Per-corner values are stored lane-major: the `width` values of corner a of block b are `width`
-/// lanes in a row (value k of slot s = (4 b + a) kLanes + l at ((4 b + a) width + k) kLanes + l), so
-/// an element pass stores whole vectors and a node's gather reads `width` values kLanes apart.
+/// Per-corner values are stored slot-major, `width` values per slot s = (4 b + a) kLanes + l
+/// (contiguous, so a node's gather reads one short run per incident element).
 inline void store_corner(Index b, int a, const Lane* values, int width, Real* out) {
   Real* o = out + static_cast<std::size_t>((4 * b + a) * kLanes) * width;
-  for (int k = 0; k < width; ++k) Eigen::Map<Lane>(o + k * kLanes) = values[k];
+#if defined(__AVX512F__) && defined(__AVX512VL__)
+  if (kLanes == 8 && width == 3) {
+    // The 8 × 3 transpose of gather_corners, backwards: three whole-vector stores.
+    const __m512d x = _mm512_loadu_pd(values[0].data()), y = _mm512_loadu_pd(values[1].data()), z = _mm512_loadu_pd(values[2].data());
+    const auto part = [&](__m512i xy, __mmask8 from_z, __m512i zi) {
+      return _mm512_mask_permutexvar_pd(_mm512_permutex2var_pd(x, xy, y), from_z, zi, z);
+    };
+    _mm512_storeu_pd(o, part(_mm512_setr_epi64(0, 8, 0, 1, 9, 0, 2, 10), 0b00100100, _mm512_setr_epi64(0, 0, 0, 0, 0, 1, 0, 0)));
+    _mm512_storeu_pd(o + 8, part(_mm512_setr_epi64(0, 3, 11, 0, 4, 12, 0, 5), 0b01001001, _mm512_setr_epi64(2, 0, 0, 3, 0, 0, 4, 0)));
+    _mm512_storeu_pd(o + 16, part(_mm512_setr_epi64(13, 0, 6, 14, 0, 7, 15, 0), 0b10010010, _mm512_setr_epi64(0, 5, 0, 0, 6, 0, 0, 7)));
+    return;
+  }
+#endif
+  for (int l = 0; l < kLanes; ++l)
+    for (int k = 0; k < width; ++k) o[l * width + k] = values[k][l];
 }
 
 /// Node forces fₐ = sign V P gₐ of a first Piola–Kirchhoff-like tensor P (for (3): P = R σ, sign
@@ -290,12 +303,23 @@ template <int width>
 void gather_corner_values(const ElementLanes& L, const Real* corners, Index begin, Index end, Real* f, bool add) {
   const Index* ptr = L.incidence_ptr.data();
   const Index* slots = L.incidence.data();
+#if defined(__AVX512F__) && defined(__AVX512VL__)
+  if constexpr (width == 3) {  // one masked 4-wide load per slot (the same sums in the same order)
+    for (Index i = begin; i < end; ++i) {
+      __m256d sum = _mm256_setzero_pd();
+      for (Index j = ptr[i]; j < ptr[i + 1]; ++j) sum = _mm256_add_pd(sum, _mm256_maskz_loadu_pd(0x7, corners + 3 * static_cast<std::size_t>(slots[j])));
+      Real* fi = f + 3 * static_cast<std::size_t>(i);
+      if (add) sum = _mm256_add_pd(sum, _mm256_maskz_loadu_pd(0x7, fi));
+      _mm256_mask_storeu_pd(fi, 0x7, sum);
+    }
+    return;
+  }
+#endif
   for (Index i = begin; i < end; ++i) {
     Real sum[width] = {};
     for (Index j = ptr[i]; j < ptr[i + 1]; ++j) {
-      const std::size_t s = static_cast<std::size_t>(slots[j]), lane = s % kLanes;
-      const Real* c = corners + (s - lane) * width + lane;
-      for (int k = 0; k < width; ++k) sum[k] += c[k * kLanes];
+      const Real* c = corners + static_cast<std::size_t>(slots[j]) * width;
+      for (int k = 0; k < width; ++k) sum[k] += c[k];
     }
     Real* fi = f + static_cast<std::size_t>(width) * i;
     for (int k = 0; k < width; ++k) fi[k] = add ? fi[k] + sum[k] : sum[k];

@@ -97,12 +97,12 @@ PcgReport pcg_solve(const LinearOperator& A, const LinearOperator& M_inv, const 
     const Real pAp = dot(p, Ap);
     if (!(pAp > 0)) break;  // not SPD along p (or NaN): stop with what we have
     const Real alpha = rz / pAp;
-    vec.each([&](Index i) {
+    r_norm = std::sqrt(vec.sum([&](Index i) {  // the update and ‖r‖_M⁻¹ in one pass
       x.segment<3>(3 * i) += alpha * p.segment<3>(3 * i);
       r.segment<3>(3 * i) -= alpha * Ap.segment<3>(3 * i);
-    });
+      return r.segment<3>(3 * i).squaredNorm() * inverse_mass[i];
+    }));
     report.iterations = it;
-    r_norm = mass_norm_inv(r);
     if (r_norm <= target) return finish(r_norm, true);
     if (it == s.max_iterations) break;  // the next direction would not be used
     M_inv(r, z);
