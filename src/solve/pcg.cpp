@@ -9,6 +9,7 @@ namespace toonfem {
 namespace {
 
 /// Dot products and updates in fixed chunks of nodes: partial sums per chunk, added in chunk order.
+/// The loops run over a chunk's unknowns as one contiguous range (3 per node), so they vectorise.
 class ChunkedVectors {
  public:
   static constexpr Index kGrain = 2048;  // nodes per chunk
@@ -16,22 +17,16 @@ class ChunkedVectors {
     partial_.resize(chunk_count(nodes, kGrain));
   }
 
-  template <class F>  // F(node) -> Real contribution
+  template <class F>  // F(first unknown, count) -> Real contribution of the range
   Real sum(F&& term) {
-    for_chunks(ex_, n_, kGrain, [&](Index begin, Index end, Index c) {
-      Real s = 0;
-      for (Index i = begin; i < end; ++i) s += term(i);
-      partial_[c] = s;
-    });
+    for_chunks(ex_, n_, kGrain, [&](Index begin, Index end, Index c) { partial_[c] = term(3 * begin, 3 * (end - begin)); });
     Real s = 0;
     for (Real p : partial_) s += p;
     return s;
   }
-  template <class F>  // F(node)
+  template <class F>  // F(first unknown, count)
   void each(F&& f) {
-    for_chunks(ex_, n_, kGrain, [&](Index begin, Index end, Index) {
-      for (Index i = begin; i < end; ++i) f(i);
-    });
+    for_chunks(ex_, n_, kGrain, [&](Index begin, Index end, Index) { f(3 * begin, 3 * (end - begin)); });
   }
 
  private:
@@ -52,30 +47,33 @@ PcgReport pcg_solve(const LinearOperator& A, const LinearOperator& M_inv, const 
   // a worker runs would be the worker's own.
   struct Work {
     std::vector<Real> partial;
-    VecX r, z, p, Ap;
+    VecX r, z, p, Ap, w;  // w: the inverse mass per unknown
   };
   thread_local Work work;
-  VecX &r = work.r, &z = work.z, &p = work.p, &Ap = work.Ap;
+  VecX &r = work.r, &z = work.z, &p = work.p, &Ap = work.Ap, &w = work.w;
   ChunkedVectors vec(n, ex, work.partial);
   const bool filtered = !c.empty();
   const auto filter = [&](VecX& v) { if (filtered) c.project(v); };
   if (filtered) c.impose(x);
-  r.resize(b_in.size()), z.resize(b_in.size()), p.resize(b_in.size()), Ap.resize(b_in.size());
-  const auto dot = [&](const VecX& a, const VecX& b) { return vec.sum([&](Index i) { return a.segment<3>(3 * i).dot(b.segment<3>(3 * i)); }); };
+  r.resize(b_in.size()), z.resize(b_in.size()), p.resize(b_in.size()), Ap.resize(b_in.size()), w.resize(b_in.size());
+  vec.each([&](Index i, Index m) {
+    for (Index k = i; k < i + m; ++k) w[k] = inverse_mass[k / 3];
+  });
+  const auto dot = [&](const VecX& a, const VecX& b) { return vec.sum([&](Index i, Index m) { return a.segment(i, m).dot(b.segment(i, m)); }); };
   const auto mass_norm_inv = [&](const VecX& v) {  // ‖v‖_M⁻¹ = √(Σ vᵢ²/mᵢ)
-    return std::sqrt(vec.sum([&](Index i) { return v.segment<3>(3 * i).squaredNorm() * inverse_mass[i]; }));
+    return std::sqrt(vec.sum([&](Index i, Index m) { return (v.segment(i, m).array().square() * w.segment(i, m).array()).sum(); }));
   };
   // The impulse the solve distributes: b − M x₀ (the step's forces times h, without the inertia
   // M v(n) a warm start carries), in the free directions, measured from the caller's warm start.
   const VecX& x_ref = impulse_start ? *impulse_start : x;
-  vec.each([&](Index i) { r.segment<3>(3 * i) = b_in.segment<3>(3 * i) - x_ref.segment<3>(3 * i) / inverse_mass[i]; });
+  vec.each([&](Index i, Index m) { r.segment(i, m) = b_in.segment(i, m).array() - x_ref.segment(i, m).array() / w.segment(i, m).array(); });
   filter(r);
   const Real impulse = mass_norm_inv(r);
   if (x.isZero(0)) Ap.setZero();  // a cold start (correction passes): A 0 = 0 without a product
   else A(x, Ap);
-  vec.each([&](Index i) { r.segment<3>(3 * i) = b_in.segment<3>(3 * i) - Ap.segment<3>(3 * i); });
+  vec.each([&](Index i, Index m) { r.segment(i, m) = b_in.segment(i, m) - Ap.segment(i, m); });
   filter(r);
-  const Real total_mass = vec.sum([&](Index i) { return 1.0 / inverse_mass[i]; });
+  const Real total_mass = vec.sum([&](Index i, Index m) { return w.segment(i, m).cwiseInverse().sum() / 3; });
   const Real target = std::max(s.tolerance * impulse, s.absolute_tolerance * std::sqrt(total_mass));
   const Real r0 = mass_norm_inv(r);
   const auto finish = [&](Real r_norm, bool converged) {
@@ -97,10 +95,10 @@ PcgReport pcg_solve(const LinearOperator& A, const LinearOperator& M_inv, const 
     const Real pAp = dot(p, Ap);
     if (!(pAp > 0)) break;  // not SPD along p (or NaN): stop with what we have
     const Real alpha = rz / pAp;
-    r_norm = std::sqrt(vec.sum([&](Index i) {  // the update and ‖r‖_M⁻¹ in one pass
-      x.segment<3>(3 * i) += alpha * p.segment<3>(3 * i);
-      r.segment<3>(3 * i) -= alpha * Ap.segment<3>(3 * i);
-      return r.segment<3>(3 * i).squaredNorm() * inverse_mass[i];
+    r_norm = std::sqrt(vec.sum([&](Index i, Index m) {  // the update and ‖r‖_M⁻¹ in one pass
+      x.segment(i, m) += alpha * p.segment(i, m);
+      r.segment(i, m) -= alpha * Ap.segment(i, m);
+      return (r.segment(i, m).array().square() * w.segment(i, m).array()).sum();
     }));
     report.iterations = it;
     if (r_norm <= target) return finish(r_norm, true);
@@ -109,7 +107,7 @@ PcgReport pcg_solve(const LinearOperator& A, const LinearOperator& M_inv, const 
     filter(z);
     const Real rz_new = dot(r, z);
     const Real beta = rz_new / rz;
-    vec.each([&](Index i) { p.segment<3>(3 * i) = z.segment<3>(3 * i) + beta * p.segment<3>(3 * i); });
+    vec.each([&](Index i, Index m) { p.segment(i, m) = z.segment(i, m) + beta * p.segment(i, m); });
     rz = rz_new;
   }
   return finish(r_norm, false);
