@@ -171,11 +171,10 @@ inline void extract_rotation_iterations(const Mat3L& A, QuatL& q, int max_iterat
     const Lane c11 = h00 * h22 - h02 * h02, c12 = h01 * h02 - h00 * h12, c22 = h00 * h11 - h01 * h01;
     const Lane det = h00 * c00 + h01 * c01 + h02 * c02;
     const auto newton = (h00 > 0) && (c22 > 0) && (det > 1e-6 * tr.abs() * tr * tr);
-    const Lane inv_det = 1.0 / newton.select(det, Lane::Ones());
-    const Lane inv_tr = 1.0 / (tr.abs() + 1e-9);
-    const Lane wx = newton.select((c00 * gx + c01 * gy + c02 * gz) * inv_det, gx * inv_tr);
-    const Lane wy = newton.select((c01 * gx + c11 * gy + c12 * gz) * inv_det, gy * inv_tr);
-    const Lane wz = newton.select((c02 * gx + c12 * gy + c22 * gz) * inv_det, gz * inv_tr);
+    const Lane inv = 1.0 / newton.select(det, tr.abs() + 1e-9);  // one division for either step
+    const Lane wx = newton.select(c00 * gx + c01 * gy + c02 * gz, gx) * inv;
+    const Lane wy = newton.select(c01 * gx + c11 * gy + c12 * gz, gy) * inv;
+    const Lane wz = newton.select(c02 * gx + c12 * gy + c22 * gz, gz) * inv;
     const Lane step2 = wx * wx + wy * wy + wz * wz;
     const auto moving = step2 >= tol2;
     if (!moving.any()) break;
@@ -304,10 +303,15 @@ void gather_corner_values(const ElementLanes& L, const Real* corners, Index begi
   const Index* ptr = L.incidence_ptr.data();
   const Index* slots = L.incidence.data();
 #if defined(__AVX512F__) && defined(__AVX512VL__)
-  if constexpr (width == 3) {  // one masked 4-wide load per slot (the same sums in the same order)
+  if constexpr (width == 3) {
+    // One masked 4-wide load per slot, into two sums (one would chain every add on the last).
+    const auto load = [&](Index j) { return _mm256_maskz_loadu_pd(0x7, corners + 3 * static_cast<std::size_t>(slots[j])); };
     for (Index i = begin; i < end; ++i) {
-      __m256d sum = _mm256_setzero_pd();
-      for (Index j = ptr[i]; j < ptr[i + 1]; ++j) sum = _mm256_add_pd(sum, _mm256_maskz_loadu_pd(0x7, corners + 3 * static_cast<std::size_t>(slots[j])));
+      __m256d s0 = _mm256_setzero_pd(), s1 = _mm256_setzero_pd();
+      Index j = ptr[i];
+      for (; j + 2 <= ptr[i + 1]; j += 2) s0 = _mm256_add_pd(s0, load(j)), s1 = _mm256_add_pd(s1, load(j + 1));
+      if (j < ptr[i + 1]) s0 = _mm256_add_pd(s0, load(j));
+      __m256d sum = _mm256_add_pd(s0, s1);
       Real* fi = f + 3 * static_cast<std::size_t>(i);
       if (add) sum = _mm256_add_pd(sum, _mm256_maskz_loadu_pd(0x7, fi));
       _mm256_mask_storeu_pd(fi, 0x7, sum);
