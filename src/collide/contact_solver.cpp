@@ -441,13 +441,14 @@ bool ContactSolver::update_friction(Index b, Scratch::Hit& hit) const {
   const Real bound = mu * std::max<Real>(hit.lambda, 0);
   // What a sliding contact pushes with: μ λ, at most what stops the node were the body rigid.
   const Real push = std::min(bound, friction_limit(b, c));
-  // A sticking contact leaves its cone only when its grip exceeds μ λ by more than a thousandth, as
-  // a sliding one counts as stopped when its slip is a thousandth of what its friction can change.
+  // A sticking contact leaves its cone only when its grip exceeds μ λ by more than a hundredth, as
+  // a sliding one counts as stopped when its slip is a hundredth of what its friction can change.
   // Without that margin a contact on the rim of its cone flipped between the two states pass after
   // pass: the rim nodes of a resting box hold its bottom face's Poisson spread with exactly μ λ
   // (it spread until they did), and a resting box took all six passes every step (element and
-  // hybrid, whose solves are inexact, always; global often) instead of one.
-  constexpr Real kRim = 1e-3;
+  // hybrid, whose solves are inexact, always; global often) instead of one. A thousandth was
+  // within the solves' round-off (an AVX2 build flipped where an AVX-512 one did not).
+  constexpr Real kRim = 1e-2;
   if (hit.sticking) {
     const Real jt = hit.tangential.norm();
     if (jt <= bound * (1 + kRim)) return false;

@@ -224,8 +224,9 @@ TEST_P(ObstacleSolvers, ABoxAtRestOnAFrictionGroundIsSolvedOncePerStep) {
   // Poisson spread with exactly μ λ (it spreads until they do), on the rim of their cones. They
   // flipped between sticking and sliding pass after pass, and a resting box took up to all six
   // contact passes every step (element 6, hybrid 3.3–6, global 1–1.6 here). A contact now
-  // leaves its cone by more than a thousandth of μ λ before it slides, as a slip counts as stopped
-  // below a thousandth of what its friction changes.
+  // leaves its cone by more than a hundredth of μ λ before it slides, as a slip counts as stopped
+  // below a hundredth of what its friction changes (a thousandth was within round-off: an AVX2
+  // build took 1.28 solves per step with hybrid at ν = 0.45).
   for (const auto [cells, nu] : {std::pair<Index, Real>{2, 0.3}, {4, 0.3}, {4, 0.45}}) {
     Material m;
     m.young_modulus = 1e7;
