@@ -263,7 +263,7 @@ inline Vec3L transpose_times(const Mat3L& A, const Vec3L& v) {
 inline void store_corner(Index b, int a, const Lane* values, int width, Real* out) {
   Real* o = out + static_cast<std::size_t>((4 * b + a) * kLanes) * width;
 #if defined(__AVX512F__) && defined(__AVX512VL__)
-  if (kLanes == 8 && width == 3) {
+  if (kLanes == 8 && width == 3) {  // (kLanes is 8 wherever AVX-512 is; width is a run-time value)
     // The 8 × 3 transpose of gather_corners, backwards: three whole-vector stores.
     const __m512d x = _mm512_loadu_pd(values[0].data()), y = _mm512_loadu_pd(values[1].data()), z = _mm512_loadu_pd(values[2].data());
     const auto part = [&](__m512i xy, __mmask8 from_z, __m512i zi) {

@@ -60,8 +60,10 @@ PcgReport pcg_solve(const LinearOperator& A, const LinearOperator& M_inv, const 
     for (Index k = i; k < i + m; ++k) w[k] = inverse_mass[k / 3];
   });
   const auto dot = [&](const VecX& a, const VecX& b) { return vec.sum([&](Index i, Index m) { return a.segment(i, m).dot(b.segment(i, m)); }); };
+  // Σ vₖ²/mₖ over the unknowns [i, i + m).
+  const auto weighted_squares = [&](const VecX& v, Index i, Index m) { return (v.segment(i, m).array().square() * w.segment(i, m).array()).sum(); };
   const auto mass_norm_inv = [&](const VecX& v) {  // ‖v‖_M⁻¹ = √(Σ vᵢ²/mᵢ)
-    return std::sqrt(vec.sum([&](Index i, Index m) { return (v.segment(i, m).array().square() * w.segment(i, m).array()).sum(); }));
+    return std::sqrt(vec.sum([&](Index i, Index m) { return weighted_squares(v, i, m); }));
   };
   // The impulse the solve distributes: b − M x₀ (the step's forces times h, without the inertia
   // M v(n) a warm start carries), in the free directions, measured from the caller's warm start.
@@ -98,7 +100,7 @@ PcgReport pcg_solve(const LinearOperator& A, const LinearOperator& M_inv, const 
     r_norm = std::sqrt(vec.sum([&](Index i, Index m) {  // the update and ‖r‖_M⁻¹ in one pass
       x.segment(i, m) += alpha * p.segment(i, m);
       r.segment(i, m) -= alpha * Ap.segment(i, m);
-      return (r.segment(i, m).array().square() * w.segment(i, m).array()).sum();
+      return weighted_squares(r, i, m);
     }));
     report.iterations = it;
     if (r_norm <= target) return finish(r_norm, true);
