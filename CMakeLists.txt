@@ -115,6 +115,7 @@ add_library(toonfem_core
   src/control/body_control.cpp
   src/world/energy_monitor.cpp
   src/world/body.cpp
+  src/world/sleep.cpp
   src/world/world.cpp
   src/parallel/executor.cpp
   src/solve/node_cholesky.cpp

@@ -14,6 +14,7 @@ set(toonfem_test_sources
   world/test_cantilever.cpp
   world/test_energy_monitor.cpp
   world/test_fast_impacts.cpp
+  world/test_sleep.cpp
   io/test_mesh_io.cpp
   io/test_output_folder.cpp
   scene/test_scene.cpp

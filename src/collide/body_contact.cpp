@@ -46,22 +46,45 @@ std::vector<std::pair<Index, Index>> broad_phase(const std::vector<Sphere>& root
 void broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& margins, std::vector<std::pair<Index, Index>>& pairs,
                  std::vector<Index>& order) {
   const Index n = static_cast<Index>(roots.size());
+  // Sweep and prune along x over each sphere's interval, the spheres laid out in sweep order
+  // (centre and grown radius side by side: the inner loop reads nothing else), then the pairs
+  // sorted by a counting pass on their first body. (Buffers of the thread's, grown once.)
+  thread_local std::vector<Real> lo;
+  thread_local std::vector<Eigen::Vector4d> sphere;  // x, y, z, grown radius, in sweep order
+  thread_local std::vector<Index> starts;
+  thread_local std::vector<std::pair<Index, Index>> found;
+  lo.resize(n);
   order.resize(n);
-  for (Index i = 0; i < n; ++i) order[i] = i;
-  const auto margin = [&](Index i) { return margins.empty() ? 0.0 : margins[i]; };
-  const auto lo = [&](Index i) { return roots[i].center.x() - roots[i].radius - margin(i); };
-  const auto hi = [&](Index i) { return roots[i].center.x() + roots[i].radius + margin(i); };
-  std::sort(order.begin(), order.end(), [&](Index a, Index b) { return lo(a) < lo(b) || (lo(a) == lo(b) && a < b); });
-  pairs.clear();
+  for (Index i = 0; i < n; ++i) {
+    order[i] = i;
+    lo[i] = roots[i].center.x() - roots[i].radius - (margins.empty() ? 0.0 : margins[i]);
+  }
+  std::sort(order.begin(), order.end(), [&](Index a, Index b) { return lo[a] < lo[b] || (lo[a] == lo[b] && a < b); });
+  sphere.resize(n);
   for (Index k = 0; k < n; ++k) {
     const Index i = order[k];
-    for (Index m = k + 1; m < n && lo(order[m]) <= hi(i); ++m) {
-      const Index j = order[m];
-      const Real r = roots[i].radius + margin(i) + roots[j].radius + margin(j);
-      if ((roots[i].center - roots[j].center).squaredNorm() <= r * r) pairs.push_back({std::min(i, j), std::max(i, j)});
+    const Real grown = roots[i].radius + (margins.empty() ? 0.0 : margins[i]);
+    sphere[k] = Eigen::Vector4d(roots[i].center.x(), roots[i].center.y(), roots[i].center.z(), grown);
+  }
+  found.clear();
+  for (Index k = 0; k < n; ++k) {
+    const Eigen::Vector4d& a = sphere[k];
+    const Real hi = a[0] + a[3];
+    for (Index m = k + 1; m < n; ++m) {
+      const Eigen::Vector4d& b = sphere[m];
+      if (b[0] - b[3] > hi) break;
+      const Real dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2], r = a[3] + b[3];
+      if (dx * dx + dy * dy + dz * dz <= r * r) found.push_back({std::min(order[k], order[m]), std::max(order[k], order[m])});
     }
   }
-  std::sort(pairs.begin(), pairs.end());
+  starts.assign(static_cast<std::size_t>(n) + 1, 0);
+  for (const auto& p : found) ++starts[p.first + 1];
+  for (Index i = 0; i < n; ++i) starts[i + 1] += starts[i];
+  pairs.resize(found.size());
+  for (const auto& p : found) pairs[starts[p.first]++] = p;  // starts[i] ends at the next run's start
+  for (Index i = n; i > 0; --i) starts[i] = starts[i - 1];
+  starts[0] = 0;
+  for (Index i = 0; i < n; ++i) std::sort(pairs.begin() + starts[i], pairs.begin() + starts[i + 1]);
 }
 
 namespace {

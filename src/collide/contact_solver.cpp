@@ -1123,6 +1123,19 @@ void ContactSolver::land_on_obstacles(Index b) {
   });
 }
 
+void ContactSolver::hold_events(std::span<const char> awake) {
+  const auto held = [&](const ContactEvent& ev) {
+    return ev.body >= 0 && static_cast<std::size_t>(ev.body) < awake.size() && !awake[ev.body];
+  };
+  std::erase_if(events_, [&](const ContactEvent& ev) { return held(ev) && ev.stage == ContactStage::end; });
+  for (ContactEvent& ev : events_) {
+    if (!held(ev)) continue;
+    if (ev.stage == ContactStage::begin) ev.stage = ContactStage::persist;
+    ev.approach_speed = 0;
+    ev.separating = false;
+  }
+}
+
 void ContactSolver::collect_events() {
   std::erase_if(events_, [&](const ContactEvent& ev) { return active(ev.body); });
   const std::size_t first_new = events_.size();

@@ -10,20 +10,32 @@ namespace toonfem {
 namespace {
 
 /// Whether anything besides gravity, static obstacles and the body's own elasticity acted on
-/// body b in the world's last step.
-bool fed(const World& world, Index b) {
+/// body b in the world's last step; touched[b] says whether one of its contact events did (another
+/// body, a moving obstacle, a push out of a start inside an obstacle).
+bool fed(const World& world, Index b, const std::vector<char>& touched) {
   const Body& body = world.body(b);
   if (body.drag) return true;
   if (std::any_of(body.control_strain.begin(), body.control_strain.end(), [](const Vec6& xi) { return !xi.isZero(0); }))
     return true;
   if (body.squash_state.phase != SquashPhase::free || body.squash_state.guard) return true;
+  return touched[b] != 0;
+}
+
+/// Per body: whether a contact event of the last step could have fed it (one pass over the events:
+/// asked per body, a 1000-ball pile read every event for every body).
+void touched_by_sources(const World& world, std::vector<char>& touched) {
+  touched.assign(static_cast<std::size_t>(world.num_bodies()), 0);
+  const auto mark = [&](Index b) {
+    if (b >= 0 && b < world.num_bodies()) touched[b] = 1;
+  };
   for (const ContactEvent& ev : world.contacts()) {
-    if (ev.body != b && ev.other_body != b) continue;
-    if (ev.other_body >= 0 || ev.separating) return true;
+    bool source = ev.other_body >= 0 || ev.separating;
     for (const Obstacle& o : world.obstacles())
-      if (o.name == ev.obstacle && o.motion.moving()) return true;
+      if (!source && o.name == ev.obstacle && o.motion.moving()) source = true;
+    if (!source) continue;
+    mark(ev.body);
+    mark(ev.other_body);
   }
-  return false;
 }
 
 }  // namespace
@@ -33,17 +45,22 @@ std::optional<StepStatus> EnergyMonitor::observe(const World& world) {
   watch_.resize(nb);
   const Vec3 g = world.settings().gravity;
   std::optional<StepStatus> out;
+  touched_by_sources(world, touched_);
   for (Index b = 0; b < nb; ++b) {
     const Body& body = world.body(b);
     Watch& w = watch_[b];
     if (w.nodes != body.num_nodes()) w = Watch{.nodes = body.num_nodes()};
+    if (world.asleep(b)) {  // not stepped: its energy cannot change; a new window once it wakes
+      w.started = false;
+      continue;
+    }
     // Positions are kept only while user forces act (most bodies have none); a force set since the
     // last step, whose work is then unknown, makes the window's energy unjudged.
     const bool pushed = !body.user_force.isZero(0);
     if (w.started) {
       if (pushed && w.x_last.size() == body.x.size()) w.work += body.user_force.dot(body.x - w.x_last);
       else if (pushed) w.source = true;
-      w.source = w.source || fed(world, b);
+      w.source = w.source || fed(world, b, touched_);
       ++w.steps;
     }
     if (pushed) w.x_last = body.x;

@@ -42,6 +42,7 @@ class EnergyMonitor {
     int steps = 0;
   };
   std::vector<Watch> watch_;
+  std::vector<char> touched_;  // per body: fed by a contact in the last step (scratch)
 };
 
 }  // namespace toonfem

@@ -5,6 +5,7 @@
 #include "math/storage.hpp"
 #include "solve/global_rotation_system.hpp"
 #include "world/energy_monitor.hpp"
+#include "world/sleep.hpp"
 #include "toonfem/control/body_control.hpp"
 #include "toonfem/control/deformation_control.hpp"
 #include "toonfem/math/mass_properties.hpp"
@@ -21,11 +22,14 @@
 namespace toonfem {
 namespace {
 
-/// The sphere around a body's current bounding box (its sphere tree is refit at the end of a step,
-/// not when the body is placed).
+/// A sphere around a body's current nodes: centred on their bounding box, through the farthest
+/// (its sphere tree is refit at the end of a step, not when the body is placed). On a ball it is
+/// the ball, where the box's own sphere is √3 times wider (three times the pairs in a pile).
 Sphere bounding_sphere(const Body& body) {
-  const auto box = body.bounds();
-  return {box.center(), 0.5 * box.sizes().norm()};
+  const Vec3 c = body.bounds().center();
+  Real r2 = 0;
+  for (Index i = 0; i < body.num_nodes(); ++i) r2 = std::max(r2, (Vec3(node(body.x, i)) - c).squaredNorm());
+  return {c, std::sqrt(r2)};
 }
 
 /// The radius of the sphere of a body's rest volume, m: its size for contact decisions.
@@ -99,6 +103,7 @@ Status validate(const WorldSettings& s) {
   if (auto st = validate(s.body_contact); !st) return st.take_error().at_field("body_contact");
   if (auto st = validate(s.sphere_tree); !st) return st.take_error().at_field("sphere_tree");
   if (auto st = validate(s.substeps); !st) return st.take_error().at_field("substeps");
+  if (auto st = validate(s.sleep); !st) return st.take_error().at_field("sleep");
   return Ok{};
 }
 
@@ -131,6 +136,7 @@ StepProfile& StepProfile::operator+=(const StepProfile& o) {
   factorizations += o.factorizations;
   substeps = std::max(substeps, o.substeps);
   substepped_bodies += o.substepped_bodies;
+  sleeping_bodies += o.sleeping_bodies;
   contact_rounds += o.contact_rounds;
   contact_space_rounds += o.contact_space_rounds;
   worst_residual = std::max(worst_residual, o.worst_residual);
@@ -145,6 +151,7 @@ StepProfile StepProfile::scaled(double f) const {
     *v *= f;
   p.iterations = std::lround(p.iterations * f);
   p.solves = std::lround(p.solves * f);
+  p.sleeping_bodies = std::lround(p.sleeping_bodies * f);
   return p;
 }
 
@@ -168,18 +175,40 @@ StepStatus World::step() {
   const auto t0 = std::chrono::steady_clock::now();
   if (steps_ == 0) contact_.refit_all();  // bodies placed after they were added
   merged_events_ = false;  // the squash of this step reads the last (sub-)step's events
-  separate_deep_overlaps();
-  plan_substeps();
+  if (!sleep_) sleep_ = std::make_shared<SleepTracker>();
+  const SleepTracker::View view{bodies_, obstacles_, time_, h, settings_.gravity};
+  // Sleepers changed from outside wake first; a world with every body asleep has no islands to
+  // plan (nothing can reach a sleeper but an awake body, and none is).
+  sleep_->wake_disturbed(settings_.sleep, view);
+  const bool all_asleep = nb > 0 && sleep_->count() == nb;
+  if (!all_asleep) {
+    separate_deep_overlaps();
+    meeting_pairs();
+  }
+  const StepScratch& w = step_scratch_;
+  const std::vector<char>& awake =
+      all_asleep ? sleep_->awake() : sleep_->plan(settings_.sleep, view, w.spheres, w.margins, w.pairs);
+  // Sleepers are held as the sub-steps' idle bodies are (their contacts and events kept).
+  const bool sleeping = sleep_->any();
+  if (sleeping) contact_.hold_events(awake);
+  prof.sleeping_bodies = sleep_->count();
+  if (sleep_->count() == nb && nb > 0) {
+    substeps_.assign(nb, 1);
+  } else {
+    plan_substeps();
+  }
   const std::vector<int>& k = substeps_;
   const int most = k.empty() ? 1 : *std::max_element(k.begin(), k.end());
+  std::vector<char>& active = step_scratch_.active;
   if (most <= 1) {
-    advance({}, h, prof, status);
+    if (!sleeping) advance({}, h, prof, status);
+    else if (sleep_->count() < nb) advance(awake, h, prof, status);
   } else {
     // The bodies that need no sub-steps make one step; each island that does makes its own, at
     // its own time (no contact joins an island to the rest of the world within this step).
     const Real start = time_;
-    std::vector<char> active(nb);
-    for (Index b = 0; b < nb; ++b) active[b] = k[b] == 1;
+    active.assign(nb, 0);
+    for (Index b = 0; b < nb; ++b) active[b] = k[b] == 1 && awake[b];
     if (std::find(active.begin(), active.end(), 1) != active.end()) advance(active, h, prof, status);
     std::vector<ContactEvent> island_events;
     std::vector<int> counts(k.begin(), k.end());
@@ -200,16 +229,44 @@ StepStatus World::step() {
     prof.substeps = most;
     prof.substepped_bodies = std::count_if(k.begin(), k.end(), [](int n) { return n > 1; });
   }
-  prof.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  profile_ = prof;
   time_ += h;
   ++steps_;
+  // Which of the bodies that stepped were quiet: their fastest node over the step, of the
+  // velocities they moved with and those they keep.
+  if (settings_.sleep.enabled) {
+    std::vector<Real>& speed = step_scratch_.speed;
+    speed.assign(nb, 0);
+    executor_->parallel_for(nb, [&](Index b) {
+      if (!awake[b]) return;
+      const VecX& v = bodies_[b]->v;
+      const VecX& moved = contact_.body_step(b).v_new;
+      Real s2 = 0;
+      for (Index i = 0; i < bodies_[b]->num_nodes(); ++i) {
+        s2 = std::max(s2, Vec3(node(v, i)).squaredNorm());
+        if (moved.size() == v.size()) s2 = std::max(s2, Vec3(node(moved, i)).squaredNorm());
+      }
+      speed[b] = std::sqrt(s2);
+    });
+    sleep_->observe(settings_.sleep, SleepTracker::View{bodies_, obstacles_, time_, h, settings_.gravity}, speed);
+  }
+  prof.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  profile_ = prof;
   // Energy that grew without a source is reported (the step is kept).
   if (!energy_monitor_) energy_monitor_ = std::make_shared<EnergyMonitor>();
   if (status.ok())
     if (auto grew = energy_monitor_->observe(*this)) status = *grew;
   return status;
 }
+
+bool World::asleep(Index i) const { return sleep_ && sleep_->asleep(i); }
+
+void World::wake(Index i) {
+  if (i < 0 || i >= num_bodies()) return;
+  if (!sleep_) sleep_ = std::make_shared<SleepTracker>();
+  sleep_->wake(i);
+}
+
+Index World::num_asleep() const { return sleep_ ? sleep_->count() : 0; }
 
 void World::merge_events(const std::vector<int>& substeps, const std::vector<ContactEvent>& island_events) {
   step_events_.clear();
@@ -251,10 +308,8 @@ void World::merge_events(const std::vector<int>& substeps, const std::vector<Con
   merged_events_ = true;
 }
 
-void World::plan_substeps() {
+void World::meeting_pairs() {
   const Index nb = num_bodies();
-  const SubstepSettings& ss = settings_.substeps;
-  if (ss.max_substeps <= 1 || nb < 2 || !settings_.body_contact.enabled) return substeps_.assign(nb, 1);
   const Real h = settings_.time_step;
   StepScratch& w = step_scratch_;
   std::vector<Sphere>& roots = w.spheres;
@@ -267,6 +322,9 @@ void World::plan_substeps() {
   com_velocity.assign(nb, Vec3::Zero());
   spread.assign(nb, 0);
   size.assign(nb, 0);
+  w.pairs.clear();
+  const bool substeps = settings_.substeps.max_substeps > 1;
+  if (!(substeps || settings_.sleep.enabled) || nb < 1) return;
   for (Index b = 0; b < nb; ++b) {
     const SphereTree& tree = contact_.tree(b);
     const Body& body = *bodies_[b];
@@ -286,12 +344,24 @@ void World::plan_substeps() {
     // speed a body up (gravity, contacts), and an island must hold every pair the step finds.
     margins[b] = 2 * h * std::sqrt(vmax) + settings_.gravity.norm() * h * h + settings_.body_contact.skin;
   }
+  if (nb >= 2 && settings_.body_contact.enabled) broad_phase(roots, margins, w.pairs, w.order);
+}
+
+void World::plan_substeps() {
+  const Index nb = num_bodies();
+  const SubstepSettings& ss = settings_.substeps;
+  if (ss.max_substeps <= 1 || nb < 2 || !settings_.body_contact.enabled) return substeps_.assign(nb, 1);
+  const Real h = settings_.time_step;
+  StepScratch& w = step_scratch_;
+  const std::vector<Sphere>& roots = w.spheres;
+  const std::vector<Vec3>& com_velocity = w.com_velocity;
+  const std::vector<Real>& spread = w.spread;
+  const std::vector<Real>& size = w.size;
   // Islands (union–find over the pairs that can meet), each with the sub-steps its fastest pair needs.
   DisjointSets& islands = w.islands;
   islands.reset(nb);
   std::vector<int>& need = w.need;
   need.assign(nb, 1);
-  broad_phase(roots, margins, w.pairs, w.order);
   for (const auto& [a, b] : w.pairs) {
     const Vec3 d = roots[b].center - roots[a].center;
     const Vec3 dv = com_velocity[b] - com_velocity[a];

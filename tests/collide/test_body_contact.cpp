@@ -239,7 +239,9 @@ TEST_P(BodyContactSolvers, ABoxSlidingOnAnotherBodyBrakesAtMuGAndStops) {
 }
 
 TEST_P(BodyContactSolvers, FortyBallsPouredIntoABoxSettleWithoutPenetrating) {
-  World world;
+  WorldSettings settings;
+  settings.sleep.enabled = false;  // the contact solver's pile (tests/world/test_sleep.cpp puts one to sleep)
+  World world(settings);
   world.add_plane(GroundPlane{});
   const Real half = 0.6;  // inner half width of the box
   test::add_box_walls(world, half);
@@ -575,6 +577,31 @@ TEST(BodyContact, BroadPhaseFindsExactlyTheOverlappingPairs) {
   EXPECT_EQ(pairs, expect);
   const auto grown = broad_phase(roots, {0, 0, 1.6, 0});
   EXPECT_EQ(grown.size(), 3u);  // 1–2 now overlap
+}
+
+TEST(BodyContact, BroadPhaseAgreesWithEveryPairTested) {
+  // Random spheres of mixed sizes in a slab (a pile's shape: wide in x and z), with margins, ties
+  // in x and spheres that meet nothing: the sweep's pairs are exactly the brute-force ones, sorted.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<Real> u(0, 1);
+  for (int trial = 0; trial < 20; ++trial) {
+    const int n = 1 + trial * 25;
+    std::vector<Sphere> roots(n);
+    std::vector<Real> margins(n);
+    for (int i = 0; i < n; ++i) {
+      roots[i] = {Vec3(4 * u(rng), 0.5 * u(rng), 4 * u(rng)), 0.05 + 0.3 * u(rng) * u(rng)};
+      if (i % 7 == 3) roots[i].center.x() = roots[0].center.x();  // ties in the sweep's key
+      if (i % 11 == 5) roots[i] = {Vec3::Zero(), -1e30};          // a body without a tree
+      margins[i] = 0.05 * u(rng);
+    }
+    std::vector<std::pair<Index, Index>> expect;
+    for (int i = 0; i < n; ++i)
+      for (int j = i + 1; j < n; ++j) {
+        const Real r = roots[i].radius + margins[i] + roots[j].radius + margins[j];
+        if (r > 0 && (roots[i].center - roots[j].center).norm() <= r) expect.push_back({i, j});
+      }
+    EXPECT_EQ(broad_phase(roots, margins), expect) << n << " spheres";
+  }
 }
 
 // The node-level pass lands every contact even where friction at one contact moves the triangle

@@ -206,7 +206,9 @@ TEST_P(ObstacleSolvers, ABallAtRestOnTheGroundIsSolvedOncePerStep) {
   Material m;
   m.young_modulus = 1e5;
   m.stiffness_damping = 0.01;
-  World world(WorldSettings{Vec3(0, -9.81, 0), 1.0 / 60});
+  WorldSettings settings{Vec3(0, -9.81, 0), 1.0 / 60};
+  settings.sleep.enabled = false;  // the contact solver's resting steps (asleep, the ball is not stepped)
+  World world(settings);
   world.add_plane(GroundPlane{"ground", Vec3::UnitY(), 0.0, 0.0, 0.0});
   Body& ball = world.add_body("ball", test::sphere_model(0.5, 2000, m), SolverSettings{GetParam()});
   ball.place(Mat3::Identity(), Vec3(0, 1.0, 0));

@@ -336,7 +336,9 @@ struct Swing {
 };
 
 Swing carry(SolverKind kind, Real follow_through) {
-  World world;
+  WorldSettings settings;
+  settings.sleep.enabled = false;  // the shape the bar itself settles to (sleep would hold its last millimetre of swing)
+  World world(settings);
   Material m;
   m.young_modulus = 2e6;  // a 33 mm static droop at the ends, first bending mode near 1.5 Hz
   m.density = 500;

@@ -69,7 +69,9 @@ class AllocationFree : public testing::TestWithParam<PileCase> {};
 // they are piled and still jostling; the next second of steps must barely touch the heap.
 TEST_P(AllocationFree, APileStepsWithoutAllocating) {
   const PileCase p = GetParam();
-  World world(WorldSettings{}, make_thread_pool_executor(p.threads));
+  WorldSettings settings;
+  settings.sleep.enabled = false;  // the jostling pile's steps (a sleeping one is tested in test_sleep.cpp)
+  World world(settings, make_thread_pool_executor(p.threads));
   world.add_plane(GroundPlane{});  // μ = 0.5
   const Real half = 0.36;
   test::add_box_walls(world, half);

@@ -102,6 +102,9 @@ class ContactSolver {
   void refit_all();
   const ContactTimes& times() const { return times_; }
 
+  /// The events of bodies that sleep (awake[b] == 0) as they stand while held: their contacts go
+  /// on (begin becomes persist, nothing approaches, ends are dropped) until they wake.
+  void hold_events(std::span<const char> awake);
   /// Contact events of the last step (see World::contacts()).
   const std::vector<ContactEvent>& events() const { return events_; }
   /// The node-level body–body contacts of the last step, with their impulses.

@@ -32,12 +32,30 @@ struct SubstepSettings {
 
 Status validate(const SubstepSettings& settings);
 
+/// Sleeping (docs/collision.md, "Sleeping"): bodies at rest stop being stepped until something
+/// disturbs them, as in game physics engines. Before each step the world groups bodies into islands
+/// (those whose bounding spheres, grown by their motion, can meet within the step, as for
+/// sub-steps). An island falls asleep once every one of its bodies has been quiet for `time`:
+/// no node faster than `speed` (and no drag, no goal shapes, no squash in progress or control
+/// strain still changing, no moving obstacle within reach). A sleeping body keeps its shape and
+/// contacts and has zero velocity; it wakes with its island when an awake body can reach it, a
+/// moving obstacle comes within reach, or its state is changed from outside (x, v, user_force,
+/// fixed, a drag, goal shapes, the world's gravity; World::wake does it explicitly).
+struct SleepSettings {
+  bool enabled = true;
+  Real speed = 0.01;  ///< m/s (≥ 0): a body is quiet while no node moves faster
+  Real time = 0.5;    ///< s (≥ 0): how long an island's bodies must all be quiet before it sleeps
+};
+
+Status validate(const SleepSettings& settings);
+
 struct WorldSettings {
   Vec3 gravity = Vec3(0, -9.81, 0);  ///< m/s²
   Real time_step = 1.0 / 60.0;       ///< h, s (> 0)
   BodyContactSettings body_contact;  ///< deformable–deformable contact
   SphereTreeSettings sphere_tree;    ///< how each body's sphere tree is built
   SubstepSettings substeps;          ///< sub-steps for islands of fast-colliding bodies
+  SleepSettings sleep;               ///< islands of bodies at rest stop being stepped
   /// A body with a node farther than this from the origin has left the world: the step fails
   /// (status out_of_bounds) instead of simulating it into overflow, m.
   Real max_coordinate = 1e6;
@@ -73,6 +91,7 @@ struct StepProfile {
   long factorizations = 0;  ///< factorisations done
   int substeps = 1;         ///< the most steps an island of bodies made within this step (max, not summed)
   long substepped_bodies = 0;  ///< bodies that were sub-stepped
+  long sleeping_bodies = 0;    ///< bodies asleep in this step (not stepped; SleepSettings)
   double contact_rounds = 0;   ///< body–body re-solve rounds (BodyContactSettings::solve_rounds at most), summed over sub-steps
   double contact_space_rounds = 0;  ///< of them, solved in contact space on the bodies' compliance (docs/collision.md)
 
@@ -100,6 +119,7 @@ struct StepStatus {
 };
 
 class EnergyMonitor;
+class SleepTracker;
 
 class World {
  public:
@@ -109,6 +129,8 @@ class World {
   /// Changing h makes GRS and hybrid refactor G0 at the next step.
   void set_time_step(Real h) { settings_.time_step = h; }
   void set_gravity(const Vec3& g) { settings_.gravity = g; }
+  /// Sleeping from the next step on (turning it off wakes every body).
+  void set_sleep(const SleepSettings& s) { settings_.sleep = s; }
   /// Told about factorisations that take longer than a second (from the next step on).
   void set_factor_progress(FactorProgressFn fn) {
     settings_.factor_progress = std::move(fn);
@@ -180,6 +202,16 @@ class World {
   /// Total energy: kinetic + elastic + gravitational potential, J.
   Real total_energy() const;
 
+  /// Whether body i sleeps (was not stepped in the last step and will not be in the next unless
+  /// woken; SleepSettings).
+  bool asleep(Index i) const;
+  /// Wakes body i, and with it its island, at the next step (and keeps it awake for at least
+  /// SleepSettings::time). Changing a body's state wakes it too; this is for changes the world
+  /// cannot see (a body's squash_stretch settings, its solver).
+  void wake(Index i);
+  /// How many bodies sleep.
+  Index num_asleep() const;
+
  private:
   WorldSettings settings_;
   std::unique_ptr<Executor> executor_;
@@ -191,6 +223,9 @@ class World {
   void configure_solver(Index b);
   /// Phases 1–7 of DESIGN §7 for the bodies flagged in `active` (all if empty), over h from time_.
   void advance(std::span<const char> active, Real h, StepProfile& prof, StepStatus& status);
+  /// The islands' inputs for plan_sleep and plan_substeps: each body's bounding sphere, the margin
+  /// its motion can grow it by within the step, and the pairs that can meet (step_scratch_).
+  void meeting_pairs();
   /// Per body: how many steps of h/k it makes in this step (1 for most; SubstepSettings), into
   /// substeps_ (which the plan reads as the last step's).
   void plan_substeps();
@@ -234,12 +269,15 @@ class World {
     std::vector<int> need;
     std::vector<std::pair<Index, Index>> pairs, still_deep;
     std::vector<ContactSolver::DeepPair> deep;
+    std::vector<char> active;  // per body: steps in this advance()
+    std::vector<Real> speed;   // per body: its fastest node over the step (sleeping)
   } step_scratch_;
   std::vector<ContactEvent> step_events_;           // the step's events when an island was sub-stepped
   bool merged_events_ = false;
   /// step_events_ from the events of the bodies that made one step and those of each sub-step.
   void merge_events(const std::vector<int>& substeps, const std::vector<ContactEvent>& island_events);
   std::shared_ptr<EnergyMonitor> energy_monitor_;  // energy that grows without a source
+  std::shared_ptr<SleepTracker> sleep_;             // which bodies sleep (world/sleep.hpp)
   StepProfile profile_;
   Real time_ = 0;
   long steps_ = 0;
