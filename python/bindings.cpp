@@ -152,6 +152,7 @@ PYBIND11_MODULE(_toonfem, m) {
 
   py::class_<StepProfile> profile(m, "StepProfile", "Milliseconds per phase of a step (DESIGN §7).");
   profile.def_readonly("iterations", &StepProfile::iterations);
+  profile.def_readonly("sleeping_bodies", &StepProfile::sleeping_bodies);
   py::list field_names;
   for (const auto& [name, member] : kProfileFields) {
     profile.def_readonly(name, member);
@@ -254,6 +255,36 @@ PYBIND11_MODULE(_toonfem, m) {
       .def_property_readonly("steps", &World::steps)
       .def_property("time_step", [](const World& w) { return w.settings().time_step; }, &World::set_time_step)
       .def_property("gravity", [](const World& w) { return w.settings().gravity; }, &World::set_gravity)
+      .def_property(
+          "sleep",
+          [](const World& w) {
+            const SleepSettings& s = w.settings().sleep;
+            py::dict d;
+            d["enabled"] = s.enabled, d["speed"] = s.speed, d["time"] = s.time;
+            return d;
+          },
+          [](World& w, const py::dict& d) {
+            SleepSettings s = w.settings().sleep;
+            for (const auto& [key, value] : d) {
+              const std::string k = py::str(key);
+              if (k == "enabled") s.enabled = value.cast<bool>();
+              else if (k == "speed") s.speed = value.cast<Real>();
+              else if (k == "time") s.time = value.cast<Real>();
+              else throw py::key_error("sleep has no setting '" + k + "' (enabled, speed, time)");
+            }
+            value_or_throw(validate(s));
+            w.set_sleep(s);
+          },
+          "Sleeping of bodies at rest: {'enabled': bool, 'speed': m/s, 'time': s} (assign a dict with any of them).")
+      .def("asleep", [](const World& w, Index i) {
+        if (i < 0 || i >= w.num_bodies()) throw py::index_error("no body " + std::to_string(i));
+        return w.asleep(i);
+      }, "Whether body i sleeps (at rest, not stepped).")
+      .def("wake", [](World& w, Index i) {
+        if (i < 0 || i >= w.num_bodies()) throw py::index_error("no body " + std::to_string(i));
+        w.wake(i);
+      }, "Wakes body i (and its island) at the next step.")
+      .def_property_readonly("num_asleep", &World::num_asleep)
       .def("last_profile", &World::last_profile, "Milliseconds per phase of the last step.")
       .def("contacts", [](const World& w) { return contact_columns(w.contacts()); },
            "The last step's contact events as columns: body, obstacle, other_body, stage, point (n, 3), normal (n, 3), "

@@ -218,6 +218,7 @@ int run_command(const RunArgs& a) {
   if (a.frames) scene->output.frames = true;
   if (a.timelapse) scene->output.timelapse = *a.timelapse;
   if (a.no_render) scene->output.video = scene->output.frames = false, scene->output.timelapse = 0;
+  if (a.no_sleep) scene->world.sleep.enabled = false;
   if (a.exports) {
     auto formats = parse_export_list(*a.exports);
     if (!formats) return bad_input(formats.error());
@@ -287,6 +288,7 @@ int bench_command(const BenchArgs& a) {
   if (!scene) return bad_input(scene.error());
   if (!a.solver.empty())
     for (BodySpec& b : scene->bodies) b.solver.kind = *parse_solver_kind(a.solver);
+  if (a.no_sleep) scene->world.sleep.enabled = false;
   auto world = build_world(*scene, gmsh_tetrahedralizer(), make_thread_pool_executor(a.threads));
   if (!world) return bad_input(world.take_error().in_file(scene->source));
   StepProfile sum;
@@ -307,6 +309,8 @@ int bench_command(const BenchArgs& a) {
               p.integrate_ms, p.total_ms, double(sum.iterations) / a.steps, sum.direct_solves);
   std::printf("  collision: refit %.4f  broad %.4f  narrow %.4f  response %.4f  (body contact rounds %.2f, in contact space %.2f)\n",
               p.refit_ms, p.broad_ms, p.narrow_ms, p.response_ms, p.contact_rounds, p.contact_space_rounds);
+  std::printf("  bodies asleep %.1f of %d per step (--no-sleep steps every body)\n", double(sum.sleeping_bodies) / a.steps,
+              (*world)->num_bodies());
   return kExitOk;
 }
 

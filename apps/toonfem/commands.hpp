@@ -19,10 +19,11 @@ struct RunArgs {
   int threads = 1;
   bool quiet = false;
   bool video = false, frames = false, no_render = false;
+  bool no_sleep = false;  ///< --no-sleep: every body is stepped every step (the scene's sleep.enabled = false)
   std::optional<int> timelapse;
   std::optional<std::string> exports;  ///< --export: comma-separated formats (or "none"), replacing output.export
 };
-struct BenchArgs { std::string scene, solver; long steps = 300; int threads = 1; };
+struct BenchArgs { std::string scene, solver; long steps = 300; int threads = 1; bool no_sleep = false; };
 
 int mesh_command(const MeshArgs& args);
 int info_command(const InfoArgs& args);

@@ -66,6 +66,7 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--timelapse", run.timelapse, "render timelapse.png with N moments overlaid (as output.timelapse)")
       ->check(CLI::Range(2, 200));
   run_cmd->add_flag("--no-render", run.no_render, "render nothing, whatever the scene asks");
+  run_cmd->add_flag("--no-sleep", run.no_sleep, "step every body every step: bodies at rest do not sleep (as sleep.enabled false)");
   run_cmd->add_option("--export", run.exports,
                       "exports to write, comma-separated: obj, pc2, gltf, vtk (or none); replaces output.export");
 
@@ -84,6 +85,7 @@ int main(int argc, char** argv) {
   bench_cmd->add_option("--steps", bench.steps, "steps to time")->check(CLI::Range(1, 1000000));
   bench_cmd->add_option("--solver", bench.solver, "override every body's solver")->check(CLI::IsMember({"element", "global", "hybrid", "split"}));
   bench_cmd->add_option("--threads", bench.threads, "worker threads over bodies")->check(CLI::Range(1, 256));
+  bench_cmd->add_flag("--no-sleep", bench.no_sleep, "step every body every step (bodies at rest do not sleep)");
 
   try {
     app.parse(argc, argv);

@@ -238,6 +238,7 @@ struct Viewer {
                 p.solve_ms, p.collision_ms);
     ImGui::Text("contacts %zu events, %zu body contacts", world->contacts().size(), world->body_contacts().size());
     ImGui::Text("body contact rounds %.0f (in contact space %.0f)", p.contact_rounds, p.contact_space_rounds);
+    ImGui::Text("asleep: %d of %d bodies (at rest, not stepped; dragging one wakes it)", world->num_asleep(), world->num_bodies());
     ImGui::Text("PCG iterations %ld (split: passes), factor %.1f ms", p.iterations, p.factor_ms);
     if (unconverged_steps > 0)
       ImGui::TextColored(ImVec4(1, 0.6f, 0.2f, 1), "warning: %ld steps kept a solve that missed its tolerance", unconverged_steps);

@@ -49,6 +49,8 @@ std::string stats_json(const RunSummary& s) {
                  {"substepped_steps", s.substepped_steps},
                  {"max_substeps", s.max_substeps},
                  {"factorizations", s.factorizations}};
+  // Sleeping (SleepSettings): bodies at rest that were not stepped.
+  j["sleep"] = {{"mean_bodies_asleep", s.mean_bodies_asleep}, {"all_asleep_steps", s.all_asleep_steps}};
   j["warnings"] = s.warnings;
   j["bodies"] = json::array();
   for (const BodyRunStats& b : s.bodies)
@@ -210,6 +212,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
     summary.factorizations += world.last_profile().factorizations;
     if (world.last_profile().substeps > 1) ++summary.substepped_steps;
     summary.max_substeps = std::max(summary.max_substeps, world.last_profile().substeps);
+    if (nb > 0 && world.last_profile().sleeping_bodies == nb) ++summary.all_asleep_steps;
     const auto diagnostics_start = std::chrono::steady_clock::now();
     const std::vector<Real> penetration = world.penetrations_in_contact();
     // Each body's checks and trace row touch only its own stats and trace: in parallel.
@@ -247,6 +250,7 @@ Result<RunSummary> run_scene(const Scene& scene_in, const RunOptions& opt, const
   summary.diagnostics_ms = 1e3 * diagnostics_s / std::max<long>(1, summary.steps);
   summary.mean_iterations = double(sum.iterations) / std::max<long>(1, summary.steps);
   summary.mean_solves = double(sum.solves) / std::max<long>(1, summary.steps);
+  summary.mean_bodies_asleep = double(sum.sleeping_bodies) / std::max<long>(1, summary.steps);
   if (summary.not_converged_steps > 0)
     summary.warnings.push_back(std::to_string(summary.not_converged_steps) + " of " + std::to_string(summary.steps) +
                                " steps kept a solve that missed its tolerance (raise solver_settings.max_iterations, or "

@@ -474,6 +474,16 @@ Status parse_substeps(ObjectReader r, SubstepSettings& c) {
   return Ok{};
 }
 
+Status parse_sleep(ObjectReader r, SleepSettings& c) {
+  TRY(r.check_object());
+  TRY(r.boolean("enabled", c.enabled));
+  TRY(r.number("speed", c.speed));
+  TRY(r.number("time", c.time));
+  TRY(r.finish());
+  if (auto s = validate(c); !s) return r.err(s.error().field, s.error().reason);
+  return Ok{};
+}
+
 Status parse_sphere_tree(ObjectReader r, SphereTreeSettings& t) {
   TRY(r.check_object());
   std::string method(to_string(t.method));
@@ -727,6 +737,8 @@ Result<Scene> parse_scene(const std::string& text, const std::string& name, cons
   if (r.has("substeps"))
     if (auto s = parse_substeps(ObjectReader(r.raw("substeps"), "substeps"), scene.world.substeps); !s)
       return in_file(s.take_error());
+  if (r.has("sleep"))
+    if (auto s = parse_sleep(ObjectReader(r.raw("sleep"), "sleep"), scene.world.sleep); !s) return in_file(s.take_error());
   if (r.has("sphere_tree"))
     if (auto s = parse_sphere_tree(ObjectReader(r.raw("sphere_tree"), "sphere_tree"), scene.world.sphere_tree); !s)
       return in_file(s.take_error());

@@ -84,6 +84,44 @@ TEST(Cli, RunsTheDefaultSceneAndWritesItsOutputs) {
   EXPECT_EQ(count, j["bodies"][0]["nodes"].get<long>());
 }
 
+TEST(Cli, ABodyAtRestSleepsUnlessTold) {
+  const std::string scene = write("rest.json", R"({
+    "name": "rest", "duration": 2.0,
+    "bodies": [{"name": "ball", "primitive": {"shape": "sphere", "radius": 0.2, "tets": 200}, "position": [0, 0.21, 0],
+                "material": {"young_modulus": 1e5, "stiffness_damping": 0.01}, "solver": "global"}],
+    "obstacles": [{"name": "ground", "type": "plane", "normal": [0, 1, 0], "offset": 0, "friction": 0.5}]
+  })");
+  const auto stats = [&](const std::string& flags) {
+    const fs::path out = work() / "rest";
+    fs::remove_all(out);
+    const Output o = run("run " + scene + " -q --no-render --out " + out.string() + flags);
+    EXPECT_EQ(o.code, 0) << o.text;
+    std::ifstream in(out / "stats.json");
+    return nlohmann::json::parse(in);
+  };
+  const auto asleep = stats("");
+  EXPECT_GT(asleep["sleep"]["all_asleep_steps"].get<long>(), 30);  // asleep well before 2 s
+  EXPECT_GT(asleep["sleep"]["mean_bodies_asleep"].get<double>(), 0.25);
+  const auto awake = stats(" --no-sleep");
+  EXPECT_EQ(awake["sleep"]["all_asleep_steps"].get<long>(), 0);
+  EXPECT_EQ(awake["sleep"]["mean_bodies_asleep"].get<double>(), 0);
+  EXPECT_GT(awake["solver"]["mean_solves"].get<double>(), asleep["solver"]["mean_solves"].get<double>());
+  // The scene key says the same.
+  const std::string off = write("rest_awake.json", R"({
+    "name": "rest_awake", "duration": 2.0, "sleep": {"enabled": false},
+    "bodies": [{"name": "ball", "primitive": {"shape": "sphere", "radius": 0.2, "tets": 200}, "position": [0, 0.21, 0]}],
+    "obstacles": [{"name": "ground", "type": "plane", "normal": [0, 1, 0], "offset": 0}]
+  })");
+  const fs::path out = work() / "rest_awake";
+  ASSERT_EQ(run("run " + off + " -q --no-render --out " + out.string()).code, 0);
+  std::ifstream in(out / "stats.json");
+  EXPECT_EQ(nlohmann::json::parse(in)["sleep"]["all_asleep_steps"].get<long>(), 0);
+  const Output bad = run("run " + write("rest_bad.json", R"({"name": "rest_bad", "sleep": {"speed": -1},
+    "bodies": [{"name": "ball", "primitive": {"shape": "sphere", "radius": 0.2, "tets": 200}}]})") + " -q --no-render");
+  EXPECT_EQ(bad.code, 2) << bad.text;
+  EXPECT_NE(bad.text.find("sleep.speed"), std::string::npos) << bad.text;
+}
+
 TEST(Cli, SolverOverrideAndBench) {
   const std::string scene = std::string(TOONFEM_SOURCE_DIR) + "/scenes/drop.json";
   for (const char* solver : {"element", "global", "hybrid"}) {

@@ -50,6 +50,31 @@ def test_falling_ball_hits_the_ground_with_a_contact_event_and_a_profile():
     assert world.time == pytest.approx(1.5) and world.steps == 90
 
 
+def test_a_ball_at_rest_falls_asleep_and_wakes_when_pushed():
+    world, ball = ball_world()
+    assert world.sleep == {"enabled": True, "speed": 0.01, "time": 0.5}
+    for _ in range(600):
+        assert world.step().ok
+        if world.asleep(0):
+            break
+    assert world.asleep(0) and world.num_asleep == 1
+    assert world.step().ok and world.last_profile().sleeping_bodies == 1
+    before = ball.positions.copy()
+    assert world.step().ok
+    np.testing.assert_array_equal(ball.positions, before)  # held exactly
+    ball.velocities = np.tile([0.5, 0, 0], (ball.num_nodes, 1))  # a push from outside wakes it
+    assert world.step().ok
+    assert not world.asleep(0) and world.last_profile().sleeping_bodies == 0
+    world.sleep = {"enabled": False}
+    assert world.sleep["enabled"] is False and world.sleep["speed"] == 0.01
+    with pytest.raises(KeyError):
+        world.sleep = {"after": 1}
+    with pytest.raises(ValueError):
+        world.sleep = {"speed": -1}
+    with pytest.raises(IndexError):
+        world.asleep(5)
+
+
 def test_solvers_are_chosen_by_name_and_switch_live():
     world, ball = ball_world("hybrid")
     assert ball.solver == "hybrid"

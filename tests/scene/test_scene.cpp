@@ -187,6 +187,31 @@ TEST(Scene, BadObstaclesAreErrorsNamingTheField) {
   ASSERT_TRUE(scene.ok()) << scene.error().message();
   EXPECT_EQ(scene->world.substeps.max_substeps, 8);
   EXPECT_DOUBLE_EQ(scene->world.substeps.motion_fraction, 0.5);
+  j = base();
+  j["sleep"] = {{"speed", -0.1}};
+  EXPECT_EQ(parse_error(j.dump()).field, "sleep.speed");
+  j = base();
+  j["sleep"] = {{"time", "soon"}};
+  EXPECT_EQ(parse_error(j.dump()).field, "sleep.time");
+  j = base();
+  j["sleep"] = {{"enabled", 1}};
+  EXPECT_EQ(parse_error(j.dump()).field, "sleep.enabled");
+  j = base();
+  j["sleep"] = {{"after", 2}};
+  EXPECT_EQ(parse_error(j.dump()).field, "sleep.after");
+  j = base();
+  j["sleep"] = true;
+  EXPECT_EQ(parse_error(j.dump()).field, "sleep");
+  j = base();
+  scene = parse_scene(j.dump(), "sleep.json", ".");
+  ASSERT_TRUE(scene.ok()) << scene.error().message();
+  EXPECT_TRUE(scene->world.sleep.enabled);  // on unless the scene says otherwise
+  j["sleep"] = {{"enabled", false}, {"speed", 0.002}, {"time", 1.5}};
+  scene = parse_scene(j.dump(), "sleep.json", ".");
+  ASSERT_TRUE(scene.ok()) << scene.error().message();
+  EXPECT_FALSE(scene->world.sleep.enabled);
+  EXPECT_DOUBLE_EQ(scene->world.sleep.speed, 0.002);
+  EXPECT_DOUBLE_EQ(scene->world.sleep.time, 1.5);
 }
 
 TEST(Scene, SquashStretchPresetsAreValidAndOverridable) {

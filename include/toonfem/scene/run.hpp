@@ -64,6 +64,8 @@ struct RunSummary {
   long energy_growth_steps = 0;
   long substepped_steps = 0;           ///< steps in which an island of fast-colliding bodies was sub-stepped
   int max_substeps = 1;                ///< the most sub-steps any island made in one step
+  double mean_bodies_asleep = 0;       ///< bodies asleep (not stepped) per step (SleepSettings)
+  long all_asleep_steps = 0;           ///< steps in which every body slept
   std::string energy_growth_message;
   /// Warnings for the summary (and stats.json): unconverged solves, direct fallbacks.
   std::vector<std::string> warnings;
