@@ -4,7 +4,10 @@
 // narrow, response), h = 1/60 s, E = 1e5 Pa. The spheres are poured into a box and timed once they
 // pile up, to 5 s: beside the times, the deepest penetration of any node into another ball or an
 // obstacle (per cent of the radius) over the pour and over the timed steps, and the fastest node
-// at 5 s (at rest: a few mm/s). Then sphere-tree build time and
+// at 5 s (at rest: a few mm/s). Each pile runs twice: with every body stepped every step ("awake",
+// sleep off: the contact solver's own cost) and as a user gets it by default ("sleep": islands at
+// rest stop being stepped; docs/collision.md, Sleeping), with the mean share of bodies asleep over
+// the timed steps. Then sphere-tree build time and
 // tightness for each construction method on the sphere and the bunny.
 //
 //   bench/run.sh   (runs this after the step benchmark), or build/release/bench/toonfem_bench_collision
@@ -38,8 +41,10 @@ TetMesh gmsh_sphere(Real radius, Index tets) {
 }
 
 /// n balls of radius r poured in layers into a square box just wide enough for the pile.
-std::unique_ptr<World> pile(int n, const std::shared_ptr<const RestModel>& ball, Real r, int threads) {
-  auto world = std::make_unique<World>(WorldSettings{}, threads > 1 ? make_thread_pool_executor(threads) : make_serial_executor());
+std::unique_ptr<World> pile(int n, const std::shared_ptr<const RestModel>& ball, Real r, int threads, bool sleep) {
+  WorldSettings settings;
+  settings.sleep.enabled = sleep;
+  auto world = std::make_unique<World>(settings, threads > 1 ? make_thread_pool_executor(threads) : make_serial_executor());
   world->add_plane(GroundPlane{});
   const int per_row = std::max(2, static_cast<int>(std::ceil(std::sqrt(n / 4.0))));
   const Real spacing = 2.4 * r, half = 0.5 * per_row * spacing;
@@ -70,22 +75,25 @@ int main() {
               "shares of the step's time; penetration: deepest of any step while pouring (to 1.5 s) and piled (timed steps), %% of r;\n"
               " rest: fastest node at 5 s)\n",
               ball->num_tets(), r);
-  std::printf("%7s %3s %6s %9s %8s %8s %7s %6s %6s %7s %8s %8s %8s %8s %8s\n", "spheres", "thr", "steps", "total_ms", "paper_ms",
-              "ratio", "collide", "refit", "broad", "narrow", "response", "contacts", "pour_%r", "piled_%r", "rest_m/s");
+  std::printf("%7s %3s %6s %6s %9s %8s %8s %7s %6s %6s %7s %8s %8s %8s %8s %8s\n", "spheres", "thr", "sleep", "steps", "total_ms",
+              "paper_ms", "ratio", "collide", "refit", "broad", "narrow", "response", "contacts", "pour_%r", "piled_%r", "rest_m/s");
   struct Row {
     int n;
     double paper;  // Table 1, GRS total ms per step (2006 PC), where it has the row
   };
   constexpr int kSteps = 300;  // 5 s
   for (const Row row : {Row{10, 1.79}, Row{20, 3.44}, Row{40, 6.59}, Row{200, 0}, Row{1000, 0}})
-    for (const int threads : {1, 2}) {
-      auto world = pile(row.n, ball, r, threads);
+    for (const int threads : {1, 2})
+      for (const bool sleep : {false, true}) {
+      auto world = pile(row.n, ball, r, threads, sleep);
       const int warmup = 90;  // the pour: timed from when they pile up
       StepProfile sum;
       double contacts = 0;
       Real pour = 0, piled = 0;
+      int first = -1;  // the first step after which every ball slept
       for (int i = 0; i < kSteps; ++i) {
         world->step();
+        if (first < 0 && world->num_asleep() == world->num_bodies()) first = i;
         Real& penetration = i < warmup ? pour : piled;
         for (const Real d : world->penetrations()) penetration = std::max(penetration, d);
         if (i < warmup) continue;
@@ -98,7 +106,9 @@ int main() {
       const int measured = kSteps - warmup;
       const StepProfile p = sum.scaled(1.0 / measured);
       const auto share = [&](double ms) { return 100 * ms / p.total_ms; };
-      std::printf("%7d %3d %6d %9.3f", row.n, threads, measured, p.total_ms);
+      char asleep[16];
+      std::snprintf(asleep, sizeof asleep, "%.0f%%", 100.0 * double(sum.sleeping_bodies) / (double(measured) * row.n));
+      std::printf("%7d %3d %6s %6d %9.3f", row.n, threads, sleep ? asleep : "off", measured, p.total_ms);
       if (row.paper > 0)
         std::printf(" %8.2f %8.3f", row.paper, p.total_ms / row.paper);
       else
@@ -106,8 +116,26 @@ int main() {
       std::printf(" %6.0f%% %5.0f%% %5.0f%% %6.0f%% %7.0f%% %8.0f %8.2f %8.2f %8.3f\n", share(p.collision_ms), share(p.refit_ms),
                   share(p.broad_ms), share(p.narrow_ms), share(p.response_ms), contacts / measured, 100 * pour / r, 100 * piled / r,
                   rest);
+      if (sleep) {
+        // On to 10 s: when the whole pile sleeps, and what a step costs then.
+        double asleep_ms = 0;
+        int asleep_steps = 0;
+        for (int i = kSteps; i < 2 * kSteps && asleep_steps < 60; ++i) {
+          world->step();
+          if (world->num_asleep() < world->num_bodies()) continue;
+          if (first < 0) first = i;
+          asleep_ms += world->last_profile().total_ms;
+          ++asleep_steps;
+        }
+        if (asleep_steps > 0)
+          std::printf("%22s the whole pile asleep from %.2f s: %.4f ms/step (%.0fx under awake)\n", "", (first + 1) / 60.0,
+                      asleep_ms / asleep_steps, p.total_ms / (asleep_ms / asleep_steps));
+        else
+          std::printf("%22s not all asleep by 10 s\n", "");
+      }
       std::fflush(stdout);
-    }
+      }
+  std::printf("targets (issue 10, 2 threads): 40 balls <= 0.66 ms, 200 <= 4, 1000 <= 16.7; penetration < 1%% of r; at rest after 5 s\n");
 
   std::printf("\nSphere-tree build and tightness (leaf spheres' volume / body volume; smaller is tighter)\n");
   std::printf("%-14s %-8s %9s %7s %6s %10s %10s\n", "mesh", "method", "branching", "leaves", "depth", "build_ms", "leaf_vol");
