@@ -44,7 +44,10 @@ struct Run {
 /// A body from `rest` with the nodes `fixed` pinned, stepped `steps` times at h.
 Run run(const std::shared_ptr<const RestModel>& rest, const std::vector<char>& fixed, const SolverSettings& s, Real h,
         int steps, int threads) {
-  World world(WorldSettings{Vec3(0, -9.81, 0), h}, executor(threads));
+  // Sleep off: the solvers' own steps (a hanging body that comes to rest would otherwise stop being stepped).
+  WorldSettings settings{Vec3(0, -9.81, 0), h};
+  settings.sleep.enabled = false;
+  World world(settings, executor(threads));
   Body& body = world.add_body("body", rest, s);
   body.fixed = fixed;
   Run r;

@@ -85,7 +85,11 @@ enum class Scenario { drop, free, stretch };
 std::unique_ptr<World> make_world(const BenchMesh& m, SolverKind kind, Scenario scenario = Scenario::drop) {
   const bool drop = scenario == Scenario::drop;
   const bool stretch = scenario == Scenario::stretch;
-  auto world = std::make_unique<World>(WorldSettings{drop ? Vec3(0, -9.81, 0) : Vec3::Zero(), kTimeStep});
+  // Sleep off: a dropped body comes to rest within the measured steps, and would then stop being
+  // stepped (the peer's soft bodies are stepped throughout).
+  WorldSettings settings{drop ? Vec3(0, -9.81, 0) : Vec3::Zero(), kTimeStep};
+  settings.sleep.enabled = false;
+  auto world = std::make_unique<World>(settings);
   if (drop) world->add_plane(GroundPlane{"ground", Vec3::UnitY(), 0.0, 0.5, 0.0});
   Body& body = world->add_body(m.name, m.rest, SolverSettings{kind});
   const Real lowest = m.rest->mesh.nodes.row(1).minCoeff();
