@@ -267,10 +267,14 @@ PYBIND11_MODULE(_toonfem, m) {
             SleepSettings s = w.settings().sleep;
             for (const auto& [key, value] : d) {
               const std::string k = py::str(key);
-              if (k == "enabled") s.enabled = value.cast<bool>();
-              else if (k == "speed") s.speed = value.cast<Real>();
-              else if (k == "time") s.time = value.cast<Real>();
-              else throw py::key_error("sleep has no setting '" + k + "' (enabled, speed, time)");
+              const bool flag = k == "enabled";
+              if (!flag && k != "speed" && k != "time") throw py::key_error("sleep has no setting '" + k + "' (enabled, speed, time)");
+              // Only a bool for enabled, only a number (not a string, not a bool) for the others.
+              const bool fits = flag ? py::isinstance<py::bool_>(value)
+                                     : (py::isinstance<py::float_>(value) || py::isinstance<py::int_>(value)) && !py::isinstance<py::bool_>(value);
+              if (!fits) throw py::value_error("sleep." + k + (flag ? " must be True or False" : " must be a number"));
+              if (flag) s.enabled = value.cast<bool>();
+              else (k == "speed" ? s.speed : s.time) = value.cast<Real>();
             }
             value_or_throw(validate(s));
             w.set_sleep(s);

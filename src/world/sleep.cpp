@@ -2,18 +2,22 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <type_traits>
+#include <variant>
 
 #include "toonfem/world/world.hpp"
 
 namespace toonfem {
 
 Status validate(const SleepSettings& s) {
-  if (!(s.speed >= 0) || !std::isfinite(s.speed)) return Error{"must be a speed ≥ 0 in m/s", "", 0, "speed"};
+  if (!(s.speed >= 0 && s.speed <= 10)) return Error{"must be a speed from 0 to 10 m/s (a body slower than it is at rest)", "", 0, "speed"};
   if (!(s.time >= 0) || !std::isfinite(s.time)) return Error{"must be a time ≥ 0 in s", "", 0, "time"};
   return Ok{};
 }
 
-bool moving_obstacle_within(std::span<const Obstacle> obstacles, const Sphere& reach, Real t, Real h) {
+Real moving_obstacle_sweep(std::span<const Obstacle> obstacles, const Sphere& reach, Real t, Real h) {
+  Real most = 0;
   for (const Obstacle& o : obstacles) {
     if (!o.motion.moving()) continue;
     const Pose now = o.pose_at(t), next = o.pose_at(t + h);
@@ -21,9 +25,34 @@ bool moving_obstacle_within(std::span<const Obstacle> obstacles, const Sphere& r
     const Real turn = Eigen::AngleAxis<Real>(next.rotation * now.rotation.transpose()).angle();
     const Real sweep = (next.position - now.position).norm() + turn * (q.norm() + reach.radius);
     if (!(sweep > 0)) continue;  // holding still over this step (between keyframes, or after the last)
-    if (closest_surface_point(o.shape, q).distance <= reach.radius + 2 * sweep) return true;
+    if (closest_surface_point(o.shape, q).distance <= reach.radius + 2 * sweep) most = std::max(most, sweep);
   }
-  return false;
+  return most;
+}
+
+std::vector<SleepTracker::ObstacleKey> SleepTracker::keys_of(std::span<const Obstacle> obstacles) {
+  std::vector<ObstacleKey> keys;
+  for (const Obstacle& o : obstacles) {
+    ObstacleKey k{o.name, o.shape.index(), {}, nullptr};
+    const auto add = [&](const auto& m) {
+      for (Index i = 0; i < m.size(); ++i) k.numbers.push_back(m.data()[i]);
+    };
+    add(o.pose.rotation), add(o.pose.position), add(o.motion.velocity), add(o.motion.angular_velocity);
+    for (const Keyframe& f : o.motion.keyframes) k.numbers.push_back(f.t), add(f.position), add(f.rotation);
+    k.numbers.push_back(o.friction), k.numbers.push_back(o.restitution);
+    std::visit(
+        [&](const auto& shape) {
+          using S = std::decay_t<decltype(shape)>;
+          if constexpr (std::is_same_v<S, PlaneShape>) add(shape.normal), k.numbers.push_back(shape.offset);
+          else if constexpr (std::is_same_v<S, BoxShape>) add(shape.half_extents);
+          else if constexpr (std::is_same_v<S, SphereShape>) k.numbers.push_back(shape.radius);
+          else if constexpr (std::is_same_v<S, CapsuleShape>) add(shape.a), add(shape.b), k.numbers.push_back(shape.radius);
+          else k.mesh = shape.get();
+        },
+        o.shape);
+    keys.push_back(std::move(k));
+  }
+  return keys;
 }
 
 void SleepTracker::resize(Index n) {
@@ -53,6 +82,9 @@ void SleepTracker::fall_asleep(Index b, const Body& body, const Vec3& gravity, c
   s.x = body.x;
   s.user_force = body.user_force;
   s.fixed = body.fixed;
+  s.control_strain = body.control_strain;
+  s.squash_stretch = body.squash_stretch;
+  s.solver = &body.solver();
   if (asleep_count_ == 1) gravity_ = gravity;
 }
 
@@ -62,7 +94,8 @@ bool SleepTracker::disturbed(Index b, const Body& body) const {
   if (!body.v.isZero(0)) return true;
   if (body.x.size() != s.x.size() || body.x != s.x) return true;
   if (body.user_force.size() != s.user_force.size() || body.user_force != s.user_force) return true;
-  return body.fixed != s.fixed;
+  if (body.control_strain != s.control_strain || body.squash_stretch != s.squash_stretch) return true;
+  return body.fixed != s.fixed || &body.solver() != s.solver;
 }
 
 void SleepTracker::wake_disturbed(const SleepSettings& settings, const View& world) {
@@ -73,10 +106,13 @@ void SleepTracker::wake_disturbed(const SleepSettings& settings, const View& wor
     std::fill(awake_.begin(), awake_.end(), 1);
     return;
   }
-  const bool gravity_changed = any() && world.gravity != gravity_;
+  // The world around the sleepers: the same gravity, obstacles and clock as when they fell asleep
+  // (an obstacle added, moved by hand or reshaped, or the clock set, wakes every sleeper).
+  const bool world_changed = any() && (world.gravity != gravity_ || std::abs(world.time - next_time_) > 1e-9 * (1 + std::abs(next_time_)) ||
+                                       keys_of(world.obstacles) != obstacles_);
   for (Index b = 0; b < nb; ++b) {
     if (!asleep_[b]) continue;
-    if (gravity_changed || disturbed(b, *world.bodies[b]) || moving_obstacle_within(world.obstacles, slept_[b].reach, world.time, world.h))
+    if (world_changed || disturbed(b, *world.bodies[b]) || moving_obstacle_sweep(world.obstacles, slept_[b].reach, world.time, world.h) > 0)
       wake(b);
     awake_[b] = !asleep_[b];
   }
@@ -89,7 +125,8 @@ const std::vector<char>& SleepTracker::plan(const SleepSettings& settings, const
   if (!settings.enabled) return awake_;  // (wake_disturbed woke every body)
   // An island sleeps when all its bodies are asleep or have been quiet long enough; otherwise all
   // of it is awake.
-  const int needed = std::max(1, static_cast<int>(std::ceil(settings.time / world.h - 1e-9)));
+  const Real steps = std::ceil(settings.time / world.h - 1e-9);  // (a huge time: never)
+  const int needed = steps >= Real(1 << 30) ? std::numeric_limits<int>::max() : std::max(1, static_cast<int>(steps));
   islands_.reset(nb);
   for (const auto& [a, b] : pairs) islands_.join(a, b);
   island_quiet_.assign(static_cast<std::size_t>(nb), 1);
@@ -115,6 +152,7 @@ const std::vector<char>& SleepTracker::plan(const SleepSettings& settings, const
       reach = {box.center(), 0.5 * box.sizes().norm() + margins[b]};
     }
     fall_asleep(b, body, world.gravity, reach);
+    if (asleep_count_ == 1) obstacles_ = keys_of(world.obstacles);
   }
   for (Index b = 0; b < nb; ++b) {
     awake_[b] = !asleep_[b];
@@ -129,6 +167,7 @@ const std::vector<char>& SleepTracker::plan(const SleepSettings& settings, const
 void SleepTracker::observe(const SleepSettings& settings, const View& world, std::span<const Real> speed) {
   const Index nb = static_cast<Index>(world.bodies.size());
   resize(nb);
+  next_time_ = world.time;  // (observe runs once the clock has advanced)
   if (!settings.enabled) return;
   for (Index b = 0; b < nb; ++b) {
     if (asleep_[b]) continue;
@@ -143,7 +182,7 @@ void SleepTracker::observe(const SleepSettings& settings, const View& world, std
     }
     if (quiet) {
       const auto box = body.bounds();
-      quiet = !moving_obstacle_within(world.obstacles, {box.center(), 0.5 * box.sizes().norm()}, world.time, world.h);
+      quiet = !(moving_obstacle_sweep(world.obstacles, {box.center(), 0.5 * box.sizes().norm()}, world.time, world.h) > 0);
     }
     quiet_[b] = quiet ? std::min(quiet_[b] + 1, 1 << 30) : 0;
   }

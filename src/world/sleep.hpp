@@ -15,7 +15,9 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <span>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -62,8 +64,21 @@ class SleepTracker {
   struct Slept {  // what a sleeper's state was when it fell asleep
     VecX x, user_force;
     std::vector<char> fixed;
+    std::vector<Vec6> control_strain;
+    std::optional<SquashStretchSettings> squash_stretch;
+    const DeformableSolver* solver = nullptr;
     Sphere reach;  // its bounding sphere grown by how far gravity moves it in a step, and the skin
   };
+  /// What the sleepers' world was when they fell asleep: a change wakes them all.
+  struct ObstacleKey {
+    std::string name;
+    std::size_t shape = 0;
+    std::vector<Real> numbers;  // pose, motion, shape sizes, friction, restitution
+    const void* mesh = nullptr;
+    bool operator==(const ObstacleKey&) const = default;
+  };
+  std::vector<ObstacleKey> obstacles_;
+  Real next_time_ = 0;  // the time the next step should start at (a clock set otherwise wakes all)
   std::vector<char> asleep_, awake_;
   std::vector<int> quiet_;                    // per body: steps it has been quiet in a row
   std::vector<Slept> slept_;                  // per body (empty while awake)
@@ -78,10 +93,12 @@ class SleepTracker {
   void fall_asleep(Index b, const Body& body, const Vec3& gravity, const Sphere& reach);
   /// Whether a sleeper's state differs from the one it fell asleep in.
   bool disturbed(Index b, const Body& body) const;
+  static std::vector<ObstacleKey> keys_of(std::span<const Obstacle> obstacles);
 };
 
-/// Whether a moving obstacle's surface can come within reach of the sphere `reach` between t and
-/// t + h (the obstacle's sweep over the step, as the contact solver bounds it).
-bool moving_obstacle_within(std::span<const Obstacle> obstacles, const Sphere& reach, Real t, Real h);
+/// How far the surface of a moving obstacle that can come within reach of the sphere `reach`
+/// between t and t + h moves over that step (the sweep the contact solver bounds it by; the
+/// largest of such obstacles), m; 0 if none can.
+Real moving_obstacle_sweep(std::span<const Obstacle> obstacles, const Sphere& reach, Real t, Real h);
 
 }  // namespace toonfem

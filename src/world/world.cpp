@@ -232,7 +232,8 @@ StepStatus World::step() {
   time_ += h;
   ++steps_;
   // Which of the bodies that stepped were quiet: their fastest node over the step, of the
-  // velocities they moved with and those they keep.
+  // velocities they moved with and those they keep, and of how much its velocity changed (a body
+  // at the top of its flight moves at nothing, but gravity changes its velocity by g h).
   if (settings_.sleep.enabled) {
     std::vector<Real>& speed = step_scratch_.speed;
     speed.assign(nb, 0);
@@ -240,10 +241,12 @@ StepStatus World::step() {
       if (!awake[b]) return;
       const VecX& v = bodies_[b]->v;
       const VecX& moved = contact_.body_step(b).v_new;
+      const VecX& before = scratch_[b].v_prev;  // (the last sub-step's start, if it was sub-stepped)
       Real s2 = 0;
       for (Index i = 0; i < bodies_[b]->num_nodes(); ++i) {
         s2 = std::max(s2, Vec3(node(v, i)).squaredNorm());
         if (moved.size() == v.size()) s2 = std::max(s2, Vec3(node(moved, i)).squaredNorm());
+        if (before.size() == v.size()) s2 = std::max(s2, (Vec3(node(v, i)) - Vec3(node(before, i))).squaredNorm());
       }
       speed[b] = std::sqrt(s2);
     });
@@ -325,6 +328,7 @@ void World::meeting_pairs() {
   w.pairs.clear();
   const bool substeps = settings_.substeps.max_substeps > 1;
   if (!(substeps || settings_.sleep.enabled) || nb < 1) return;
+  const bool obstacles_moving = std::any_of(obstacles_.begin(), obstacles_.end(), [](const Obstacle& o) { return o.motion.moving(); });
   for (Index b = 0; b < nb; ++b) {
     const SphereTree& tree = contact_.tree(b);
     const Body& body = *bodies_[b];
@@ -341,8 +345,15 @@ void World::meeting_pairs() {
       spread[b] = std::max(spread[b], (Vec3(node(body.v, i)) - com_velocity[b]).norm());
     }
     // Twice the motion, as the contact solver grows the reach of obstacles: the step's solve can
-    // speed a body up (gravity, contacts), and an island must hold every pair the step finds.
-    margins[b] = 2 * h * std::sqrt(vmax) + settings_.gravity.norm() * h * h + settings_.body_contact.skin;
+    // speed a body up (gravity, contacts), and an island must hold every pair the step finds. A
+    // user force speeds it up by up to |f|/m h, and a moving obstacle within reach can carry it
+    // along with its surface (a paddle swatting one ball into the next).
+    Real push = 0;  // the largest user-force acceleration of a node, m/s²
+    if (body.user_force.size() == body.x.size())
+      for (Index i = 0; i < body.num_nodes(); ++i) push = std::max(push, Vec3(node(body.user_force, i)).norm() / body.rest().mass[i]);
+    margins[b] = 2 * h * std::sqrt(vmax) + (settings_.gravity.norm() + push) * h * h + settings_.body_contact.skin;
+    if (obstacles_moving)
+      margins[b] += 2 * moving_obstacle_sweep(obstacles_, {roots[b].center, roots[b].radius + margins[b]}, time_, h);
   }
   if (nb >= 2 && settings_.body_contact.enabled) broad_phase(roots, margins, w.pairs, w.order);
 }

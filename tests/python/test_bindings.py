@@ -71,6 +71,10 @@ def test_a_ball_at_rest_falls_asleep_and_wakes_when_pushed():
         world.sleep = {"after": 1}
     with pytest.raises(ValueError):
         world.sleep = {"speed": -1}
+    with pytest.raises(ValueError):
+        world.sleep = {"enabled": "yes"}
+    with pytest.raises(ValueError):
+        world.sleep = {"time": "1"}
     with pytest.raises(IndexError):
         world.asleep(5)
 

@@ -113,6 +113,12 @@ TEST(Sleep, ChangesFromOutsideWakeASleeper) {
       {"gravity", [](World& w) { w.set_gravity(Vec3(2, -9.81, 0)); }},
       {"drag", [](World& w) { w.body(0).drag = NodeDrag{0, Vec3(0, 1, 0)}; }},
       {"wake()", [](World& w) { w.wake(0); }},
+      {"control strain", [](World& w) { w.body(0).control_strain = {Vec6(0, 0.3, 0, 0, 0, 0)}; }},
+      {"squash_stretch", [](World& w) { w.body(0).squash_stretch = SquashStretchSettings{}; }},
+      {"solver", [](World& w) { w.body(0).set_solver(SolverSettings{SolverKind::split}); }},
+      {"a new obstacle", [](World& w) { w.add_plane(GroundPlane{"riser", Vec3::UnitY(), 0.1, 0.5, 0.0}); }},
+      {"an obstacle moved", [](World& w) { w.obstacles()[0].pose.position.y() += 0.05; }},
+      {"the clock", [](World& w) { w.set_time(w.time() + 10); }},
       {"sleep off", [](World& w) { w.set_sleep(SleepSettings{.enabled = false}); }},
   };
   for (const auto& [what, change] : changes) {
@@ -125,6 +131,74 @@ TEST(Sleep, ChangesFromOutsideWakeASleeper) {
     // And it stays awake at least SleepSettings::time before it may sleep again.
     for (int n = 0; n < 25; ++n) ASSERT_FALSE(world->step().failed()) << what;
     EXPECT_FALSE(world->asleep(0)) << what;
+  }
+}
+
+TEST(Sleep, NothingSleepsInFlight) {
+  // Thrown straight up with time 0 (one quiet step is enough): at the top of its flight it moves
+  // at nothing, but gravity changes its velocity by g h every step, so it is never quiet there.
+  WorldSettings settings;
+  settings.sleep.time = 0;
+  auto world = ball_world(SolverKind::global, settings);
+  world->body(0).set_rigid_velocity(Vec3(0, 4.905, 0), Vec3::Zero());
+  bool slept = false;
+  for (int n = 0; n < 240; ++n) {
+    ASSERT_FALSE(world->step().failed());
+    if (world->asleep(0)) {
+      slept = true;
+      EXPECT_LT(world->body(0).center_of_mass().y(), 0.16) << "asleep in the air at step " << n;
+    }
+  }
+  EXPECT_TRUE(slept);  // once back on the ground it does sleep
+}
+
+TEST(Sleep, AHugeTimeMeansNever) {
+  WorldSettings settings;
+  settings.sleep.time = 1e12;  // (1e12 / h steps overflows an int)
+  auto world = ball_world(SolverKind::global, settings);
+  EXPECT_EQ(steps_until_asleep(*world, 0, 240), -1);
+  settings.sleep.speed = 11;
+  EXPECT_EQ(validate(settings).error().field, "sleep.speed");
+}
+
+TEST(Sleep, ABodyPushedOrSwattedIntoASleeperWakesItFirst) {
+  // Two balls side by side on the ground, 2 cm apart, asleep. (a) A user force of 300 m/s² on one
+  // towards the other; (b) a paddle that holds still until 2 s, then sweeps at 9 m/s into the first.
+  // Either way the second wakes before the first reaches it: they meet as with sleep off.
+  for (const bool paddle : {false, true}) {
+    Real deepest[2] = {0, 0};
+    for (const bool sleep : {false, true}) {
+      WorldSettings settings;
+      settings.sleep.enabled = sleep;
+      auto world = ball_world(SolverKind::global, settings);
+      Body& b = world->add_body("b", test::sphere_model(0.15, 107, kSoft), SolverSettings{SolverKind::global});
+      b.place(Mat3::Identity(), Vec3(0.32, 0.2, 0));
+      if (paddle) {
+        Obstacle p;
+        p.name = "paddle";
+        p.shape = BoxShape{Vec3(0.05, 0.1, 0.3)};
+        p.motion.keyframes = {{0, Vec3(-1, 0.15, 0), Mat3::Identity()}, {2, Vec3(-1, 0.15, 0), Mat3::Identity()},
+                              {2.5, Vec3(3.5, 0.15, 0), Mat3::Identity()}};
+        world->add_obstacle(p);
+      }
+      int n = 0;
+      for (; n < 115; ++n) ASSERT_FALSE(world->step().failed());
+      if (sleep) ASSERT_TRUE(world->asleep(0) && world->asleep(1));
+      if (!paddle) {
+        Body& a = world->body(0);
+        a.user_force.setZero(a.x.size());
+        for (Index i = 0; i < a.num_nodes(); ++i) a.user_force[3 * i] = 300 * a.rest().mass[i];
+      }
+      for (; n < 160; ++n) {
+        ASSERT_FALSE(world->step().failed());
+        deepest[sleep] = std::max({deepest[sleep], world->penetration(0), world->penetration(1)});
+        for (const ContactEvent& ev : world->contacts())
+          if (ev.other_body >= 0 && ev.stage != ContactStage::end) EXPECT_FALSE(world->asleep(0) || world->asleep(1)) << n;
+      }
+    }
+    std::printf("%s: deepest into the second ball %.2f mm asleep, %.2f mm with sleep off\n", paddle ? "paddle" : "user force",
+                1e3 * deepest[1], 1e3 * deepest[0]);
+    EXPECT_LT(deepest[1], deepest[0] + 1e-3);
   }
 }
 

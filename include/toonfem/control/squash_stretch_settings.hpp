@@ -27,6 +27,8 @@ struct SquashStretchSettings {
   Real anticipation = 0;          ///< lead time, s, in [0, 2] (0 = off): squash before a predicted impact
   Real anticipation_share = 0.5;  ///< in [0, 1]: share of the predicted impact's squash reached at contact
   Real follow_through = 0;        ///< in [0, 1] (0 = off): far parts lag the body's acceleration
+
+  bool operator==(const SquashStretchSettings&) const = default;
 };
 
 /// sm and qm with the exaggeration applied: 1 + x (sm − 1) and 1 − x (1 − qm).
