@@ -30,10 +30,15 @@ Real moving_obstacle_sweep(std::span<const Obstacle> obstacles, const Sphere& re
   return most;
 }
 
-std::vector<SleepTracker::ObstacleKey> SleepTracker::keys_of(std::span<const Obstacle> obstacles) {
-  std::vector<ObstacleKey> keys;
-  for (const Obstacle& o : obstacles) {
-    ObstacleKey k{o.name, o.shape.index(), {}, nullptr};
+void SleepTracker::keys_of(std::span<const Obstacle> obstacles, std::vector<ObstacleKey>& keys) {
+  keys.resize(obstacles.size());
+  for (std::size_t n = 0; n < obstacles.size(); ++n) {
+    const Obstacle& o = obstacles[n];
+    ObstacleKey& k = keys[n];
+    k.name = o.name;
+    k.shape = o.shape.index();
+    k.numbers.clear();
+    k.mesh = nullptr;
     const auto add = [&](const auto& m) {
       for (Index i = 0; i < m.size(); ++i) k.numbers.push_back(m.data()[i]);
     };
@@ -50,9 +55,7 @@ std::vector<SleepTracker::ObstacleKey> SleepTracker::keys_of(std::span<const Obs
           else k.mesh = shape.get();
         },
         o.shape);
-    keys.push_back(std::move(k));
   }
-  return keys;
 }
 
 void SleepTracker::resize(Index n) {
@@ -108,8 +111,12 @@ void SleepTracker::wake_disturbed(const SleepSettings& settings, const View& wor
   }
   // The world around the sleepers: the same gravity, obstacles and clock as when they fell asleep
   // (an obstacle added, moved by hand or reshaped, or the clock set, wakes every sleeper).
-  const bool world_changed = any() && (world.gravity != gravity_ || std::abs(world.time - next_time_) > 1e-9 * (1 + std::abs(next_time_)) ||
-                                       keys_of(world.obstacles) != obstacles_);
+  bool world_changed = false;
+  if (any()) {
+    keys_of(world.obstacles, keys_now_);
+    world_changed = world.gravity != gravity_ || std::abs(world.time - next_time_) > 1e-9 * (1 + std::abs(next_time_)) ||
+                    keys_now_ != obstacles_;
+  }
   for (Index b = 0; b < nb; ++b) {
     if (!asleep_[b]) continue;
     if (world_changed || disturbed(b, *world.bodies[b]) || moving_obstacle_sweep(world.obstacles, slept_[b].reach, world.time, world.h) > 0)
@@ -152,7 +159,7 @@ const std::vector<char>& SleepTracker::plan(const SleepSettings& settings, const
       reach = {box.center(), 0.5 * box.sizes().norm() + margins[b]};
     }
     fall_asleep(b, body, world.gravity, reach);
-    if (asleep_count_ == 1) obstacles_ = keys_of(world.obstacles);
+    if (asleep_count_ == 1) keys_of(world.obstacles, obstacles_);
   }
   for (Index b = 0; b < nb; ++b) {
     awake_[b] = !asleep_[b];

@@ -93,7 +93,9 @@ class SleepTracker {
   void fall_asleep(Index b, const Body& body, const Vec3& gravity, const Sphere& reach);
   /// Whether a sleeper's state differs from the one it fell asleep in.
   bool disturbed(Index b, const Body& body) const;
-  static std::vector<ObstacleKey> keys_of(std::span<const Obstacle> obstacles);
+  /// The obstacles' keys into `keys` (its storage reused: a sleeping world's step allocates nothing).
+  static void keys_of(std::span<const Obstacle> obstacles, std::vector<ObstacleKey>& keys);
+  std::vector<ObstacleKey> keys_now_;  // scratch of wake_disturbed
 };
 
 /// How far the surface of a moving obstacle that can come within reach of the sphere `reach`

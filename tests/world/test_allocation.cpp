@@ -116,6 +116,39 @@ INSTANTIATE_TEST_SUITE_P(Pile, AllocationFree,
                                          PileCase{SolverKind::split, 1}, PileCase{SolverKind::split, 2}),
                          name_of);
 
+// A sleeping pile's steps allocate nothing (the sleepers' checks compare in place), and waking it
+// and letting it fall asleep again reuses the storage of the first time.
+TEST(AllocationFreeSleep, ASleepingPileAndItsWakingAllocateNothing) {
+  World world(WorldSettings{}, make_thread_pool_executor(2));
+  world.add_plane(GroundPlane{});
+  Obstacle wall;  // an obstacle besides the ground: its key is compared every step
+  wall.shape = BoxShape{Vec3(0.05, 0.5, 0.5)};
+  wall.pose.position = Vec3(-0.5, 0.5, 0);
+  world.add_obstacle(wall);
+  Material m;
+  m.young_modulus = 1e5;
+  const auto ball = test::sphere_model(0.15, 107, m);
+  for (int k = 0; k < 4; ++k) world.add_body("ball" + std::to_string(k), ball).place(Mat3::Identity(), Vec3(0.31 * k - 0.3, 0.16, 0));
+  const auto until_asleep = [&] {
+    for (int n = 0; n < 600 && world.num_asleep() < world.num_bodies(); ++n) ASSERT_FALSE(world.step().failed());
+    ASSERT_EQ(world.num_asleep(), world.num_bodies());
+  };
+  until_asleep();
+  world.body(0).set_rigid_velocity(Vec3(0, 0.5, 0), Vec3::Zero());  // wakes the row: once, to warm its storage
+  ASSERT_FALSE(world.step().failed());
+  ASSERT_LT(world.num_asleep(), world.num_bodies());
+  until_asleep();
+  long before = g_allocations.load();
+  for (int n = 0; n < 60; ++n) ASSERT_FALSE(world.step().failed());
+  EXPECT_EQ(g_allocations.load() - before, 0) << "allocations in 60 steps of a sleeping pile";
+  world.body(0).set_rigid_velocity(Vec3(0, 0.5, 0), Vec3::Zero());
+  for (int n = 0; n < 3; ++n) ASSERT_FALSE(world.step().failed());
+  ASSERT_LT(world.num_asleep(), world.num_bodies());
+  before = g_allocations.load();
+  until_asleep();
+  EXPECT_LE(g_allocations.load() - before, 8) << "allocations while the woken pile settled and fell asleep again";
+}
+
 // The counter sees allocations at all (a test that cannot fail proves nothing).
 TEST(AllocationCounter, CountsAVectorsAllocation) {
   const long before = g_allocations.load();
