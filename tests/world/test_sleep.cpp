@@ -60,9 +60,9 @@ TEST_P(SleepSolvers, ABallAtRestOnTheGroundFallsAsleepAndHoldsItsShapeAndSupport
   EXPECT_NEAR(ev.impulse, ball.rest().total_mass * 9.81 / 60, 0.2 * ball.rest().total_mass * 9.81 / 60);
   EXPECT_EQ(world->num_asleep(), 1);
 
-  // Where it sleeps is where it rests awake. (Solved to 1e-10: at the default tolerance element
-  // and hybrid release the strain the landing locked into the sticking contacts after a second or
-  // so, and the ball rocks; docs/collision.md, Sleeping.)
+  // Where it sleeps is where it rests awake. (Solved to 1e-10: the coarse ball lands balanced on
+  // one vertex, and at the default tolerance element and hybrid tip it over after a second or so;
+  // docs/collision.md, Sleeping.)
   WorldSettings awake;
   awake.sleep.enabled = false;
   auto reference = ball_world(GetParam(), awake);
