@@ -89,7 +89,9 @@ TEST_P(SleepSolvers, ASleeperWakesBeforeAFallingBallReachesIt) {
     for (const ContactEvent& ev : world->contacts())
       if (ev.other_body >= 0 && ev.stage != ContactStage::end && world->asleep(0)) touched_asleep = true;
     deepest = std::max(deepest, world->penetration(1));
-    if (n == 2) EXPECT_TRUE(world->asleep(0)) << "woke while the falling ball was still far";
+    if (n == 2) {
+      EXPECT_TRUE(world->asleep(0)) << "woke while the falling ball was still far";
+    }
   }
   EXPECT_TRUE(woke);
   EXPECT_FALSE(touched_asleep) << "a contact with a sleeping body";
@@ -183,7 +185,9 @@ TEST(Sleep, ABodyPushedOrSwattedIntoASleeperWakesItFirst) {
       }
       int n = 0;
       for (; n < 115; ++n) ASSERT_FALSE(world->step().failed());
-      if (sleep) ASSERT_TRUE(world->asleep(0) && world->asleep(1));
+      if (sleep) {
+        ASSERT_TRUE(world->asleep(0) && world->asleep(1));
+      }
       if (!paddle) {
         Body& a = world->body(0);
         a.user_force.setZero(a.x.size());
@@ -193,7 +197,9 @@ TEST(Sleep, ABodyPushedOrSwattedIntoASleeperWakesItFirst) {
         ASSERT_FALSE(world->step().failed());
         deepest[sleep] = std::max({deepest[sleep], world->penetration(0), world->penetration(1)});
         for (const ContactEvent& ev : world->contacts())
-          if (ev.other_body >= 0 && ev.stage != ContactStage::end) EXPECT_FALSE(world->asleep(0) || world->asleep(1)) << n;
+          if (ev.other_body >= 0 && ev.stage != ContactStage::end) {
+            EXPECT_FALSE(world->asleep(0) || world->asleep(1)) << n;
+          }
       }
     }
     std::printf("%s: deepest into the second ball %.2f mm asleep, %.2f mm with sleep off\n", paddle ? "paddle" : "user force",
@@ -259,7 +265,9 @@ TEST(Sleep, ASquashingBallDoesNotSleepMidSquash) {
   for (; n < 600 && !world->asleep(0); ++n) {
     ASSERT_FALSE(world->step().failed());
     squashed = squashed || ball.squash_state.phase != SquashPhase::free;
-    if (world->asleep(0)) EXPECT_EQ(ball.squash_state.phase, SquashPhase::free);
+    if (world->asleep(0)) {
+      EXPECT_EQ(ball.squash_state.phase, SquashPhase::free);
+    }
   }
   EXPECT_TRUE(squashed);
   EXPECT_TRUE(world->asleep(0));
