@@ -209,20 +209,13 @@ struct Viewer {
         if (validate(s)) {
           *style = s;
           if (squash_on) body.squash_stretch = s;
-          wake(body);  // a sleeping body takes new settings when it wakes
         }
       }
     }
     if (!body.goals.empty()) {
       float g = float(body.goals.strength);
-      if (ImGui::SliderFloat("goal strength", &g, 0.0f, 1.0f)) body.goals.strength = g, wake(body);
+      if (ImGui::SliderFloat("goal strength", &g, 0.0f, 1.0f)) body.goals.strength = g;
     }
-  }
-
-  /// Wakes a body whose settings the panel changed (the world cannot see such changes).
-  void wake(const Body& body) {
-    for (Index b = 0; b < world->num_bodies(); ++b)
-      if (&world->body(b) == &body) world->wake(b);
   }
 
   void panels() {
@@ -239,7 +232,6 @@ struct Viewer {
         Body& body = world->body(b);
         body.squash_stretch = squash_on ? styles[b] : std::nullopt;
         if (!squash_on) body.control_strain.clear();
-        world->wake(b);
       }
     const StepProfile& p = world->last_profile();
     ImGui::Text("ms/step %.2f: rot %.2f  forces %.2f  solve %.2f  collide %.2f", p.total_ms, p.rotations_ms, p.forces_ms,
@@ -265,7 +257,6 @@ struct Viewer {
         SolverSettings s = body.solver_settings();
         s.kind = static_cast<SolverKind>(kind);
         body.set_solver(s);
-        world->wake(selected);
       }
       if (ImGui::SliderFloat("Young's modulus", &young, 1e3f, 1e8f, "%.3g Pa", ImGuiSliderFlags_Logarithmic) ||
           ImGui::IsItemDeactivatedAfterEdit()) {
@@ -288,7 +279,6 @@ struct Viewer {
           s.max_stretch = v[0], s.stretch_rate = v[1], s.stretch_threshold = v[2], s.min_squash = v[3], s.squash_rate = v[4],
           s.restitution = v[5];
           if (validate(s) && squash_on) body.squash_stretch = s;
-          world->wake(selected);
         }
       } else {
         ImGui::TextDisabled("no squash_stretch on this body");

@@ -177,8 +177,7 @@ void ContactSolver::find_reachable_obstacles(Index b) {
     const Pose& now = pose_now_[o];
     const Pose& next = pose_next_[o];
     const Vec3 q = now.inverse(reach.center);
-    const Real turn = Eigen::AngleAxis<Real>(next.rotation * now.rotation.transpose()).angle();
-    const Real sweep = (next.position - now.position).norm() + turn * (q.norm() + reach.radius);
+    const Real sweep = surface_sweep(now, next, reach.center, reach.radius);
     if (closest_surface_point(obstacles_[o].shape, q).distance > reach.radius + sweep) continue;
     s.near.push_back(o);
     if (s.near_nodes.size() <= used) s.near_nodes.emplace_back();

@@ -224,6 +224,11 @@ std::optional<ObstacleContact> obstacle_contact(const Obstacle& o, const Pose& n
   return c;
 }
 
+Real surface_sweep(const Pose& now, const Pose& next, const Vec3& center, Real radius) {
+  const Real turn = Eigen::AngleAxis<Real>(next.rotation * now.rotation.transpose()).angle();
+  return (next.position - now.position).norm() + turn * (now.inverse(center).norm() + radius);
+}
+
 Real obstacle_penetration(const Obstacle& o, Real t, const VecX& x) {
   const Pose pose = o.pose_at(t);
   Real depth = 0;

@@ -21,11 +21,9 @@ Real moving_obstacle_sweep(std::span<const Obstacle> obstacles, const Sphere& re
   for (const Obstacle& o : obstacles) {
     if (!o.motion.moving()) continue;
     const Pose now = o.pose_at(t), next = o.pose_at(t + h);
-    const Vec3 q = now.inverse(reach.center);
-    const Real turn = Eigen::AngleAxis<Real>(next.rotation * now.rotation.transpose()).angle();
-    const Real sweep = (next.position - now.position).norm() + turn * (q.norm() + reach.radius);
+    const Real sweep = surface_sweep(now, next, reach.center, reach.radius);
     if (!(sweep > 0)) continue;  // holding still over this step (between keyframes, or after the last)
-    if (closest_surface_point(o.shape, q).distance <= reach.radius + 2 * sweep) most = std::max(most, sweep);
+    if (closest_surface_point(o.shape, now.inverse(reach.center)).distance <= reach.radius + 2 * sweep) most = std::max(most, sweep);
   }
   return most;
 }

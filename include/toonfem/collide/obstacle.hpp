@@ -124,6 +124,11 @@ struct ObstacleContact {
 std::optional<ObstacleContact> obstacle_contact(const Obstacle& obstacle, const Pose& now, const Pose& next,
                                                 const Vec3& x, const Vec3& v, Real h, Real skin = -1);
 
+/// How far an obstacle's surface near the sphere (centre, radius) can move from pose `now` to pose
+/// `next`: the translation, plus the turn times the farthest reach of the sphere from the
+/// obstacle's origin, m (the bound the contact solver and sleeping take for a step's motion).
+Real surface_sweep(const Pose& now, const Pose& next, const Vec3& center, Real radius);
+
 /// Deepest penetration of any node of x (3N) into the obstacle at time t, m (0 if none).
 Real obstacle_penetration(const Obstacle& obstacle, Real t, const VecX& x);
 

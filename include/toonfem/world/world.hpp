@@ -40,7 +40,8 @@ Status validate(const SubstepSettings& settings);
 /// strain still changing, no moving obstacle within reach). A sleeping body keeps its shape and
 /// contacts and has zero velocity; it wakes with its island when an awake body can reach it, a
 /// moving obstacle comes within reach, or its state is changed from outside (x, v, user_force,
-/// fixed, a drag, goal shapes, the world's gravity; World::wake does it explicitly).
+/// fixed, control strain, squash_stretch, its solver, a drag, goal shapes; the world's gravity,
+/// obstacles or clock; World::wake does it explicitly).
 struct SleepSettings {
   bool enabled = true;
   Real speed = 0.01;  ///< m/s (≥ 0): a body is quiet while no node moves faster
@@ -206,8 +207,8 @@ class World {
   /// woken; SleepSettings).
   bool asleep(Index i) const;
   /// Wakes body i, and with it its island, at the next step (and keeps it awake for at least
-  /// SleepSettings::time). Changing a body's state wakes it too; this is for changes the world
-  /// cannot see (a body's squash_stretch settings, its solver).
+  /// SleepSettings::time). Changing a body's state wakes it too (SleepSettings); this is for
+  /// anything else a caller knows should move it.
   void wake(Index i);
   /// How many bodies sleep.
   Index num_asleep() const;
@@ -223,7 +224,7 @@ class World {
   void configure_solver(Index b);
   /// Phases 1–7 of DESIGN §7 for the bodies flagged in `active` (all if empty), over h from time_.
   void advance(std::span<const char> active, Real h, StepProfile& prof, StepStatus& status);
-  /// The islands' inputs for plan_sleep and plan_substeps: each body's bounding sphere, the margin
+  /// The islands' inputs for sleeping (SleepTracker::plan) and plan_substeps: each body's bounding sphere, the margin
   /// its motion can grow it by within the step, and the pairs that can meet (step_scratch_).
   void meeting_pairs();
   /// Per body: how many steps of h/k it makes in this step (1 for most; SubstepSettings), into
