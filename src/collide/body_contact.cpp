@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <span>
 
 #include "toonfem/collide/geometry.hpp"
+#include "toonfem/parallel/executor.hpp"
 
 namespace toonfem {
 
@@ -321,15 +323,12 @@ Real inverse_effective_mass(const BodyContact& c, const std::vector<ContactBody>
   return lever(c, bodies).inv_eff;
 }
 
-void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<ContactBody>& bodies, Real h,
-                           const BodyContactSettings& s) {
-  thread_local std::vector<Lever> storage;  // the storage stays: a step allocates nothing here once it has grown
-  std::vector<Lever>& levers = storage;     // (the lambdas below capture this thread's, by reference)
-  levers.resize(contacts.size());
-  for (std::size_t k = 0; k < contacts.size(); ++k) {
-    BodyContact& c = contacts[k];
-    levers[k] = lever(c, bodies);
-  }
+namespace {
+
+/// The contacts of one group (they share no node with the contacts of any other group) resolved
+/// as resolve_body_contacts says, in the group's order.
+void resolve_group(std::vector<BodyContact>& contacts, std::span<const Index> group, const std::vector<Lever>& levers,
+                   std::vector<ContactBody>& bodies, Real h, const BodyContactSettings& s) {
   // Normal impulses: land every node on its triangle (gap + h vₙ ≥ 0); penetration from earlier
   // steps is pushed out at most at max_separation_speed.
   const auto apply_both = [&](const BodyContact& c, const Lever& l, const Vec3& impulse) {
@@ -339,7 +338,7 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
   const auto normal_sweeps = [&](bool only_push) {
     for (int it = 0; it < s.iterations; ++it) {
       Real change = 0;  // the largest change of a contact's relative normal velocity in this sweep
-      for (std::size_t k = 0; k < contacts.size(); ++k) {
+      for (const Index k : group) {
         BodyContact& c = contacts[k];
         const Lever& l = levers[k];
         if (!(l.inv_eff > 0)) continue;
@@ -358,7 +357,7 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
   };
   normal_sweeps(false);
   // Coulomb friction on the relative tangential velocity.
-  for (std::size_t k = 0; k < contacts.size(); ++k) {
+  for (const Index k : group) {
     BodyContact& c = contacts[k];
     const Lever& l = levers[k];
     if (!(l.inv_eff > 0) || c.impulse <= 0) continue;
@@ -389,7 +388,7 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
   // of the velocities as they stand.
   for (int it = 0; it < s.iterations; ++it) {
     Real change = 0;
-    for (std::size_t k = 0; k < contacts.size(); ++k) {
+    for (const Index k : group) {
       BodyContact& c = contacts[k];
       const Lever& l = levers[k];
       if (!(l.inv_eff > 0)) continue;
@@ -420,13 +419,84 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
     if (change <= kSweepConverged) break;
   }
   // Restitution (kept velocity only).
-  for (std::size_t k = 0; k < contacts.size(); ++k) {
+  for (const Index k : group) {
     BodyContact& c = contacts[k];
     const Lever& l = levers[k];
     if (!(l.inv_eff > 0) || c.impulse <= 0) continue;
     if (s.restitution > 0 && c.approach > 0)
       apply(c, l, (s.restitution * c.approach / l.inv_eff) * c.normal, *bodies[c.body_a].v_keep, *bodies[c.body_b].v_keep);
   }
+}
+
+}  // namespace
+
+void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<ContactBody>& bodies, Real h,
+                           const BodyContactSettings& s, Executor* executor) {
+  // The storage stays (a step allocates nothing here once it has grown); the lambdas below
+  // capture the calling thread's by reference.
+  struct Storage {
+    std::vector<Lever> levers;
+    std::vector<Index> first_node, owner, parent, order, starts;
+  };
+  thread_local Storage storage;
+  const Index nc = static_cast<Index>(contacts.size());
+  std::vector<Lever>& levers = storage.levers;
+  levers.resize(contacts.size());
+  for (Index k = 0; k < nc; ++k) levers[k] = lever(contacts[k], bodies);
+  // Groups: contacts joined by a shared node (a body's node, or a vertex of a triangle a node
+  // leans on). A contact's impulses move only its four nodes, so two groups never see each other:
+  // each is resolved on its own, with its own stop, and the groups run in parallel with results
+  // that do not depend on how they are shared out. (A 200-ball pile's 1150 contacts form ~350
+  // groups of at most ~20.) Union by the smaller index: each group's root is its first contact.
+  std::vector<Index>& first_node = storage.first_node;  // per body: its nodes' offset in `owner`
+  first_node.resize(bodies.size() + 1);
+  first_node[0] = 0;
+  for (std::size_t b = 0; b < bodies.size(); ++b) first_node[b + 1] = first_node[b] + static_cast<Index>(bodies[b].v->size() / 3);
+  std::vector<Index>& owner = storage.owner;  // per node: the first contact that moves it, else −1
+  if (owner.size() < static_cast<std::size_t>(first_node.back())) owner.assign(static_cast<std::size_t>(first_node.back()), -1);
+  std::vector<Index>& parent = storage.parent;
+  parent.resize(contacts.size());
+  const auto find = [&](Index k) {
+    while (parent[k] != k) k = parent[k] = parent[parent[k]];
+    return k;
+  };
+  const auto nodes_of = [&](const BodyContact& c, auto&& fn) {
+    fn(first_node[c.body_a] + c.node);
+    for (int j = 0; j < 3; ++j) fn(first_node[c.body_b] + c.triangle[j]);
+  };
+  for (Index k = 0; k < nc; ++k) {
+    parent[k] = k;
+    nodes_of(contacts[k], [&](Index n) {
+      if (owner[n] < 0) return void(owner[n] = k);
+      const Index a = find(owner[n]), b = find(k);
+      if (a != b) parent[std::max(a, b)] = std::min(a, b);
+    });
+  }
+  for (Index k = 0; k < nc; ++k) nodes_of(contacts[k], [&](Index n) { owner[n] = -1; });
+  // The groups' contacts side by side in contact order, the groups in the order of their first.
+  for (Index k = 0; k < nc; ++k) parent[k] = find(k);
+  std::vector<Index>& starts = storage.starts;  // per root, then per group: where it begins in `order`
+  starts.assign(contacts.size() + 1, 0);
+  for (Index k = 0; k < nc; ++k) ++starts[parent[k] + 1];
+  for (Index k = 0; k < nc; ++k) starts[k + 1] += starts[k];
+  std::vector<Index>& order = storage.order;
+  order.resize(contacts.size());
+  for (Index k = 0; k < nc; ++k) order[starts[parent[k]]++] = k;
+  // starts[r] now ends root r's run, and the runs lie in root order: the groups.
+  Index groups = 0, begin = 0;
+  for (Index k = 0; k < nc; ++k)
+    if (parent[k] == k) {
+      const Index run_end = starts[k];
+      starts[groups++] = begin;
+      begin = run_end;
+    }
+  starts[groups] = nc;
+  constexpr Index kGroupGrain = 16;
+  for_chunks(executor, groups, kGroupGrain, [&](Index g0, Index g1, Index) {
+    for (Index g = g0; g < g1; ++g)
+      resolve_group(contacts, std::span<const Index>(order.data() + starts[g], static_cast<std::size_t>(starts[g + 1] - starts[g])), levers,
+                    bodies, h, s);
+  });
 }
 
 }  // namespace toonfem

@@ -804,7 +804,7 @@ void ContactSolver::collide_bodies() {
   finish_obstacles();
   // What the solves left: node-level projected Gauss–Seidel from the impulses found (lands every
   // node on its triangle), then friction, then obstacles the impulses pushed nodes into.
-  resolve_body_contacts(contacts, view, h_, settings_);
+  resolve_body_contacts(contacts, view, h_, settings_, executor_);
   executor_->parallel_for(nb, [&](Index b) {
     if (active(b)) land_on_obstacles(b);
   });

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <map>
+#include <random>
 
 #include "test_util.hpp"
 #include "toonfem/collide/geometry.hpp"
@@ -601,6 +602,82 @@ TEST(BodyContact, BroadPhaseAgreesWithEveryPairTested) {
         if (r > 0 && (roots[i].center - roots[j].center).norm() <= r) expect.push_back({i, j});
       }
     EXPECT_EQ(broad_phase(roots, margins), expect) << n << " spheres";
+  }
+}
+
+// Contacts that share no node cannot affect each other, and the node-level pass resolves each
+// group of contacts joined by shared nodes on its own, the groups in parallel: forty groups (a
+// body's three nodes falling onto another body's triangle, each at its own speed, slant and
+// depth) resolved together on two threads give, bit for bit, what each group gives alone, and
+// every contact ends no longer approaching than its target.
+TEST(BodyContact, GroupsOfContactsSharingNoNodeAreResolvedOnTheirOwn) {
+  constexpr int kGroups = 40;
+  const Real h = 1.0 / 60;
+  BodyContactSettings settings;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<Real> u(-1, 1);
+  struct Bodies {
+    std::vector<VecX> x, v, keep, mass;
+    std::vector<std::vector<char>> fixed;
+    std::vector<ContactBody> view;
+  };
+  Bodies start;
+  std::vector<BodyContact> all;
+  for (int g = 0; g < kGroups; ++g) {
+    const Vec3 at(3.0 * g, 0, 0);
+    VecX xa(9), va(9), xb(9), vb(9);
+    for (int i = 0; i < 3; ++i) {
+      xa.segment<3>(3 * i) = at + Vec3(0.2 + 0.2 * i, 0.001 * u(rng), 0.2 + 0.1 * u(rng));
+      va.segment<3>(3 * i) = Vec3(3 * u(rng), -2 - 2 * u(rng), 3 * u(rng));
+      vb.segment<3>(3 * i) = 0.5 * Vec3(u(rng), u(rng), u(rng));
+    }
+    xb << at.x(), 0, 0, at.x() + 1, 0, 0, at.x(), 0, 1;
+    for (const VecX* x : {&xa, &xb}) start.x.push_back(*x);
+    start.v.push_back(va), start.v.push_back(vb);
+    for (int k = 0; k < 3; ++k) {
+      BodyContact c;
+      c.body_a = 2 * g, c.node = k, c.body_b = 2 * g + 1;
+      c.triangle = {0, 1, 2};
+      Vec3 w(1 + u(rng), 1 + u(rng), 1 + u(rng));
+      c.weights = w / w.sum();
+      c.normal = Vec3(0.3 * u(rng), 1, 0.3 * u(rng)).normalized();
+      c.gap = 0.002 * u(rng);
+      all.push_back(c);
+    }
+  }
+  for (std::size_t b = 0; b < start.x.size(); ++b) {
+    start.mass.push_back(VecX::Constant(3, b % 2 ? 2.0 : 1.0));
+    start.fixed.emplace_back(3, 0);
+  }
+  // Resolves the contacts from the start state on copies of the bodies.
+  const auto resolve = [&](std::vector<BodyContact> contacts, Executor* executor) {
+    auto state = std::make_unique<Bodies>(start);
+    state->keep = state->v;
+    for (std::size_t b = 0; b < state->x.size(); ++b)
+      state->view.push_back({&state->x[b], &state->v[b], &state->keep[b], &state->mass[b], &state->fixed[b], nullptr});
+    resolve_body_contacts(contacts, state->view, h, settings, executor);
+    return std::pair{std::move(state), contacts};
+  };
+  const auto threads = make_thread_pool_executor(2);
+  const auto [together, contacts] = resolve(all, threads.get());
+  const auto [serial, serial_contacts] = resolve(all, nullptr);
+  for (std::size_t b = 0; b < start.v.size(); ++b) {
+    EXPECT_EQ(together->v[b], serial->v[b]) << "body " << b;
+    EXPECT_EQ(together->keep[b], serial->keep[b]) << "body " << b;
+  }
+  for (int g = 0; g < kGroups; ++g) {
+    const auto [alone, alone_contacts] = resolve(std::vector<BodyContact>(all.begin() + 3 * g, all.begin() + 3 * g + 3), nullptr);
+    for (const Index b : {2 * g, 2 * g + 1}) {
+      EXPECT_EQ(together->v[b], alone->v[b]) << "group " << g << ", body " << b;
+      EXPECT_EQ(together->keep[b], alone->keep[b]) << "group " << g << ", body " << b;
+    }
+    for (int k = 0; k < 3; ++k) {
+      const BodyContact& c = contacts[3 * g + k];
+      EXPECT_EQ(c.impulse, alone_contacts[k].impulse) << "group " << g << ", contact " << k;
+      EXPECT_EQ(c.friction, alone_contacts[k].friction) << "group " << g << ", contact " << k;
+      EXPECT_EQ(c.impulse, serial_contacts[3 * g + k].impulse) << "group " << g << ", contact " << k;
+      EXPECT_GE(relative_normal_velocity(c, together->view), contact_target(c, h, settings) - 1e-9) << "group " << g << ", contact " << k;
+    }
   }
 }
 

@@ -25,6 +25,8 @@
 
 namespace toonfem {
 
+class Executor;
+
 struct BodyContactSettings {
   bool enabled = true;
   Real friction = 0.3;             ///< Coulomb μ between bodies
@@ -95,12 +97,14 @@ Real contact_target(const BodyContact& contact, Real h, const BodyContactSetting
 /// 1/m_eff = 1/m_node + Σ wₖ²/mₖ (pinned nodes count as infinitely heavy), 1/kg.
 Real inverse_effective_mass(const BodyContact& contact, const std::vector<ContactBody>& bodies);
 
-/// Projected Gauss–Seidel response of all contacts (in order; deterministic), warm-started from
-/// the impulses already in the contacts (already applied to the velocities), then friction, then
-/// sweeps that push the contacts the friction left approaching (it moved triangle vertices they
-/// lean on), then restitution; the normal sweeps stop early once one changes no contact's relative
-/// normal velocity by more than 1 µm/s. Impulses are stored in the contacts.
+/// Projected Gauss–Seidel response of all contacts, warm-started from the impulses already in the
+/// contacts (already applied to the velocities), then friction, then sweeps that push the contacts
+/// the friction left approaching (it moved triangle vertices they lean on), then restitution.
+/// Contacts that share no node cannot affect each other: each group of contacts joined by shared
+/// nodes is resolved on its own, in contact order, its normal sweeps stopping once one changes no
+/// contact's relative normal velocity by more than 1 µm/s; the groups run over the executor
+/// (null: serial), with results independent of the thread count. Impulses are stored in the contacts.
 void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<ContactBody>& bodies, Real h,
-                           const BodyContactSettings& settings);
+                           const BodyContactSettings& settings, Executor* executor = nullptr);
 
 }  // namespace toonfem
