@@ -878,13 +878,25 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
   const auto diagonal_block = [&](const Scratch& s, Index j) {
     return Mat3(Eigen::Map<const Eigen::Matrix3f>(work_.space_compliance.data() + s.space_packed + PackedCompliance::block(j, j)).cast<Real>());
   };
-  detail::resize_with_room(work_.diag, nc);
+  detail::resize_with_room(work_.diag, nc), detail::resize_with_room(work_.space_rows, nc);
   for (std::size_t k = 0; k < nc; ++k) {
     const BodyContact& c = contacts[k];
     if (!unsettled[c.body_a]) continue;
     work_.u0[k] = work_.basis[k] * relative_velocity(c, view);
     work_.lambda[k] = work_.basis[k] * (c.impulse * c.normal + c.friction);
-    work_.diag[k] = diagonal_block(scratch_[c.body_a], work_.slot_a[k]) + diagonal_block(scratch_[c.body_b], work_.slot_b[k]);
+    const Mat3 W = diagonal_block(scratch_[c.body_a], work_.slot_a[k]) + diagonal_block(scratch_[c.body_b], work_.slot_b[k]);
+    work_.diag[k] = W;
+    // What a relaxation of the contact needs of W, found once: the sweeps are a chain in which
+    // each contact waits for the one before, and a division or a square root in it is felt.
+    SpaceRow& row = work_.space_rows[k];
+    // A contact whose points the obstacles hold on both sides (every node sticking) has no
+    // compliance along its normal, or none across it: it takes no impulse, or no friction.
+    row.inverse_normal = W(0, 0) > 1e-12 * W.trace() ? 1 / W(0, 0) : 0;
+    row.target = contact_target(c, h_, settings_);
+    row.coupling = W.block<2, 1>(1, 0);
+    const Eigen::Matrix<Real, 2, 2> Wt = W.block<2, 2>(1, 1);
+    row.tangential_inverse = Wt.determinant() > 1e-12 * W.trace() * W.trace() ? Eigen::Matrix<Real, 2, 2>(Wt.inverse())
+                                                                            : Eigen::Matrix<Real, 2, 2>::Zero();
   }
   // Projected Gauss–Seidel, each island on its own (they share no body: in parallel, and
   // deterministic) in contact order: the normal impulse towards the contact's target, then
@@ -907,26 +919,30 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
     const Index ja = 3 * work_.slot_a[k], jb = 3 * work_.slot_b[k];
     Real* const dva = work_.space_dv.data() + 3 * sa.space_first;
     Real* const dvb = work_.space_dv.data() + 3 * sb.space_first;
-    const Vec3 u = work_.u0[k] + Eigen::Map<const Vec3>(dva + ja) + Eigen::Map<const Vec3>(dvb + jb);
-    const Mat3& W = work_.diag[k];
-    // A contact whose points the obstacles hold on both sides (every node sticking) has no
-    // compliance along its normal, or none across it: it takes no impulse, or no friction.
-    if (!(W(0, 0) > 1e-12 * W.trace())) return Real(0);
-    const Vec3 lambda = work_.lambda[k];
-    Vec3 next;
-    next[0] = std::max<Real>(0, lambda[0] + (contact_target(c, h_, settings_) - u[0]) / W(0, 0));
+    const SpaceRow& row = work_.space_rows[k];
+    if (row.inverse_normal == 0) return Real(0);
+    // In scalars: the rows of dv this reads were just written, entry by entry, by the contacts
+    // relaxed before it, and a vector load of entries stored one by one waits for the stores to
+    // drain (a Vec3 load here cost a 200-ball heap's sweeps a fifth of their time).
+    const Real* const ua = dva + ja;
+    const Real* const ub = dvb + jb;
+    const Real* const u0 = work_.u0[k].data();
+    Real* const lambda = work_.lambda[k].data();
+    const Real u_n = u0[0] + ua[0] + ub[0], u_1 = u0[1] + ua[1] + ub[1], u_2 = u0[2] + ua[2] + ub[2];
+    const Real normal = std::max<Real>(0, lambda[0] + (row.target - u_n) * row.inverse_normal);
+    const Real d0 = normal - lambda[0];
     // The tangential velocity after the normal change, stopped by the 2 × 2 tangential block.
-    const Eigen::Matrix<Real, 2, 1> ut = u.tail<2>() + W.block<2, 1>(1, 0) * (next[0] - lambda[0]);
-    const Eigen::Matrix<Real, 2, 2> Wt = W.block<2, 2>(1, 1);
-    const Real det = Wt.determinant();
-    Eigen::Matrix<Real, 2, 1> jt = lambda.tail<2>();
-    if (det > 1e-12 * W.trace() * W.trace()) jt -= Wt.inverse() * ut;
-    const Real limit = settings_.friction * next[0];
-    if (jt.norm() > limit) jt *= limit / jt.norm();
-    next.tail<2>() = jt;
-    const Vec3 delta = next - lambda;
-    if (delta.isZero(0)) return Real(0);
-    work_.lambda[k] = next;
+    const Real t1 = u_1 + row.coupling[0] * d0, t2 = u_2 + row.coupling[1] * d0;
+    const auto& T = row.tangential_inverse;
+    Real j1 = lambda[1] - (T(0, 0) * t1 + T(0, 1) * t2), j2 = lambda[2] - (T(1, 0) * t1 + T(1, 1) * t2);
+    const Real limit = settings_.friction * normal;
+    if (const Real jt2 = j1 * j1 + j2 * j2; jt2 > limit * limit) {
+      const Real scale = limit / std::sqrt(jt2);
+      j1 *= scale, j2 *= scale;
+    }
+    const Real d1 = j1 - lambda[1], d2 = j2 - lambda[2];
+    if (d0 == 0 && d1 == 0 && d2 == 0) return Real(0);
+    lambda[0] = normal, lambda[1] = j1, lambda[2] = j2;
     // Both bodies' rows move by their compliance columns at this contact: block column j is
     // block row j of the lower triangle, transposed, then the blocks below the diagonal.
     const auto add_column = [&](const Scratch& s, Real* dv, Index j) {
@@ -934,15 +950,18 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
       const float* W = work_.space_compliance.data() + s.space_packed;
       const float* B = W + PackedCompliance::block(j, 0);
       for (Index p = 0; p < j; ++p, B += 9, dv += 3)
-        for (int r = 0; r < 3; ++r) dv[r] += B[3 * r] * delta[0] + B[3 * r + 1] * delta[1] + B[3 * r + 2] * delta[2];
+        for (int r = 0; r < 3; ++r) dv[r] += B[3 * r] * d0 + B[3 * r + 1] * d1 + B[3 * r + 2] * d2;
       for (std::size_t p = static_cast<std::size_t>(j); p < np; ++p, dv += 3) {
         B = W + PackedCompliance::block(p, static_cast<std::size_t>(j));
-        for (int r = 0; r < 3; ++r) dv[r] += B[r] * delta[0] + B[r + 3] * delta[1] + B[r + 6] * delta[2];
+        for (int r = 0; r < 3; ++r) dv[r] += B[r] * d0 + B[r + 3] * d1 + B[r + 6] * d2;
       }
     };
     add_column(sa, dva, work_.slot_a[k]);
     add_column(sb, dvb, work_.slot_b[k]);
-    return (W * delta).cwiseAbs().maxCoeff();
+    const Mat3& W = work_.diag[k];
+    Real change = 0;
+    for (int r = 0; r < 3; ++r) change = std::max(change, std::abs(W(r, 0) * d0 + W(r, 1) * d1 + W(r, 2) * d2));
+    return change;
   };
   // Each island in contact order. (Colouring a large island, so that the contacts of a colour,
   // which share no body, relax in parallel, converged more slowly per sweep: on two threads a

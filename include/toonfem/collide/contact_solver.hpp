@@ -280,6 +280,13 @@ class ContactSolver {
     Real tangential = 0;  ///< the compliance friction updates use (measured on the mode they excite)
     int contacts = 0;
   };
+  /// What relaxing a contact in contact space needs of its compliance block W (normal, two tangents).
+  struct SpaceRow {
+    Real inverse_normal = 0;  ///< 1 / W₀₀; 0: no compliance along the normal (the contact is skipped)
+    Real target = 0;          ///< the relative normal velocity the contact asks for
+    Eigen::Matrix<Real, 2, 1> coupling = Eigen::Matrix<Real, 2, 1>::Zero();            ///< W's tangential rows at the normal
+    Eigen::Matrix<Real, 2, 2> tangential_inverse = Eigen::Matrix<Real, 2, 2>::Zero();  ///< of W's tangential block; 0 if singular
+  };
   /// collide_bodies' per-step scratch, kept for its storage.
   struct Workspace {
     std::vector<Sphere> roots;
@@ -293,6 +300,7 @@ class ContactSolver {
     std::vector<Real> island_worst;
     std::vector<Index> slot_a, slot_b;        // solve_in_contact_space: per contact, its place in each body's list
     std::vector<Mat3> basis, diag;            // per contact: rows n, t1, t2; its compliance block
+    std::vector<SpaceRow> space_rows;         // per contact: what relaxing it needs of diag
     std::vector<Vec3> u0, lambda;             // per contact, in its basis: relative velocity before, impulse
     std::vector<std::pair<Index, Index>> by_island;  // (island, contact) of the unsettled contacts, sorted
     std::vector<Index> island_starts;
