@@ -1075,38 +1075,54 @@ void ContactSolver::keep_deep_contacts(const std::vector<ContactBody>& view) {
   // distance to the other body's surface and keep pushing it out.
   std::vector<ContactKey>& found = keys_found_;
   sorted_keys(body_contacts_, found);
-  for (const auto& [key, impulse] : warm_impulse_.items) {
-    const auto [a, i, b] = key;
-    if (std::binary_search(found.begin(), found.end(), key) || a >= num_bodies() || b >= num_bodies() || !active(a) || !active(b) || trees_[b].empty() ||
-        !trees_[b].closed())
-      continue;
-    const VecX& xb = *view[b].x;
-    const Vec3 p = node(*view[a].x, i);
-    NearestTriangle nt;
-    const Real sd = trees_[b].signed_distance(xb, p, 2 * trees_[b].root().radius, &nt);
-    // A node a little in front stays too, while the support it gave last step would close its gap
-    // if it were withdrawn: the narrow phase predicts with the velocity that support gave, so a
-    // resting contact that hovers a fraction of a millimetre apart predicts separation, and
-    // dropping every such contact of a pair lets the two bodies fall into each other for a step.
-    // (Not for pairs being separated from a deep start: their contacts all push at the bounded
-    // speed, and a band would widen the set to nodes far from the overlap.)
-    const Real* compliance = pair_compliance_.find({std::min(a, b), std::max(a, b)});
-    bool deep = false;
-    for (const DeepPair& d : deep_pairs_) deep = deep || (d.a == a && d.b == b) || (d.a == b && d.b == a);
-    const Real band = 0.02 * std::min(trees_[a].root().radius, trees_[b].root().radius);  // a hover, not a gap
-    const Real support = compliance && !deep ? std::min(band, h_ * impulse.first * *compliance) : 0;
-    if (nt.triangle < 0 || sd >= settings_.skin + support) continue;
-    const Tri& tri = trees_[b].triangles()[nt.triangle];
-    BodyContact c;
-    c.body_a = a;
-    c.node = i;
-    c.body_b = b;
-    c.triangle = tri;
-    c.weights = nt.weights;
-    c.normal = trees_[b].pseudo_normal(xb, nt.triangle, nt.feature);
-    c.gap = sd;
-    body_contacts_.push_back(c);
-  }
+  // Over fixed chunks of last step's contacts (a signed distance each), each chunk writing its own
+  // list; the lists are appended in chunk order.
+  const auto& items = warm_impulse_.items;
+  constexpr Index kGrain = 64;
+  const Index n = static_cast<Index>(items.size());
+  std::vector<std::vector<BodyContact>>& kept = work_.deep_kept;
+  if (kept.size() < static_cast<std::size_t>(chunk_count(n, kGrain))) kept.resize(static_cast<std::size_t>(chunk_count(n, kGrain)));
+  for_chunks(executor_, n, kGrain, [&](Index begin, Index end, Index chunk) {
+    std::vector<BodyContact>& out = kept[static_cast<std::size_t>(chunk)];
+    out.clear();
+    for (Index k = begin; k < end; ++k) keep_deep_contact(view, found, items[static_cast<std::size_t>(k)].first, items[static_cast<std::size_t>(k)].second.first, out);
+  });
+  for (Index chunk = 0; chunk < chunk_count(n, kGrain); ++chunk)
+    body_contacts_.insert(body_contacts_.end(), kept[static_cast<std::size_t>(chunk)].begin(), kept[static_cast<std::size_t>(chunk)].end());
+}
+
+void ContactSolver::keep_deep_contact(const std::vector<ContactBody>& view, const std::vector<ContactKey>& found, const ContactKey& key,
+                                      Real impulse, std::vector<BodyContact>& out) const {
+  const auto [a, i, b] = key;
+  if (std::binary_search(found.begin(), found.end(), key) || a >= num_bodies() || b >= num_bodies() || !active(a) || !active(b) || trees_[b].empty() ||
+      !trees_[b].closed())
+    return;
+  const VecX& xb = *view[b].x;
+  const Vec3 p = node(*view[a].x, i);
+  NearestTriangle nt;
+  const Real sd = trees_[b].signed_distance(xb, p, 2 * trees_[b].root().radius, &nt);
+  // A node a little in front stays too, while the support it gave last step would close its gap
+  // if it were withdrawn: the narrow phase predicts with the velocity that support gave, so a
+  // resting contact that hovers a fraction of a millimetre apart predicts separation, and
+  // dropping every such contact of a pair lets the two bodies fall into each other for a step.
+  // (Not for pairs being separated from a deep start: their contacts all push at the bounded
+  // speed, and a band would widen the set to nodes far from the overlap.)
+  const Real* compliance = pair_compliance_.find({std::min(a, b), std::max(a, b)});
+  bool deep = false;
+  for (const DeepPair& d : deep_pairs_) deep = deep || (d.a == a && d.b == b) || (d.a == b && d.b == a);
+  const Real band = 0.02 * std::min(trees_[a].root().radius, trees_[b].root().radius);  // a hover, not a gap
+  const Real support = compliance && !deep ? std::min(band, h_ * impulse * *compliance) : 0;
+  if (nt.triangle < 0 || sd >= settings_.skin + support) return;
+  const Tri& tri = trees_[b].triangles()[nt.triangle];
+  BodyContact c;
+  c.body_a = a;
+  c.node = i;
+  c.body_b = b;
+  c.triangle = tri;
+  c.weights = nt.weights;
+  c.normal = trees_[b].pseudo_normal(xb, nt.triangle, nt.feature);
+  c.gap = sd;
+  out.push_back(c);
 }
 
 void ContactSolver::orient_deep_contacts() {

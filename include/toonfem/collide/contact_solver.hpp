@@ -228,6 +228,10 @@ class ContactSolver {
   void orient_deep_contacts();
   /// Adds the contacts of last step that went deeper than the narrow phase looks.
   void keep_deep_contacts(const std::vector<ContactBody>& view);
+  /// The contact keep_deep_contacts keeps of last step's contact `key` (with impulse `impulse`), if any, added to out.
+  void keep_deep_contact(const std::vector<ContactBody>& view, const std::vector<std::tuple<Index, Index, Index>>& found,
+                         const std::tuple<Index, Index, Index>& key, Real impulse,
+                         std::vector<BodyContact>& out) const;
   /// Re-solves body b with its rhs (which now holds body–body contact impulses) under its obstacle
   /// contacts, adding obstacle contacts the new velocities reach.
   void resolve_with_contact_impulses(Index b);
@@ -309,6 +313,7 @@ class ContactSolver {
     std::vector<PairState> pair_state;
     std::vector<std::pair<Real, Real>> secant;
     std::vector<std::vector<BodyContact>> found;  // per chunk of the narrow phase's pairs (find_pair_contacts)
+    std::vector<std::vector<BodyContact>> deep_kept;  // per chunk of last step's contacts (keep_deep_contacts)
     // solve_in_contact_space's pools, one stretch per body (Scratch::space_*): each body's
     // contacts (indices into body_contacts_), the velocity change of their rows (normal, two
     // tangents) so far, and the compliance at those rows (PackedCompliance). Pooled, not per body:
