@@ -1201,16 +1201,24 @@ void ContactSolver::collect_events() {
   }
   // Body–body: both bodies get an event with the other as the obstacle. Each contact's two sides
   // (self, other, contact), sorted, are summed per (self, other) in contact order.
+  // (Sorted by a counting pass on the body, then each body's few sides by the other body and the
+  // contact: one sort of a 200-ball pile's 2200 sides took most of the events' time.)
   std::vector<std::array<Index, 3>>& sides = pair_sides_;
-  sides.clear();
+  std::vector<Index>& starts = side_starts_;
+  starts.assign(static_cast<std::size_t>(num_bodies()) + 1, 0);
+  const auto pushed = [&](const BodyContact& c) { return c.impulse > 0 && active(c.body_a) && active(c.body_b); };  // else a candidate that never pushed; kept ones
+  for (const BodyContact& c : body_contacts_)
+    if (pushed(c)) ++starts[c.body_a + 1], ++starts[c.body_b + 1];
+  for (Index b = 0; b < num_bodies(); ++b) starts[b + 1] += starts[b];
+  sides.resize(starts.back());
   for (std::size_t k = 0; k < body_contacts_.size(); ++k) {
     const BodyContact& c = body_contacts_[k];
-    if (c.impulse <= 0 || !active(c.body_a) || !active(c.body_b)) continue;  // a candidate that never pushed; kept ones
+    if (!pushed(c)) continue;
     const Index lo = std::min(c.body_a, c.body_b), hi = std::max(c.body_a, c.body_b);
-    sides.push_back({lo, hi, static_cast<Index>(k)});
-    sides.push_back({hi, lo, static_cast<Index>(k)});
+    sides[starts[lo]++] = {lo, hi, static_cast<Index>(k)};
+    sides[starts[hi]++] = {hi, lo, static_cast<Index>(k)};
   }
-  std::sort(sides.begin(), sides.end());
+  for (Index b = 0, begin = 0; b < num_bodies(); begin = starts[b++]) std::sort(sides.begin() + begin, sides.begin() + starts[b]);
   std::vector<std::pair<std::pair<Index, Index>, ContactEvent>>& pair_events = pair_events_;
   pair_events.clear();
   for (const auto& [self, other, k] : sides) {
@@ -1233,7 +1241,7 @@ void ContactSolver::collect_events() {
     ev.obstacle = bodies_[key.second]->name();
     ev.normal = ev.normal.norm() > 0 ? Vec3(ev.normal.normalized()) : Vec3::UnitY();
     ev.point /= ev.nodes;
-    events_.push_back(ev);
+    events_.push_back(std::move(ev));
   }
   // Stages, with a little hysteresis: a contact lives while its pair touched within the last
   // kContactMemory steps, so a contact that flickers for a step (a resting or jostling body) is

@@ -323,6 +323,7 @@ class ContactSolver {
     std::vector<float> space_compliance;
   } work_;
   std::vector<std::array<Index, 3>> pair_sides_;                  // collect_events: (body, other body, contact)
+  std::vector<Index> side_starts_;                                 // collect_events: where each body's sides begin
   std::vector<std::pair<std::pair<Index, Index>, ContactEvent>> pair_events_;  // collect_events: per (body, other body)
   // Live contacts, sorted by (body, other body or −1 for an obstacle, obstacle or body name), with
   // the body's step it last touched (a sorted vector: a contact that begins takes no node of a map).
