@@ -9,6 +9,8 @@
 #include <optional>
 #include <tuple>
 
+#include <Eigen/Geometry>
+
 #include "math/storage.hpp"
 #include "toonfem/parallel/executor.hpp"
 #include "world/phase_timer.hpp"
@@ -963,17 +965,50 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
     for (int r = 0; r < 3; ++r) change = std::max(change, std::abs(W(r, 0) * d0 + W(r, 1) * d1 + W(r, 2) * d2));
     return change;
   };
-  // Each island in contact order. (Colouring a large island, so that the contacts of a colour,
-  // which share no body, relax in parallel, converged more slowly per sweep: on two threads a
-  // 1000-ball heap took as long as in order, and one thread 1.2 times as long.)
+  // Each island in contact order, the small ones in parallel. (Colouring a large island, so that
+  // the contacts of a colour, which share no body, relax in parallel, converged more slowly per
+  // sweep: on two threads a 1000-ball heap took as long as in order, and one thread 1.2 times as
+  // long.) A large island is cut instead into a few slabs of its bodies (cut_into_slabs): each
+  // sweep relaxes the contacts inside each slab, the slabs in parallel, then the seams between
+  // them. Slabs share no body, so this is one Gauss–Seidel sweep in the order slab by slab, then
+  // the seams, whatever the thread count, and an order as local as contact order.
   const Index islands = static_cast<Index>(starts.size()) - 1;
+  constexpr Index kSlabContacts = 256;  // a slab holds this many contacts at least
+  constexpr Index kMaxSlabs = 8;        // fixed by the island, never by the thread count
+  const auto slabs_of = [&](Index i) {  // a power of two
+    const Index most = std::min<Index>(kMaxSlabs, (starts[i + 1] - starts[i]) / kSlabContacts);
+    Index slabs = 1;
+    while (2 * slabs <= most) slabs *= 2;
+    return slabs;
+  };
   executor_->parallel_for(islands, [&](Index i) {
+    if (slabs_of(i) >= 2) return;
     for (int sweep = 0; sweep < kSweeps; ++sweep) {
       Real change = 0;
       for (Index q = starts[i]; q < starts[i + 1]; ++q) change = std::max(change, relax(static_cast<std::size_t>(by_island[q].second)));
       if (change < kSweepTolerance) break;
     }
   });
+  for (Index i = 0; i < islands; ++i) {
+    if (slabs_of(i) < 2) continue;
+    const std::span<const std::pair<Index, Index>> island(by_island.data() + starts[i], static_cast<std::size_t>(starts[i + 1] - starts[i]));
+    const Index slabs = cut_into_slabs(island, slabs_of(i));
+    const std::vector<Index>& order = work_.slab_order;
+    const std::vector<Index>& slab_starts = work_.slab_starts;
+    std::vector<Real>& slab_change = work_.slab_change;
+    slab_change.assign(static_cast<std::size_t>(slabs), 0);
+    const auto relax_range = [&](Index begin, Index end) {
+      Real change = 0;
+      for (Index q = begin; q < end; ++q) change = std::max(change, relax(static_cast<std::size_t>(order[q])));
+      return change;
+    };
+    for (int sweep = 0; sweep < kSweeps; ++sweep) {
+      executor_->parallel_for(slabs, [&](Index k) { slab_change[k] = relax_range(slab_starts[k], slab_starts[k + 1]); });
+      Real change = relax_range(slab_starts[slabs], slab_starts[slabs + 1]);
+      for (const Real c : slab_change) change = std::max(change, c);
+      if (change < kSweepTolerance) break;
+    }
+  }
   for (std::size_t k = 0; k < nc; ++k) {
     BodyContact& c = contacts[k];
     if (!unsettled[c.body_a]) continue;
@@ -982,6 +1017,59 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
     c.friction = J - c.impulse * c.normal;
   }
   return true;
+}
+
+Index ContactSolver::cut_into_slabs(std::span<const std::pair<Index, Index>> island, Index slabs) {
+  // The island's bodies by their centre along the axis of its largest extent (ties by index).
+  std::vector<std::pair<Real, Index>>& ranked = work_.slab_bodies;
+  std::vector<Index>& slab_of = work_.slab_of;  // per body: its slab, −1 outside the island
+  slab_of.assign(num_bodies(), -1);
+  ranked.clear();
+  Eigen::AlignedBox<Real, 3> extent;
+  for (const auto& [root, k] : island) {
+    const BodyContact& c = body_contacts_[static_cast<std::size_t>(k)];
+    for (const Index b : {c.body_a, c.body_b})
+      if (slab_of[b] < 0) {
+        slab_of[b] = 0;
+        ranked.push_back({0, b});
+        extent.extend(work_.roots[b].center);
+      }
+  }
+  Index axis = 0;
+  extent.sizes().maxCoeff(&axis);
+  for (auto& [key, b] : ranked) key = work_.roots[b].center[axis];
+  std::sort(ranked.begin(), ranked.end());
+  const Index nb_island = static_cast<Index>(ranked.size());
+  for (Index r = 0; r < nb_island; ++r) slab_of[ranked[r].second] = r * slabs / nb_island;
+  // Fewer, thicker slabs while the seams hold more than an eighth of the contacts (a 1000-ball
+  // heap in eight slabs: a fifth; in four, a tenth). Halving the count merges neighbouring
+  // slabs (r·K/n halved, rounded down, is r·(K/2)/n).
+  int shift = 0;
+  for (; (slabs >> shift) > 2; ++shift) {
+    Index seams = 0;
+    for (const auto& [root, k] : island) {
+      const BodyContact& c = body_contacts_[static_cast<std::size_t>(k)];
+      seams += (slab_of[c.body_a] >> shift) != (slab_of[c.body_b] >> shift);
+    }
+    if (8 * seams <= static_cast<Index>(island.size())) break;
+  }
+  slabs >>= shift;
+  for (const auto& [key, b] : ranked) slab_of[b] >>= shift;
+  // The contacts slab by slab (in contact order within each), then the seams.
+  std::vector<Index>& order = work_.slab_order;
+  std::vector<Index>& slab_starts = work_.slab_starts;
+  slab_starts.assign(static_cast<std::size_t>(slabs) + 2, 0);
+  const auto slab_of_contact = [&](Index k) {
+    const BodyContact& c = body_contacts_[static_cast<std::size_t>(k)];
+    return slab_of[c.body_a] == slab_of[c.body_b] ? slab_of[c.body_a] : slabs;
+  };
+  for (const auto& [root, k] : island) ++slab_starts[slab_of_contact(k) + 1];
+  for (Index k = 0; k <= slabs; ++k) slab_starts[k + 1] += slab_starts[k];
+  order.resize(island.size());
+  std::vector<Index>& fill = work_.slab_fill;
+  fill.assign(slab_starts.begin(), slab_starts.end());
+  for (const auto& [root, k] : island) order[fill[slab_of_contact(k)]++] = k;
+  return slabs;
 }
 
 const std::vector<std::vector<BodyContact>>& ContactSolver::find_pair_contacts(const std::vector<std::pair<Index, Index>>& pairs,

@@ -197,5 +197,47 @@ TEST(ContactSolver, ResultsAreBitIdenticalWithOneAndTwoThreads) {
   for (std::size_t k = 0; k < one.size(); ++k) EXPECT_EQ(one[k], two[k]) << "body " << k;
 }
 
+// A heap large enough that its contact-space sweeps relax it in slabs (an island of 512 contacts
+// or more: the slabs in parallel, then the seams between them) gives the same result, bit for bit,
+// at one, two and three threads. 144 balls stacked touching in a 6 × 4 × 6 block on the ground.
+TEST(ContactSolver, AHeapRelaxedInSlabsIsBitIdenticalWithOneTwoAndThreeThreads) {
+  const auto model = test::sphere_model(0.1, 96, Material{1e5, 0.3, 1000, 0.0, 0.01});
+  struct Result {
+    std::vector<VecX> x;
+    std::size_t contacts = 0;
+    bool one_island = false;
+  };
+  const auto run = [&](int threads) {
+    Rig rig;
+    rig.executor = threads > 1 ? make_thread_pool_executor(threads) : make_serial_executor();
+    rig.obstacles.push_back(make_obstacle(GroundPlane{}));
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 4; ++j)
+        for (int k = 0; k < 6; ++k) rig.add(model, Vec3(0.199 * i, 0.1 + 0.199 * j, 0.199 * k), SolverKind::global);
+    for (int n = 0; n < 20; ++n) rig.step();
+    Result r;
+    for (const auto& b : rig.bodies) r.x.push_back(b->x);
+    const auto& contacts = rig.contact.body_contacts();
+    r.contacts = contacts.size();
+    std::vector<Index> root(rig.bodies.size());
+    std::iota(root.begin(), root.end(), 0);
+    const auto find = [&](Index b) {
+      while (root[b] != b) b = root[b] = root[root[b]];
+      return b;
+    };
+    for (const BodyContact& c : contacts) root[find(c.body_a)] = find(c.body_b);
+    r.one_island = true;
+    for (std::size_t b = 0; b < rig.bodies.size(); ++b) r.one_island = r.one_island && find(static_cast<Index>(b)) == find(0);
+    return r;
+  };
+  const Result one = run(1), two = run(2), three = run(3);
+  EXPECT_GE(one.contacts, 512u);  // in slabs
+  EXPECT_TRUE(one.one_island);
+  for (std::size_t k = 0; k < one.x.size(); ++k) {
+    EXPECT_EQ(one.x[k], two.x[k]) << "body " << k;
+    EXPECT_EQ(one.x[k], three.x[k]) << "body " << k;
+  }
+}
+
 }  // namespace
 }  // namespace toonfem

@@ -217,6 +217,12 @@ class ContactSolver {
   /// contact_compliance) and projected Gauss–Seidel on the contacts' normal and Coulomb friction
   /// impulses, without a solve per sweep. false (nothing changed) where a body cannot give its compliance.
   bool solve_in_contact_space(const std::vector<ContactBody>& view);
+  /// Cuts a large island ((island root, contact) pairs, in contact order) into at most `slabs`
+  /// (a power of two) slabs of its bodies, by their centres along the island's longest extent,
+  /// fewer while the contacts between slabs are more than an eighth of all: work_.slab_order
+  /// lists the contacts slab by slab, then those between slabs, each run starting at
+  /// work_.slab_starts. Returns the number of slabs. Depends on the island only (never on threads).
+  Index cut_into_slabs(std::span<const std::pair<Index, Index>> island, Index slabs);
   /// collide_bodies() for the active bodies; the body contacts of inactive ones are kept aside.
   void collide_active_bodies();
   /// Adds last step's body contact impulses on body b to rhs; true if there were any.
@@ -308,6 +314,9 @@ class ContactSolver {
     std::vector<Vec3> u0, lambda;             // per contact, in its basis: relative velocity before, impulse
     std::vector<std::pair<Index, Index>> by_island;  // (island, contact) of the unsettled contacts, sorted
     std::vector<Index> island_starts;
+    std::vector<std::pair<Real, Index>> slab_bodies;  // a large island's bodies, by their centre along its longest extent
+    std::vector<Index> slab_of, slab_order, slab_starts, slab_fill;  // per body its slab; the contacts slab by slab, then the seams
+    std::vector<Real> slab_change;
     std::vector<char> paired, involved, unsettled;
     std::vector<std::size_t> pair_index;
     std::vector<PairState> pair_state;
