@@ -658,26 +658,37 @@ void ContactSolver::collide_bodies() {
   std::vector<PairState>& pair_state = work_.pair_state;
   detail::assign_with_room(pair_state, body_pairs.size(), PairState{});
   const auto inverse_mass = [&](Index b) { return bodies_[b]->has_pinned_nodes() ? 0.0 : 1.0 / bodies_[b]->rest().total_mass; };
+  // Each contact's warm start (a search of last step's impulses) and free-node compliance in
+  // parallel, then each pair's sums in contact order.
+  std::vector<Real>& free_node = work_.free_node;
+  detail::resize_with_room(free_node, nc);
+  for_chunks(executor_, static_cast<Index>(nc), 256, [&](Index begin, Index end, Index) {
+    for (std::size_t k = static_cast<std::size_t>(begin); k < static_cast<std::size_t>(end); ++k) {
+      BodyContact& c = contacts[k];
+      free_node[k] = inverse_effective_mass(c, view);
+      if (const auto* warm = warm_impulse_.find(key_of(c))) {
+        c.impulse = warm->first;
+        c.friction = warm->second - c.normal.dot(warm->second) * c.normal;  // tangential to today's normal
+      }
+    }
+  });
   for (std::size_t k = 0; k < nc; ++k) {
-    BodyContact& c = contacts[k];
     PairState& ps = pair_state[pair_index[k]];
     ++ps.contacts;
-    ps.free_node += inverse_effective_mass(c, view);
-    if (const auto* warm = warm_impulse_.find(key_of(c))) {
-      c.impulse = warm->first;
-      c.friction = warm->second - c.normal.dot(warm->second) * c.normal;  // tangential to today's normal
+    ps.free_node += free_node[k];
+  }
+  for_chunks(executor_, static_cast<Index>(body_pairs.size()), 256, [&](Index begin, Index end, Index) {
+    for (std::size_t p = static_cast<std::size_t>(begin); p < static_cast<std::size_t>(end); ++p) {
+      PairState& ps = pair_state[p];
+      const auto& key = body_pairs[p];
+      ps.free_node /= ps.contacts;
+      ps.rigid = ps.contacts * (inverse_mass(key.first) + inverse_mass(key.second));
+      const Real* last = pair_compliance_.find(key);
+      ps.compliance = last ? *last : ps.rigid;
+      ps.compliance = std::clamp(ps.compliance, std::min(ps.rigid, ps.free_node), ps.free_node);
+      ps.tangential = ps.compliance;
     }
-  }
-  for (std::size_t p = 0; p < body_pairs.size(); ++p) {
-    PairState& ps = pair_state[p];
-    const auto& key = body_pairs[p];
-    ps.free_node /= ps.contacts;
-    ps.rigid = ps.contacts * (inverse_mass(key.first) + inverse_mass(key.second));
-    const Real* last = pair_compliance_.find(key);
-    ps.compliance = last ? *last : ps.rigid;
-    ps.compliance = std::clamp(ps.compliance, std::min(ps.rigid, ps.free_node), ps.free_node);
-    ps.tangential = ps.compliance;
-  }
+  });
   std::vector<Real>&need = work_.need, &vn = work_.vn, &delta = work_.delta, &dvn = work_.dvn;
   for (auto* v : {&need, &vn, &delta, &dvn}) detail::resize_with_room(*v, nc);
   std::vector<Vec3>&ut_before = work_.ut, &dft = work_.dft;

@@ -300,7 +300,7 @@ class ContactSolver {
   /// collide_bodies' per-step scratch, kept for its storage.
   struct Workspace {
     std::vector<Sphere> roots;
-    std::vector<Real> margins, need, vn, delta, dvn, dtn, change;
+    std::vector<Real> margins, need, vn, delta, dvn, dtn, change, free_node;
     std::vector<std::pair<Real, Real>> tangential_secant;
     std::vector<Vec3> ut, dft;  // per contact: relative tangential velocity before a round, its friction change
     std::vector<ContactBody> view;
