@@ -4,6 +4,7 @@
 #include <cmath>
 #include <span>
 
+#include "math/buckets.hpp"
 #include "toonfem/collide/geometry.hpp"
 #include "toonfem/parallel/executor.hpp"
 
@@ -53,7 +54,7 @@ void broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& marg
   // sorted by a counting pass on their first body. (Buffers of the thread's, grown once.)
   thread_local std::vector<Real> lo;
   thread_local std::vector<Eigen::Vector4d> sphere;  // x, y, z, grown radius, in sweep order
-  thread_local std::vector<Index> starts;
+  thread_local std::vector<Index> starts, grouped;
   thread_local std::vector<std::pair<Index, Index>> found;
   lo.resize(n);
   order.resize(n);
@@ -79,13 +80,9 @@ void broad_phase(const std::vector<Sphere>& roots, const std::vector<Real>& marg
       if (dx * dx + dy * dy + dz * dz <= r * r) found.push_back({std::min(order[k], order[m]), std::max(order[k], order[m])});
     }
   }
-  starts.assign(static_cast<std::size_t>(n) + 1, 0);
-  for (const auto& p : found) ++starts[p.first + 1];
-  for (Index i = 0; i < n; ++i) starts[i + 1] += starts[i];
+  detail::group_by_key(static_cast<Index>(found.size()), n, [&](Index q) { return found[q].first; }, starts, grouped);
   pairs.resize(found.size());
-  for (const auto& p : found) pairs[starts[p.first]++] = p;  // starts[i] ends at the next run's start
-  for (Index i = n; i > 0; --i) starts[i] = starts[i - 1];
-  starts[0] = 0;
+  for (std::size_t q = 0; q < found.size(); ++q) pairs[q] = found[grouped[q]];
   for (Index i = 0; i < n; ++i) std::sort(pairs.begin() + starts[i], pairs.begin() + starts[i + 1]);
 }
 
@@ -436,7 +433,7 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
   // capture the calling thread's by reference.
   struct Storage {
     std::vector<Lever> levers;
-    std::vector<Index> first_node, owner, parent, order, starts;
+    std::vector<Index> first_node, owner, parent, order, starts, groups;
   };
   thread_local Storage storage;
   const Index nc = static_cast<Index>(contacts.size());
@@ -475,27 +472,19 @@ void resolve_body_contacts(std::vector<BodyContact>& contacts, std::vector<Conta
   for (Index k = 0; k < nc; ++k) nodes_of(contacts[k], [&](Index n) { owner[n] = -1; });
   // The groups' contacts side by side in contact order, the groups in the order of their first.
   for (Index k = 0; k < nc; ++k) parent[k] = find(k);
-  std::vector<Index>& starts = storage.starts;  // per root, then per group: where it begins in `order`
-  starts.assign(contacts.size() + 1, 0);
-  for (Index k = 0; k < nc; ++k) ++starts[parent[k] + 1];
-  for (Index k = 0; k < nc; ++k) starts[k + 1] += starts[k];
-  std::vector<Index>& order = storage.order;
-  order.resize(contacts.size());
-  for (Index k = 0; k < nc; ++k) order[starts[parent[k]]++] = k;
-  // starts[r] now ends root r's run, and the runs lie in root order: the groups.
-  Index groups = 0, begin = 0;
+  std::vector<Index>&starts = storage.starts, &order = storage.order;  // per root: where its contacts begin in `order`
+  detail::group_by_key(nc, nc, [&](Index k) { return parent[k]; }, starts, order);
+  std::vector<Index>& groups = storage.groups;  // the roots
+  groups.clear();
   for (Index k = 0; k < nc; ++k)
-    if (parent[k] == k) {
-      const Index run_end = starts[k];
-      starts[groups++] = begin;
-      begin = run_end;
-    }
-  starts[groups] = nc;
+    if (parent[k] == k) groups.push_back(k);
   constexpr Index kGroupGrain = 16;
-  for_chunks(executor, groups, kGroupGrain, [&](Index g0, Index g1, Index) {
-    for (Index g = g0; g < g1; ++g)
-      resolve_group(contacts, std::span<const Index>(order.data() + starts[g], static_cast<std::size_t>(starts[g + 1] - starts[g])), levers,
+  for_chunks(executor, static_cast<Index>(groups.size()), kGroupGrain, [&](Index g0, Index g1, Index) {
+    for (Index g = g0; g < g1; ++g) {
+      const Index r = groups[g];
+      resolve_group(contacts, std::span<const Index>(order.data() + starts[r], static_cast<std::size_t>(starts[r + 1] - starts[r])), levers,
                     bodies, h, s);
+    }
   });
 }
 

@@ -11,6 +11,7 @@
 
 #include <Eigen/Geometry>
 
+#include "math/buckets.hpp"
 #include "math/storage.hpp"
 #include "toonfem/parallel/executor.hpp"
 #include "world/phase_timer.hpp"
@@ -1066,20 +1067,16 @@ Index ContactSolver::cut_into_slabs(std::span<const std::pair<Index, Index>> isl
   }
   slabs >>= shift;
   for (const auto& [key, b] : ranked) slab_of[b] >>= shift;
-  // The contacts slab by slab (in contact order within each), then the seams.
+  // The contacts slab by slab (in contact order within each), then the seams (key `slabs`).
   std::vector<Index>& order = work_.slab_order;
-  std::vector<Index>& slab_starts = work_.slab_starts;
-  slab_starts.assign(static_cast<std::size_t>(slabs) + 2, 0);
-  const auto slab_of_contact = [&](Index k) {
-    const BodyContact& c = body_contacts_[static_cast<std::size_t>(k)];
-    return slab_of[c.body_a] == slab_of[c.body_b] ? slab_of[c.body_a] : slabs;
-  };
-  for (const auto& [root, k] : island) ++slab_starts[slab_of_contact(k) + 1];
-  for (Index k = 0; k <= slabs; ++k) slab_starts[k + 1] += slab_starts[k];
-  order.resize(island.size());
-  std::vector<Index>& fill = work_.slab_fill;
-  fill.assign(slab_starts.begin(), slab_starts.end());
-  for (const auto& [root, k] : island) order[fill[slab_of_contact(k)]++] = k;
+  detail::group_by_key(
+      static_cast<Index>(island.size()), slabs + 1,
+      [&](Index q) {
+        const BodyContact& c = body_contacts_[static_cast<std::size_t>(island[q].second)];
+        return slab_of[c.body_a] == slab_of[c.body_b] ? slab_of[c.body_a] : slabs;
+      },
+      work_.slab_starts, order);
+  for (Index& q : order) q = island[q].second;  // island positions to contacts
   return slabs;
 }
 
@@ -1302,22 +1299,20 @@ void ContactSolver::collect_events() {
   // (self, other, contact), sorted, are summed per (self, other) in contact order.
   // (Sorted by a counting pass on the body, then each body's few sides by the other body and the
   // contact: one sort of a 200-ball pile's 2200 sides took most of the events' time.)
-  std::vector<std::array<Index, 3>>& sides = pair_sides_;
-  std::vector<Index>& starts = side_starts_;
-  starts.assign(static_cast<std::size_t>(num_bodies()) + 1, 0);
-  const auto pushed = [&](const BodyContact& c) { return c.impulse > 0 && active(c.body_a) && active(c.body_b); };  // else a candidate that never pushed; kept ones
-  for (const BodyContact& c : body_contacts_)
-    if (pushed(c)) ++starts[c.body_a + 1], ++starts[c.body_b + 1];
-  for (Index b = 0; b < num_bodies(); ++b) starts[b + 1] += starts[b];
-  sides.resize(starts.back());
+  std::vector<std::array<Index, 3>>&found = pair_sides_found_, &sides = pair_sides_;
+  found.clear();
   for (std::size_t k = 0; k < body_contacts_.size(); ++k) {
     const BodyContact& c = body_contacts_[k];
-    if (!pushed(c)) continue;
+    if (c.impulse <= 0 || !active(c.body_a) || !active(c.body_b)) continue;  // a candidate that never pushed; kept ones
     const Index lo = std::min(c.body_a, c.body_b), hi = std::max(c.body_a, c.body_b);
-    sides[starts[lo]++] = {lo, hi, static_cast<Index>(k)};
-    sides[starts[hi]++] = {hi, lo, static_cast<Index>(k)};
+    found.push_back({lo, hi, static_cast<Index>(k)});
+    found.push_back({hi, lo, static_cast<Index>(k)});
   }
-  for (Index b = 0, begin = 0; b < num_bodies(); begin = starts[b++]) std::sort(sides.begin() + begin, sides.begin() + starts[b]);
+  std::vector<Index>& starts = side_starts_;
+  detail::group_by_key(static_cast<Index>(found.size()), num_bodies(), [&](Index q) { return found[q][0]; }, starts, side_order_);
+  sides.resize(found.size());
+  for (std::size_t q = 0; q < found.size(); ++q) sides[q] = found[side_order_[q]];
+  for (Index b = 0; b < num_bodies(); ++b) std::sort(sides.begin() + starts[b], sides.begin() + starts[b + 1]);
   std::vector<std::pair<std::pair<Index, Index>, ContactEvent>>& pair_events = pair_events_;
   pair_events.clear();
   for (const auto& [self, other, k] : sides) {

@@ -315,7 +315,7 @@ class ContactSolver {
     std::vector<std::pair<Index, Index>> by_island;  // (island, contact) of the unsettled contacts, sorted
     std::vector<Index> island_starts;
     std::vector<std::pair<Real, Index>> slab_bodies;  // a large island's bodies, by their centre along its longest extent
-    std::vector<Index> slab_of, slab_order, slab_starts, slab_fill;  // per body its slab; the contacts slab by slab, then the seams
+    std::vector<Index> slab_of, slab_order, slab_starts;  // per body its slab; the contacts slab by slab, then the seams
     std::vector<Real> slab_change;
     std::vector<char> paired, involved, unsettled;
     std::vector<std::size_t> pair_index;
@@ -332,7 +332,8 @@ class ContactSolver {
     std::vector<float> space_compliance;
   } work_;
   std::vector<std::array<Index, 3>> pair_sides_;                  // collect_events: (body, other body, contact)
-  std::vector<Index> side_starts_;                                 // collect_events: where each body's sides begin
+  std::vector<std::array<Index, 3>> pair_sides_found_;            // collect_events: the sides in contact order
+  std::vector<Index> side_starts_, side_order_;                    // collect_events: where each body's sides begin; the grouping
   std::vector<std::pair<std::pair<Index, Index>, ContactEvent>> pair_events_;  // collect_events: per (body, other body)
   // Live contacts, sorted by (body, other body or −1 for an obstacle, obstacle or body name), with
   // the body's step it last touched (a sorted vector: a contact that begins takes no node of a map).
