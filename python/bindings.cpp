@@ -25,6 +25,12 @@ T value_or_throw(Result<T> r) {
   return std::move(r).value();
 }
 
+/// Body i's index checked: Python's IndexError where the world has no such body.
+Index body_index(const World& w, Index i) {
+  if (i < 0 || i >= w.num_bodies()) throw py::index_error("no body " + std::to_string(i));
+  return i;
+}
+
 /// A 3N vector as a (N, 3) array (a copy).
 py::array_t<double> rows3(const double* data, Index n) {
   py::array_t<double> a({static_cast<py::ssize_t>(n), py::ssize_t{3}});
@@ -234,10 +240,7 @@ PYBIND11_MODULE(_toonfem, m) {
            py::arg("name") = "ground", py::arg("normal") = Vec3::UnitY(), py::arg("offset") = 0.0,
            py::arg("friction") = 0.5, py::arg("restitution") = 0.0)
       .def("step", &World::step, "One step of time_step; never raises: see the status.")
-      .def("body", [](World& w, Index i) -> Body& {
-        if (i < 0 || i >= w.num_bodies()) throw py::index_error("no body " + std::to_string(i));
-        return w.body(i);
-      }, py::return_value_policy::reference_internal)
+      .def("body", [](World& w, Index i) -> Body& { return w.body(body_index(w, i)); }, py::return_value_policy::reference_internal)
       .def("body", &body_by_name, py::return_value_policy::reference_internal)
       .def_property_readonly("bodies", [](py::object self) {
         World& w = self.cast<World&>();
@@ -280,14 +283,8 @@ PYBIND11_MODULE(_toonfem, m) {
             w.set_sleep(s);
           },
           "Sleeping of bodies at rest: {'enabled': bool, 'speed': m/s, 'time': s} (assign a dict with any of them).")
-      .def("asleep", [](const World& w, Index i) {
-        if (i < 0 || i >= w.num_bodies()) throw py::index_error("no body " + std::to_string(i));
-        return w.asleep(i);
-      }, "Whether body i sleeps (at rest, not stepped).")
-      .def("wake", [](World& w, Index i) {
-        if (i < 0 || i >= w.num_bodies()) throw py::index_error("no body " + std::to_string(i));
-        w.wake(i);
-      }, "Wakes body i (and its island) at the next step.")
+      .def("asleep", [](const World& w, Index i) { return w.asleep(body_index(w, i)); }, "Whether body i sleeps (at rest, not stepped).")
+      .def("wake", [](World& w, Index i) { w.wake(body_index(w, i)); }, "Wakes body i (and its island) at the next step.")
       .def_property_readonly("num_asleep", &World::num_asleep)
       .def("last_profile", &World::last_profile, "Milliseconds per phase of the last step.")
       .def("contacts", [](const World& w) { return contact_columns(w.contacts()); },
