@@ -318,7 +318,7 @@ const VelocityConstraints& ContactSolver::contact_constraints(Index b) {
   return c;
 }
 
-void ContactSolver::resolve_under_contacts(Index b) {
+bool ContactSolver::resolve_under_contacts(Index b, SolveScope scope) {
   Scratch& s = scratch_[b];
   const VelocityConstraints& c = contact_constraints(b);
   // Sliding contacts push against their slip with μ λ (λ from the previous solve).
@@ -332,7 +332,7 @@ void ContactSolver::resolve_under_contacts(Index b) {
     for (const Scratch::Hit& hit : s.hits)
       if (!hit.sticking) node(rhs_friction, hit.contact.node) += hit.friction;
   }
-  const SolveReport r = bodies_[b]->solver().solve(sliding ? rhs_friction : s.rhs, s.v_new, c, &s.solve_impulses);
+  const SolveReport r = bodies_[b]->solver().solve(sliding ? rhs_friction : s.rhs, s.v_new, c, &s.solve_impulses, scope);
   // Each hit's impulses: G v = rhs + Σ λ n on its rows (λ > 0 along n pushes).
   std::size_t row = 0;
   for (Scratch::Hit& hit : s.hits) {
@@ -350,6 +350,7 @@ void ContactSolver::resolve_under_contacts(Index b) {
   total.relative_residual = std::max(total.relative_residual, r.relative_residual);
   total.factorizations += r.factorizations;
   total.factor_ms += r.factor_ms;
+  return r.constrained_nodes_only;
 }
 
 void ContactSolver::solve_obstacle_contacts(Index b) {
@@ -370,13 +371,18 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
   // Friction joins the same passes: a sticking contact whose tangential impulse leaves the
   // Coulomb cone |J_t| ≤ μ λ slides with μ λ against it; a sliding one whose slip the friction
   // stopped or reversed sticks; a sliding one's impulse follows λ and the slip direction.
+  // The passes read the contact nodes' velocities only (their impulses, their slip): a solver on
+  // a factor gives just those, and the whole body is solved once the set and the friction stand;
+  // that solve is the one that looks for nodes driven into an obstacle, as every solve does when
+  // the solver gives the whole body each time. A new contact starts the passes again.
   bool need_solve = add_new_contacts(b);
+  bool rows_only = false;  // the last solve found the contact nodes' velocities only
   constexpr int kPasses = 6;
   for (int pass = 0; pass < kPasses; ++pass) {
     if (need_solve) {
-      resolve_under_contacts(b);
+      rows_only = resolve_under_contacts(b, SolveScope::constrained_nodes);
       need_solve = false;
-      if (pass < kPasses - 1 && add_new_contacts(b)) {
+      if (!rows_only && pass < kPasses - 1 && add_new_contacts(b)) {
         need_solve = true;
         continue;
       }
@@ -401,8 +407,14 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
     }
     need_solve = kept < hits.size() || friction_changed;
     hits.resize(kept);
+    if (need_solve) continue;
+    if (rows_only) {  // the set stands: the whole body, then the nodes it drives into an obstacle
+      rows_only = resolve_under_contacts(b, SolveScope::all_nodes);
+      need_solve = pass < kPasses - 1 && add_new_contacts(b);
+    }
     if (!need_solve) break;
   }
+  if (rows_only) resolve_under_contacts(b, SolveScope::all_nodes);  // the passes ran out
   // Nodes the passes left crossing an obstacle (released ones, or ones the last solve drove in)
   // join as frictionless contacts of one more solve: landing them one by one moves single nodes of
   // the body, which in a stiff body is elastic energy (a 0.04 m/s landing put 23 J into a 14 kg

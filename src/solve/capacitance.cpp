@@ -7,10 +7,14 @@
 namespace toonfem::detail {
 namespace {
 constexpr long kKeepUnused = 30;  // calls a node's blocks are kept after it left the contact set
+// Right-hand side changes a factor without kept columns carries into v₀ through the cached blocks
+// (each costs one block product per constrained row) before it solves v₀ again.
+constexpr std::size_t kMostPending = 64;
 }
 
 void CapacitanceSolver::reset() {
   capacity_ = 0;
+  pending_.clear();
   node_of_slot_.clear();
   last_used_.clear();
   slot_of_.clear();
@@ -27,6 +31,12 @@ void CapacitanceSolver::grow(int capacity) {
   node_of_slot_.resize(capacity, -1);
   last_used_.resize(capacity, 0);
   capacity_ = capacity;
+}
+
+void CapacitanceSolver::add_pending(Index i, const Vec3& db) {
+  for (auto& [k, d] : pending_)
+    if (k == i) return d += db, void();
+  pending_.emplace_back(i, db);
 }
 
 int CapacitanceSolver::slot(const NodeCholesky& F, Index k, NodeCholesky::Workspace& w) {
@@ -58,6 +68,7 @@ int CapacitanceSolver::slot(const NodeCholesky& F, Index k, NodeCholesky::Worksp
   if (width_ == 1) {
     std::vector<Real> z;
     F.solve_unit(k, z, w);
+    ++factor_solves_;
     for (int t = 0; t < capacity_; ++t)
       if (node_of_slot_[t] >= 0) *block(t, s) = *block(s, t) = z[node_of_slot_[t]];
     return s;
@@ -67,6 +78,7 @@ int CapacitanceSolver::slot(const NodeCholesky& F, Index k, NodeCholesky::Worksp
   for (int c = 0; c < 3; ++c) {
     e[3 * k + c] = 1.0;
     F.solve(e, x, w);
+    ++factor_solves_;
     X.col(c) = x;
     e[3 * k + c] = 0.0;
   }
@@ -81,14 +93,14 @@ int CapacitanceSolver::slot(const NodeCholesky& F, Index k, NodeCholesky::Worksp
 }
 
 void CapacitanceSolver::solve(const NodeCholesky& F, const Mat3& Q, const VecX& b, const VelocityConstraints& c, VecX& v,
-                              std::vector<Real>* impulses, NodeCholesky::Workspace& w) {
+                              std::vector<Real>* impulses, NodeCholesky::Workspace& w, bool rows_only) {
   // v₀ = F⁻¹ Qᵀ b is kept while b and Q stay the same (the active-set passes of one step re-solve
   // with the same right-hand side and another contact set).
   // Close to it when only a few nodes of b changed (solve_rotated updates v₀ by their columns).
   const bool partial = b.size() == b_last_.size() && Q == Q_last_ && v0_.size() == b.size() && &F == factor_last_;
   const bool reuse = partial && b == b_last_;
   solve_rotated(F, [&](Index, const Vec3& u, bool transposed) { return transposed ? Vec3(Q.transpose() * u) : Vec3(Q * u); }, reuse,
-                partial, b, c, v, impulses, w);
+                partial, rows_only, b, c, v, impulses, w);
   b_last_ = b;
   Q_last_ = Q;
 }
@@ -97,7 +109,7 @@ void CapacitanceSolver::solve(const NodeCholesky& F, const std::vector<Mat3>& Q,
                               VecX& v, std::vector<Real>* impulses, NodeCholesky::Workspace& w) {
   b_last_.resize(0);  // per-node rotations: nothing to reuse
   solve_rotated(F, [&](Index i, const Vec3& u, bool transposed) { return transposed ? Vec3(Q[i].transpose() * u) : Vec3(Q[i] * u); },
-                false, false, b, c, v, impulses, w);
+                false, false, false, b, c, v, impulses, w);
 }
 
 namespace {
@@ -116,7 +128,7 @@ CallScratch& call_scratch(const NodeCholesky& F) { return thread_scratch<CallScr
 }  // namespace
 
 template <class Rotate>
-void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, bool partial, const VecX& b,
+void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, bool partial, bool rows_only, const VecX& b,
                                       const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses,
                                       NodeCholesky::Workspace& w) {
   const int width = F.structure() == NodeCholesky::Structure::block ? 9 : 1;
@@ -163,16 +175,45 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
       reuse = true;
     }
   }
+  if (!reuse && !shared && partial) {
+    // A factor without kept columns, the right-hand side changed at a few nodes that have blocks
+    // cached (the friction pushes of the sliding contacts between the active-set passes): v₀ is
+    // not solved again. The changes wait in pending_, and the constrained rows read v₀ through
+    // the cached blocks, v₀ᵢ + Σₚ (F⁻¹)ᵢₚ Δbₚ: the one solve of the call is then the final one.
+    changed_.clear();
+    bool cached = true;
+    for (Index i = 0; i < n && cached && changed_.size() <= kMostPending; ++i)
+      if (!(any_fixed && c.fixed_nodes[i]) && b.segment<3>(3 * i) != b_last_.segment<3>(3 * i)) {
+        cached = slot_of_.contains(i);
+        changed_.push_back(i);
+      }
+    if (cached && pending_.size() + changed_.size() <= kMostPending) {
+      pending_.reserve(kMostPending), pending_slots_.reserve(kMostPending);  // once
+      for (Index i : changed_) {
+        const Vec3 u = rotate(i, Vec3(b.segment<3>(3 * i)), true);
+        add_pending(i, u - b_body_.segment<3>(3 * i));
+        b_body_.segment<3>(3 * i) = u;
+      }
+      reuse = true;
+    }
+  }
+  const std::size_t m = c.normals.size();
+  const auto solve_free = [&] {
+    F.solve(b_body_, v0_, w);
+    ++factor_solves_;
+    pending_.clear();
+  };
   if (!reuse) {
     b_body_.resize(b.size());
     for (Index i = 0; i < n; ++i)
       b_body_.segment<3>(3 * i) = (any_fixed && c.fixed_nodes[i]) ? Vec3::Zero() : rotate(i, Vec3(b.segment<3>(3 * i)), true);
-    F.solve(b_body_, v0_, w);
+    solve_free();
   }
-  const std::size_t m = c.normals.size();
   if (impulses) assign_with_room(*impulses, m, Real(0));
+  rows_only = rows_only && m > 0 && v.size() == b.size();  // v's other entries must be there to keep
   v.resize(b.size());
   if (m == 0) {
+    if (!pending_.empty()) solve_free();
     for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = rotate(i, Vec3(v0_.segment<3>(3 * i)), false);
     return;
   }
@@ -183,7 +224,7 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     // contact count grows a little (a ball settling onto one more node) then allocates nothing.
     // (Twice the rows held four times the dense system's m²: 1.4 MB in a 1000-ball pile.)
     const std::size_t room = std::max<std::size_t>(m + m / 2, 24);
-    residual_.reserve(room), normals.reserve(room), slots.reserve(room), columns_.reserve(room), rows_.reserve(room);
+    residual_.reserve(room), normals.reserve(room), slots.reserve(room), columns_.reserve(room), rows_.reserve(room), pushes_.reserve(room);
     dense_.reserve(room * room);
   }
   // The dense m × m system on storage kept between calls (Eigen's resize would reallocate).
@@ -196,7 +237,23 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     const NormalConstraint& k = c.normals[a];
     if (!shared) slots[a] = slot(F, k.node, w);
     normals[a] = rotate(k.node, k.normal, true);
-    residual[a] = k.velocity - normals[a].dot(v0_.segment<3>(3 * k.node));
+  }
+  // The pending changes' blocks: a new constrained node's slot may have taken a pending node's.
+  pending_slots_.clear();
+  for (const auto& [i, db] : pending_) {
+    const auto it = slot_of_.find(i);
+    if (it == slot_of_.end()) break;
+    pending_slots_.push_back(it->second);
+  }
+  if (pending_slots_.size() < pending_.size()) solve_free();
+  for (std::size_t a = 0; a < m; ++a) {
+    const NormalConstraint& k = c.normals[a];
+    Vec3 v0 = v0_.segment<3>(3 * k.node);
+    for (std::size_t p = 0; p < pending_.size(); ++p) {
+      const Real* Z = block(slots[a], pending_slots_[p]);  // (F⁻¹) between the row's node and the changed one
+      v0 += width_ == 1 ? Vec3(Z[0] * pending_[p].second) : Vec3(Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(Z) * pending_[p].second);
+    }
+    residual[a] = k.velocity - normals[a].dot(v0);
   }
   Eigen::Map<Eigen::MatrixXd> D(dense_.data(), static_cast<Index>(m), static_cast<Index>(m));
   // The same rows on the same factor and rotation as the last call (the contact phase's re-solves
@@ -244,23 +301,49 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     const Eigen::MatrixXd full = D.selfadjointView<Eigen::Upper>();
     lambda = full.ldlt().solve(Eigen::VectorXd(residual));
   }
+  // What the rows push each constrained node with (a node's rows are together): its first row, Cᵀλ there.
+  pushes_.clear();
+  for (std::size_t a = 0; a < m;) {
+    const std::size_t first = a;
+    Vec3 u = Vec3::Zero();
+    for (const Index k = c.normals[a].node; a < m && c.normals[a].node == k; ++a) u += lambda[a] * normals[a];
+    pushes_.emplace_back(first, u);
+  }
   CallScratch& scratch = call_scratch(F);
   VecX& vb = scratch.vb;
-  if (shared) {
-    vb = v0_;  // v = v₀ + F⁻¹ Cᵀλ, from the constrained nodes' columns (a node's rows together)
-    for (std::size_t a = 0; a < m;) {
-      const Index k = c.normals[a].node;
-      Vec3 u = Vec3::Zero();
-      for (; a < m && c.normals[a].node == k; ++a) u += lambda[a] * normals[a];
-      add_column(k, u, vb);
+  if (rows_only) {
+    // The constrained nodes' velocities only, v₀ + F⁻¹ Cᵀλ there from the blocks at hand: no
+    // solve, and v's other entries stay as they were.
+    using Block = Eigen::Map<const Mat3, 0, Eigen::OuterStride<>>;
+    using RowBlock = Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>;
+    const auto apply_block = [&](std::size_t a, std::size_t b2, const Vec3& u) -> Vec3 {  // (F⁻¹) between rows a's and b2's nodes, times u
+      if (!shared) return width_ == 1 ? Vec3(*block(slots[a], slots[b2]) * u) : Vec3(RowBlock(block(slots[a], slots[b2])) * u);
+      const Index i = c.normals[a].node;
+      const Real* X = F.inverse_column(c.normals[b2].node, w);
+      return width_ == 1 ? Vec3(X[i] * u) : Vec3(Block(X + 3 * i, Eigen::OuterStride<>(dofs)) * u);
+    };
+    for (const auto& [a, unused] : pushes_) {
+      const Index i = c.normals[a].node;
+      Vec3 vi = v0_.segment<3>(3 * i);
+      for (std::size_t p = 0; p < pending_.size(); ++p) {
+        const Real* Z = block(slots[a], pending_slots_[p]);
+        vi += width_ == 1 ? Vec3(Z[0] * pending_[p].second) : Vec3(RowBlock(Z) * pending_[p].second);
+      }
+      for (const auto& [b2, u] : pushes_) vi += apply_block(a, b2, u);
+      v.segment<3>(3 * i) = rotate(i, vi, false);
     }
+  } else if (shared) {
+    vb = v0_;  // v = v₀ + F⁻¹ Cᵀλ, from the constrained nodes' columns
+    for (const auto& [a, u] : pushes_) add_column(c.normals[a].node, u, vb);
   } else {
     VecX& rhs = scratch.rhs;
     rhs = b_body_;
-    for (std::size_t a = 0; a < m; ++a) rhs.segment<3>(3 * c.normals[a].node) += lambda[a] * normals[a];
+    for (const auto& [a, u] : pushes_) rhs.segment<3>(3 * c.normals[a].node) += u;
     F.solve(rhs, vb, w);
+    ++factor_solves_;
   }
-  for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = rotate(i, Vec3(vb.segment<3>(3 * i)), false);
+  if (!rows_only)
+    for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = rotate(i, Vec3(vb.segment<3>(3 * i)), false);
   // Exactly on the constraint (round-off of the dense solve aside).
   for (std::size_t a = 0; a < m; ++a) {
     const NormalConstraint& k = c.normals[a];

@@ -28,9 +28,12 @@ namespace toonfem::detail {
 class CapacitanceSolver {
  public:
   /// v = Q F⁻¹ Qᵀ (b + Cᵀλ) with n·v = target at each constraint; λ (N·s, > 0 pushes) per
-  /// constraint in `impulses`. Pinned nodes (fixed) are zeroed in the right-hand side.
+  /// constraint in `impulses`. Pinned nodes (fixed) are zeroed in the right-hand side. rows_only:
+  /// v is found at the constrained nodes only, from the inverse's blocks between them (no solve
+  /// with the factor), its other entries left as they were (a v of b's size with m > 0 rows;
+  /// otherwise the whole v).
   void solve(const NodeCholesky& F, const Mat3& Q, const VecX& b, const VelocityConstraints& c, VecX& v,
-             std::vector<Real>* impulses, NodeCholesky::Workspace& w);
+             std::vector<Real>* impulses, NodeCholesky::Workspace& w, bool rows_only = false);
   /// The same with one rotation per node: G⁻¹ = Q F⁻¹ Qᵀ, Q block-diagonal (Q[i] at node i).
   void solve(const NodeCholesky& F, const std::vector<Mat3>& Q, const VecX& b, const VelocityConstraints& c, VecX& v,
              std::vector<Real>* impulses, NodeCholesky::Workspace& w);
@@ -45,14 +48,16 @@ class CapacitanceSolver {
   /// Forgets the cached blocks (the factor changed).
   void reset();
   int columns_computed() const { return computed_; }  ///< F⁻¹ columns computed so far (for tests)
+  long factor_solves() const { return factor_solves_; }  ///< solves with the factor so far, columns' included (for tests)
 
  private:
   /// The slot of node k in the cached Delassus blocks, computing F⁻¹'s column block at k if new.
   int slot(const NodeCholesky& F, Index k, NodeCholesky::Workspace& w);
+  void add_pending(Index i, const Vec3& db);
   /// The body of both solves: rotate(i, u, transposed) applies node i's rotation. reuse: b, F and
   /// the rotation are the last call's (v₀ stands); partial: F and the rotation are.
   template <class Rotate>
-  void solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, bool partial, const VecX& b, const VelocityConstraints& c,
+  void solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, bool partial, bool rows_only, const VecX& b, const VelocityConstraints& c,
                      VecX& v, std::vector<Real>* impulses, NodeCholesky::Workspace& w);
   void grow(int capacity);
   Real* block(int s, int t) { return &Z_[(static_cast<std::size_t>(s) * capacity_ + t) * width_]; }
@@ -65,8 +70,14 @@ class CapacitanceSolver {
   std::vector<Real> Z_;                ///< F⁻¹ blocks between cached nodes, capacity² × width
   long calls_ = 0;
   int computed_ = 0;
+  long factor_solves_ = 0;
   VecX b_body_, v0_, b_last_;
   std::vector<Index> changed_;         ///< nodes whose right-hand side changed since the last call
+  /// Changes of the (rotated) right-hand side at cached nodes that v₀ does not hold yet: v₀ is
+  /// F⁻¹ (b_body_ − Σ Δb) at every node, and reads Σ (F⁻¹)ᵢₚ Δbₚ more at a cached node i.
+  std::vector<std::pair<Index, Vec3>> pending_;
+  std::vector<int> pending_slots_;
+  std::vector<std::pair<std::size_t, Vec3>> pushes_;  ///< per constrained node: its first row, Cᵀλ there
   // Scratch of one solve, kept for its storage.
   std::vector<int> slots_;
   std::vector<Vec3> normals_;

@@ -138,8 +138,11 @@ void GlobalRotationSystem::solve_node_rotated(const std::vector<Mat3>& Q, const 
   for (Index i = 0; i < n; ++i) node(out, i) = Q[i] * node(s.b, i);
 }
 
-void GlobalRotationSystem::solve_constrained(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses) {
-  contacts_.solve(*factor_, R_, rhs, c, v, impulses, call_scratch().work);
+bool GlobalRotationSystem::solve_constrained(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses,
+                                             SolveScope scope) {
+  const bool rows_only = scope == SolveScope::constrained_nodes && !c.normals.empty() && v.size() == rhs.size();
+  contacts_.solve(*factor_, R_, rhs, c, v, impulses, call_scratch().work, rows_only);
+  return rows_only;
 }
 
 void GlobalRotationSystem::apply(const VecX& in, VecX& out) const {

@@ -29,8 +29,10 @@ class GlobalRotationSystem {
   /// out = Q G0⁻¹ Qᵀ in with one rotation per node (hybrid's preconditioner, and the split solver's
   /// correction passes'): with the factor rounded to single precision (NodeCholesky::solve_single).
   void solve_node_rotated(const std::vector<Mat3>& Q, const VecX& in, VecX& out) const;
-  /// Solves G v = rhs + Cᵀλ under the contact constraints exactly on the factor (capacitance).
-  void solve_constrained(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses);
+  /// Solves G v = rhs + Cᵀλ under the contact constraints exactly on the factor (capacitance);
+  /// with SolveScope::constrained_nodes and contact rows, only at the constrained nodes (then true).
+  bool solve_constrained(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses,
+                         SolveScope scope = SolveScope::all_nodes);
   /// The compliance of contact rows under c, the last solve_constrained()'s constraints
   /// (CapacitanceSolver::compliance); false where it is not at hand.
   bool compliance(const VelocityConstraints& c, std::span<const ContactPoint> points, float* W) {

@@ -206,7 +206,8 @@ class PcgSolver final : public DeformableSolver {
     f_in_ = f;
   }
 
-  SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
+  SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses,
+                                SolveScope /*scope: every node, always*/) override {
     const bool first_of_step = stale_;
     if (stale_) {  // once per step's rotations, not once per (re-)solve
       if (preconditioner_ == Preconditioner::block_jacobi) ers_.inverse_diagonal_blocks(mass_scale_, stiffness_scale_, block_inverse_);
@@ -319,7 +320,7 @@ class GlobalRotationSolver final : public DeformableSolver {
     frame_.reset();
     internal_torque_ = detail::torque_about_origin(x, f);
   }
-  SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
+  SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses, SolveScope scope) override {
     SolveReport r;
     if (c.normals.empty()) {
       // A free body goes through the contact solver's cache too: a contact solve that follows in
@@ -336,7 +337,7 @@ class GlobalRotationSolver final : public DeformableSolver {
     } else {
       // Contacts: exactly, on the factor (capacitance). Their impulses change the momentum
       // legitimately, so the spin correction of the free solve does not apply.
-      grs_.solve_constrained(rhs, c, v, impulses);
+      r.constrained_nodes_only = grs_.solve_constrained(rhs, c, v, impulses, scope);
     }
     pending_.move_into(r);
     return r;
@@ -418,7 +419,7 @@ class SplitSolver final : public DeformableSolver {
     f_last_ = f0_;
     first_solve_ = true;
   }
-  SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) override {
+  SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses, SolveScope scope) override {
     // The step solves R(v) = rhs + h (f(v) − f₀) − A v = 0 (split_system.hpp), f(v) the local step's
     // forces at x = xₙ + h v and f₀ those of the predictor. The first solve of a step starts with
     // the local–global pass v = A⁻¹ rhs, exact for every mode A captures. A resists bending too
@@ -441,7 +442,7 @@ class SplitSolver final : public DeformableSolver {
     const bool iterate = max_passes > 1 && tolerance > 0 && c.normals.empty();
     if (!iterate) {  // local–global only: one pass per solve, re-solves keeping the last fit
       rhs_k_ = rhs + h_ * (f_last_ - f0_);
-      split_.global_step(rhs_k_, c, v, impulses);
+      r.constrained_nodes_only = split_.global_step(rhs_k_, c, v, impulses, scope);
       finish(rhs, c, v);
       r.iterations = 1;
       pending_.move_into(r);
@@ -577,8 +578,9 @@ class SplitSolver final : public DeformableSolver {
 
 }  // namespace
 
-SolveReport DeformableSolver::solve(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses) {
-  if (prescribed_.empty()) return solve_constrained(rhs, v, c, impulses);
+SolveReport DeformableSolver::solve(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses,
+                                   SolveScope scope) {
+  if (prescribed_.empty()) return solve_constrained(rhs, v, c, impulses, scope);
   // Prescribed node velocities (drags) as rows of the constraint set, in the directions the
   // node's own rows (contacts) leave free: rows at a node stay orthonormal.
   VelocityConstraints all = c;
@@ -598,7 +600,7 @@ SolveReport DeformableSolver::solve(const VecX& rhs, VecX& v, const VelocityCons
       all.normals.push_back({p.node, e, e.dot(p.velocity)});
     }
   }
-  SolveReport r = solve_constrained(rhs, v, all, impulses);
+  SolveReport r = solve_constrained(rhs, v, all, impulses, scope);
   if (impulses && impulses->size() > rows) impulses->resize(rows);
   return r;
 }

@@ -110,10 +110,11 @@ void SplitSystem::local_step(const VecX& v, VecX& f, const RotationExtraction& s
              [&](Index begin, Index end, Index) { gather_corner_values(lanes_, corners_.data(), begin, end, f.data(), false); });
 }
 
-void SplitSystem::global_step(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses) {
+bool SplitSystem::global_step(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses, SolveScope scope) {
   if (!c.normals.empty()) {
-    contacts_.solve(*factor_, Mat3::Identity(), rhs, c, v, impulses, work_);
-    return;
+    const bool rows_only = scope == SolveScope::constrained_nodes && v.size() == rhs.size();
+    contacts_.solve(*factor_, Mat3::Identity(), rhs, c, v, impulses, work_, rows_only);
+    return rows_only;
   }
   if (impulses) impulses->clear();
   if (c.any_fixed()) {
@@ -124,6 +125,7 @@ void SplitSystem::global_step(const VecX& rhs, const VelocityConstraints& c, Vec
   } else {
     factor_->solve(rhs, v, work_);
   }
+  return false;
 }
 
 void SplitSystem::apply(const VecX& in, VecX& out) const {

@@ -55,8 +55,11 @@ class SplitSystem {
   void begin_step(const VecX& x, const VecX& v, const std::vector<Vec6>* control);
   /// f(x, v) of the header for the iterate x = xₙ + h v (the local step), into f (3N).
   void local_step(const VecX& v, VecX& f, const RotationExtraction& settings);
-  /// v = A⁻¹ (rhs + Cᵀλ) under the constraints (capacitance on the factor); impulses per normal constraint.
-  void global_step(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses);
+  /// v = A⁻¹ (rhs + Cᵀλ) under the constraints (capacitance on the factor); impulses per normal
+  /// constraint. With SolveScope::constrained_nodes and contact rows, v only at the constrained
+  /// nodes (then true).
+  bool global_step(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses,
+                   SolveScope scope = SolveScope::all_nodes);
   /// out = A in.
   void apply(const VecX& in, VecX& out) const;
 

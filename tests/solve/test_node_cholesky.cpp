@@ -304,6 +304,90 @@ TEST(CapacitanceSolver, ContactSolvesMatchTheDenseSystemAsTheRightHandSideChange
   EXPECT_GT(paths[1], 0);
 }
 
+TEST(CapacitanceSolver, ActiveSetPassesFindTheContactNodesVelocitiesWithoutSolvingTheFactor) {
+  // The contact phase's passes on one body: a first solve, then friction pushes at contact nodes
+  // (the right-hand side changed there) and contacts flipping between sticking (three rows) and
+  // sliding (one) or released, each asking for the constrained nodes' velocities only; then the
+  // whole body. The rows-only calls must match the dense saddle-point system at every constrained
+  // node, leave the other entries as they were and make no solve with the factor; the last call
+  // must match everywhere. For a factor with kept inverse columns and one without, block and scalar.
+  std::mt19937 rng(5);
+  const Mat3 Q = test::random_rotation(rng);
+  int paths[2] = {0, 0};
+  for (Index tets : {80, 1620})
+    for (auto structure : {NodeCholesky::Structure::block, NodeCholesky::Structure::scalar}) {
+      const bool block = structure == NodeCholesky::Structure::block;
+      auto rest = test::sphere_model(0.5, tets);
+      const Index n = rest->num_nodes();
+      const SparseMatrix A = block ? block_system(*rest, 1e-3) : scalar_system(*rest, 1e-3);
+      auto f = NodeCholesky::factor(A, structure);
+      ASSERT_TRUE(f) << f.error().message();
+      ++paths[(*f)->shares_inverse_columns()];
+      Eigen::MatrixXd F = Eigen::MatrixXd(A);
+      if (!block) F = Eigen::kroneckerProduct(F, Mat3::Identity()).eval();
+      Eigen::MatrixXd Qb = Eigen::MatrixXd::Zero(3 * n, 3 * n);
+      for (Index i = 0; i < n; ++i) Qb.block<3, 3>(3 * i, 3 * i) = Q;
+      const Eigen::MatrixXd G = Qb * F * Qb.transpose();
+      const auto reference = [&](const VecX& b, const VelocityConstraints& c) -> VecX {
+        const Index m = static_cast<Index>(c.normals.size());
+        Eigen::MatrixXd K = Eigen::MatrixXd::Zero(3 * n + m, 3 * n + m);
+        VecX r = VecX::Zero(3 * n + m);
+        K.topLeftCorner(3 * n, 3 * n) = G;
+        r.head(3 * n) = b;
+        for (Index a = 0; a < m; ++a) {
+          K.block<3, 1>(3 * c.normals[a].node, 3 * n + a) = -c.normals[a].normal;
+          K.block<1, 3>(3 * n + a, 3 * c.normals[a].node) = c.normals[a].normal.transpose();
+          r[3 * n + a] = c.normals[a].velocity;
+        }
+        return K.partialPivLu().solve(r).head(3 * n);
+      };
+      // Six contact nodes on the body's lowest side, each with its frame and its state.
+      std::vector<Index> nodes;
+      for (Index i = 0; i < n && nodes.size() < 6; ++i)
+        if (rest->X(i, 1) < -0.2) nodes.push_back(i);
+      ASSERT_EQ(nodes.size(), 6u);
+      std::vector<Mat3> frames;
+      for (std::size_t k = 0; k < nodes.size(); ++k) frames.push_back(test::random_rotation(rng));
+      std::vector<int> rows = {3, 1, 3, 1, 1, 3};  // 0: released
+      const auto constraints = [&] {
+        VelocityConstraints c;
+        for (std::size_t k = 0; k < nodes.size(); ++k)
+          for (int row = 0; row < rows[k]; ++row) c.normals.push_back({nodes[k], frames[k].col(row), 0.1 * row - 0.2});
+        return c;
+      };
+      detail::CapacitanceSolver solver;
+      NodeCholesky::Workspace w;
+      VecX b = test::random_perturbation(3 * n, 1.0, rng), v;
+      std::vector<Real> impulses;
+      solver.solve(**f, Q, b, constraints(), v, &impulses, w);
+      const long solves = solver.factor_solves();
+      for (int pass = 0; pass < 4; ++pass) {
+        node(b, nodes[pass % 6]) += 0.3 * Vec3::Random();  // a friction push changes
+        node(b, nodes[(pass + 3) % 6]) += 0.3 * Vec3::Random();
+        rows[pass] = rows[pass] == 3 ? 1 : (pass == 3 ? 0 : 3);  // stick ↔ slide; the last pass releases one
+        const VelocityConstraints c = constraints();
+        const VecX before = v;
+        solver.solve(**f, Q, b, c, v, &impulses, w, true);
+        const VecX ref = reference(b, c);
+        std::vector<char> constrained(n, 0);
+        for (const NormalConstraint& r : c.normals) constrained[r.node] = 1;
+        for (Index i = 0; i < n; ++i) {
+          if (constrained[i])
+            EXPECT_LT((Vec3(node(v, i)) - Vec3(node(ref, i))).norm(), 1e-9 * ref.norm()) << tets << " " << block << " pass " << pass << " node " << i;
+          else
+            ASSERT_EQ(Vec3(node(v, i)), Vec3(node(before, i))) << tets << " " << block << " pass " << pass << " node " << i;
+        }
+      }
+      EXPECT_EQ(solver.factor_solves(), solves) << tets << " " << block << ": the passes solved with the factor";
+      const VelocityConstraints c = constraints();
+      solver.solve(**f, Q, b, c, v, &impulses, w);
+      EXPECT_LT((v - reference(b, c)).norm(), 1e-9 * v.norm()) << tets << " " << block;
+      EXPECT_LE(solver.factor_solves(), solves + 1) << tets << " " << block;
+    }
+  EXPECT_GT(paths[0], 0);
+  EXPECT_GT(paths[1], 0);
+}
+
 TEST(NodeCholesky, IndefiniteMatrixIsAnErrorNotAFactor) {
   auto rest = test::sphere_model(0.5, 80);
   SparseMatrix S = scalar_system(*rest, 1e3);

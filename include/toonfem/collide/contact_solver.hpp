@@ -194,8 +194,9 @@ class ContactSolver {
   Vec3 slip(Index b, const ObstacleContact& c) const;
   /// Body b's pins and obstacle contacts as the rows of its solve (in its scratch).
   const VelocityConstraints& contact_constraints(Index b);
-  /// Solves body b again under its current obstacle contacts; the report adds to the step's.
-  void resolve_under_contacts(Index b);
+  /// Solves body b again under its current obstacle contacts; the report adds to the step's. True
+  /// when the solver found the constrained nodes' velocities only (scope: SolveScope::constrained_nodes).
+  bool resolve_under_contacts(Index b, SolveScope scope = SolveScope::all_nodes);
   /// Corrects body b's obstacle contact set (adds crossings, releases pulling contacts, updates
   /// stick/slide, re-solves); what it leaves crossing lands on the obstacle.
   void solve_obstacle_contacts(Index b);

@@ -46,6 +46,10 @@ struct PackedCompliance {
   static constexpr std::size_t block(std::size_t p, std::size_t q) { return 9 * (p * (p + 1) / 2 + q); }
 };
 
+/// What a solve must find: every node's velocity, or only those of the nodes its constraints
+/// name (the contact phase's active-set passes read nothing else between their solves).
+enum class SolveScope { all_nodes, constrained_nodes };
+
 struct VelocityConstraints {
   std::vector<char> fixed_nodes;          ///< per node (may be empty: none fixed)
   std::vector<NormalConstraint> normals;  ///< rows at one node are orthonormal (at most three)

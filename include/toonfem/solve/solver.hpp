@@ -87,6 +87,10 @@ struct SolveReport {
   int factorizations = 0;         ///< factorisations done for it (prepare and fallback)
   double factor_ms = 0;           ///< time spent factorising
   int solves = 0;                 ///< linear solves it sums (the contact solver's report of a body's step: its first solve and re-solves)
+  /// SolveScope::constrained_nodes was asked for and given: v is right at the constrained nodes
+  /// only (solvers on a factor, global and split, read it off the factor's inverse blocks between
+  /// those nodes instead of solving; element and hybrid solve everything and leave this false).
+  bool constrained_nodes_only = false;
 };
 
 class DeformableSolver {
@@ -118,8 +122,11 @@ class DeformableSolver {
   /// Phase 5: solves G v = rhs under the velocity constraints (pinned nodes, which must match those
   /// given to prepare(), and contact normals) and the prescribed velocities; v holds a warm start
   /// on entry, v(n+1) on exit. impulses (optional): the normal impulse λ (N·s, > 0 pushes) of each
-  /// contact constraint.
-  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& constraints, std::vector<Real>* impulses = nullptr);
+  /// contact constraint. scope: SolveScope::constrained_nodes lets the solver find v at the
+  /// constrained nodes only (then the report's constrained_nodes_only is true and v's other
+  /// entries are as they came in).
+  SolveReport solve(const VecX& rhs, VecX& v, const VelocityConstraints& constraints, std::vector<Real>* impulses = nullptr,
+                    SolveScope scope = SolveScope::all_nodes);
   /// Solve with only the pinned nodes of prepare().
   SolveReport solve(const VecX& rhs, VecX& v) { return solve(rhs, v, pins_); }
 
@@ -160,7 +167,7 @@ class DeformableSolver {
   explicit DeformableSolver(std::shared_ptr<const RestModel> rest) : rest_(std::move(rest)) {}
   /// solve() with the prescribed velocities among the constraints.
   virtual SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& constraints,
-                                        std::vector<Real>* impulses) = 0;
+                                        std::vector<Real>* impulses, SolveScope scope) = 0;
   std::vector<PrescribedVelocity> prescribed_;
   std::shared_ptr<const RestModel> rest_;
   VelocityConstraints pins_;  ///< the fixed nodes given to prepare(), as constraints (kept: no copy per solve)
