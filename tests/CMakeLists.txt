@@ -3,6 +3,7 @@ include(GoogleTest)
 set(toonfem_test_sources
   math/test_rotation.cpp
   math/test_storage.cpp
+  math/test_updatable_cholesky.cpp
   parallel/test_executor.cpp
   mesh/test_tet_mesh.cpp
   fem/test_tet_kernels.cpp

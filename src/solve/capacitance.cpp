@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include <utility>
+
 #include "math/storage.hpp"
 
 namespace toonfem::detail {
@@ -10,6 +12,8 @@ constexpr long kKeepUnused = 30;  // calls a node's blocks are kept after it lef
 // Right-hand side changes a factor without kept columns carries into v₀ through the cached blocks
 // (each costs one block product per constrained row) before it solves v₀ again.
 constexpr std::size_t kMostPending = 64;
+// Row changes the Delassus factor takes (removed or appended rows) before it is factored afresh.
+constexpr int kMostUpdates = 64;
 }
 
 void CapacitanceSolver::reset() {
@@ -219,17 +223,14 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
   }
   std::vector<int>& slots = slots_;
   std::vector<Vec3>& normals = normals_;  // in the factor's frame
-  if (rows_.capacity() < m) {
+  if (residual_.capacity() < m) {
     // Room for half as many rows again (at least 24) in every per-row buffer at once: a body whose
     // contact count grows a little (a ball settling onto one more node) then allocates nothing.
-    // (Twice the rows held four times the dense system's m²: 1.4 MB in a 1000-ball pile.)
     const std::size_t room = std::max<std::size_t>(m + m / 2, 24);
-    residual_.reserve(room), normals.reserve(room), slots.reserve(room), columns_.reserve(room), rows_.reserve(room), pushes_.reserve(room);
-    dense_.reserve(room * room);
+    residual_.reserve(room), lambda_.reserve(room), normals.reserve(room), slots.reserve(room), rows_.reserve(room),
+        order_.reserve(room), kept_.reserve(room), next_.reserve(room), entries_.reserve(room), pushes_.reserve(room);
   }
-  // The dense m × m system on storage kept between calls (Eigen's resize would reallocate).
   residual_.resize(m);
-  dense_.resize(m * m);
   Eigen::Map<Eigen::VectorXd> residual(residual_.data(), static_cast<Index>(m));
   slots.resize(shared ? 0 : m);
   normals.resize(m);
@@ -255,52 +256,89 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     }
     residual[a] = k.velocity - normals[a].dot(v0);
   }
-  Eigen::Map<Eigen::MatrixXd> D(dense_.data(), static_cast<Index>(m), static_cast<Index>(m));
-  // The same rows on the same factor and rotation as the last call (the contact phase's re-solves
-  // of a body with other bodies' impulses): D and its Cholesky factor are still in dense_.
-  bool same_rows = partial && factored_ && rows_.size() == m;
-  for (std::size_t a = 0; a < m && same_rows; ++a) same_rows = rows_[a].first == c.normals[a].node && rows_[a].second == normals[a];
-  rows_.resize(m);
-  for (std::size_t a = 0; a < m; ++a) rows_[a] = {c.normals[a].node, normals[a]};
-  factored_ = false;
-  if (same_rows) {
-    factored_ = true;
-  } else if (shared) {
-    // (F⁻¹)_{ij} from the column blocks kept with the factor for every body that shares it. The
-    // computed inverse is symmetric up to round-off only, so both of its estimates of a block
-    // enter: node j's column at row i and node i's column at row j.
-    std::vector<const Real*>& X = columns_;
-    X.resize(m);
-    for (std::size_t a = 0; a < m; ++a) X[a] = F.inverse_column(c.normals[a].node, w);
-    using Block = Eigen::Map<const Mat3, 0, Eigen::OuterStride<>>;  // rows 3i … 3i + 2 of a node's columns
+  // D = C F⁻¹ Cᵀ between two rows: from the column blocks a small factor keeps for every body that
+  // shares it (the computed inverse is symmetric up to round-off only, so both of its estimates of
+  // a block enter: node j's column at row i and node i's column at row j), else from the cached blocks.
+  using Block = Eigen::Map<const Mat3, 0, Eigen::OuterStride<>>;  // rows 3i … 3i + 2 of a node's columns
+  using RowBlock = Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>;
+  const auto entry = [&](const Row& r, const Row& t) -> Real {
+    if (!shared) {
+      const Real* Z = block(r.slot, t.slot);
+      return width_ == 1 ? r.normal.dot(t.normal) * Z[0] : r.normal.dot(RowBlock(Z) * t.normal);
+    }
+    return width_ == 1 ? r.normal.dot(t.normal) * 0.5 * (t.column[r.node] + r.column[t.node])
+                       : 0.5 * (r.normal.dot(Block(t.column + 3 * r.node, Eigen::OuterStride<>(dofs)) * t.normal) +
+                                t.normal.dot(Block(r.column + 3 * t.node, Eigen::OuterStride<>(dofs)) * r.normal));
+  };
+  const auto row_of = [&](std::size_t a) {
+    const Index k = c.normals[a].node;
+    return Row{k, normals[a], shared ? -1 : slots[a], shared ? F.inverse_column(k, w) : nullptr};
+  };
+  // D's Cholesky factor is kept, in an order of its own (rows_), while the factor and rotation
+  // stay: the rows this call shares with it are found (by node and normal), the ones it lacks
+  // removed and the new ones appended, O(m²) each. It is factored afresh when more than a quarter
+  // of the rows changed or after kMostUpdates such changes (round-off).
+  order_.assign(m, -1);
+  bool fresh = !(partial && factored_) || updates_ >= kMostUpdates;
+  if (!fresh) {
+    if (first_row_.size() < static_cast<std::size_t>(n)) first_row_.assign(n, -1);
+    next_.resize(rows_.size());
+    for (int q = static_cast<int>(rows_.size()) - 1; q >= 0; --q) next_[q] = std::exchange(first_row_[rows_[q].node], q);
+    kept_.assign(rows_.size(), 0);
     for (std::size_t a = 0; a < m; ++a)
-      for (std::size_t b2 = 0; b2 <= a; ++b2) {
-        const Index i = c.normals[a].node, j = c.normals[b2].node;
-        const Real d = width_ == 1 ? normals[a].dot(normals[b2]) * 0.5 * (X[b2][i] + X[a][j])
-                                   : 0.5 * (normals[a].dot(Block(X[b2] + 3 * i, Eigen::OuterStride<>(dofs)) * normals[b2]) +
-                                            normals[b2].dot(Block(X[a] + 3 * j, Eigen::OuterStride<>(dofs)) * normals[a]));
-        D(a, b2) = D(b2, a) = d;
+      for (int q = first_row_[c.normals[a].node]; q >= 0; q = next_[q])
+        if (!kept_[q] && rows_[q].normal == normals[a]) {
+          order_[a] = q, kept_[q] = 1;
+          if (!shared) rows_[q].slot = slots[a];
+          break;
+        }
+    for (const Row& r : rows_) first_row_[r.node] = -1;
+    const std::size_t removed = static_cast<std::size_t>(std::count(kept_.begin(), kept_.end(), 0));
+    const std::size_t added = static_cast<std::size_t>(std::count(order_.begin(), order_.end(), -1));
+    fresh = removed + added > std::max<std::size_t>(4, m / 4);
+    if (!fresh) {
+      // next_ now maps an old row to its place once the removed ones are gone.
+      for (std::size_t q = 0, to = 0; q < rows_.size(); ++q) next_[q] = kept_[q] ? static_cast<int>(to++) : -1;
+      for (int q = static_cast<int>(rows_.size()) - 1; q >= 0; --q)
+        if (!kept_[q]) delassus_.remove(q);
+      std::size_t to = 0;
+      for (std::size_t q = 0; q < rows_.size(); ++q)
+        if (kept_[q]) rows_[to++] = rows_[q];
+      rows_.resize(to);
+      for (int& q : order_)
+        if (q >= 0) q = next_[q];
+      for (std::size_t a = 0; a < m && !fresh; ++a) {
+        if (order_[a] >= 0) continue;
+        const Row r = row_of(a);
+        entries_.resize(rows_.size());
+        for (std::size_t q = 0; q < rows_.size(); ++q) entries_[q] = entry(r, rows_[q]);
+        if (!delassus_.append(entries_.data(), entry(r, r))) fresh = true;  // round-off: factored afresh below
+        order_[a] = static_cast<int>(rows_.size());
+        rows_.push_back(r);
       }
-  } else {
+      updates_ += static_cast<int>(removed + added);
+    }
+  }
+  if (fresh) {
+    rows_.clear();
+    for (std::size_t a = 0; a < m; ++a) rows_.push_back(row_of(a)), order_[a] = static_cast<int>(a);
+    // D is symmetric positive definite (C has full row rank: orthonormal rows per node, distinct nodes).
+    factored_ = delassus_.factor(static_cast<int>(m), [&](int i, int j) { return entry(rows_[i], rows_[j]); });
+    updates_ = 0;
+  }
+  lambda_.resize(m);
+  Eigen::Map<Eigen::VectorXd> lambda(lambda_.data(), static_cast<Index>(m));
+  if (factored_) {
+    for (std::size_t a = 0; a < m; ++a) lambda[order_[a]] = residual[a];
+    delassus_.solve(lambda.data());
+    for (std::size_t a = 0; a < m; ++a) residual[a] = lambda[order_[a]];
+  } else {  // should round-off make Cholesky fail: Eigen's pivoting LDLT
+    Eigen::MatrixXd D(m, m);
     for (std::size_t a = 0; a < m; ++a)
-      for (std::size_t b2 = 0; b2 <= a; ++b2) {
-        const Real* Z = block(slots[a], slots[b2]);
-        const Real d = width_ == 1 ? normals[a].dot(normals[b2]) * Z[0]
-                                   : normals[a].dot(Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(Z) * normals[b2]);
-        D(a, b2) = D(b2, a) = d;
-      }
+      for (std::size_t b2 = 0; b2 <= a; ++b2) D(a, b2) = D(b2, a) = entry(rows_[a], rows_[b2]);
+    residual = D.ldlt().solve(Eigen::VectorXd(residual));
   }
-  // D is symmetric positive definite (C has full row rank: orthonormal rows per node, distinct
-  // nodes): Cholesky in place, no allocation. Should round-off make it fail, Eigen's pivoting LDLT.
-  Eigen::Map<Eigen::VectorXd> lambda = residual;  // solved in place
-  if (!factored_) factored_ = Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>>(D).info() == Eigen::Success;
-  if (factored_) {  // L in the lower triangle
-    D.triangularView<Eigen::Lower>().solveInPlace(lambda);
-    D.triangularView<Eigen::Lower>().transpose().solveInPlace(lambda);
-  } else {  // the in-place LLT wrote the lower triangle only: the upper one is still D
-    const Eigen::MatrixXd full = D.selfadjointView<Eigen::Upper>();
-    lambda = full.ldlt().solve(Eigen::VectorXd(residual));
-  }
+  lambda = residual;  // in the constraints' order
   // What the rows push each constrained node with (a node's rows are together): its first row, Cᵀλ there.
   pushes_.clear();
   for (std::size_t a = 0; a < m;) {
@@ -357,9 +395,11 @@ bool CapacitanceSolver::compliance(const NodeCholesky& F, const Mat3& Q, const V
                                    float* W, NodeCholesky::Workspace& w) {
   if (!F.shares_inverse_columns() || &F != factor_last_ || Q != Q_last_ || c.any_fixed()) return false;
   const std::size_t m = c.normals.size();
-  if (m > 0 && (!factored_ || rows_.size() != m)) return false;
-  for (std::size_t a = 0; a < m; ++a)
-    if (rows_[a].first != c.normals[a].node || !rows_[a].second.isApprox(Q.transpose() * c.normals[a].normal, 1e-12)) return false;
+  if (m > 0 && (!factored_ || rows_.size() != m || order_.size() != m)) return false;
+  for (std::size_t a = 0; a < m; ++a) {
+    const Row& r = rows_[order_[a]];
+    if (r.node != c.normals[a].node || !r.normal.isApprox(Q.transpose() * c.normals[a].normal, 1e-12)) return false;
+  }
   const Index dofs = 3 * F.num_nodes();
   const bool scalar = width_ == 1;
   // (F⁻¹)_{ij}: rows 3i … 3i + 2 of node j's column block X (a multiple of I₃ for a scalar factor).
@@ -379,13 +419,14 @@ bool CapacitanceSolver::compliance(const NodeCholesky& F, const Mat3& Q, const V
     point_basis[p] = points[p].basis * Q;  // rows: the basis in the factor's frame
   }
   // The constraints take back what they hold: W −= Bᵀ D⁻¹ B with B = C F⁻¹ J (J: the points'
-  // rows), by the Cholesky factor L of D that the last solve left in dense_: W −= (L⁻¹B)ᵀ (L⁻¹B).
+  // rows), by the Cholesky factor L of D that the last solve left (rows in its order, rows_):
+  // W −= (L⁻¹B)ᵀ (L⁻¹B).
   scratch.coupling.resize(m * static_cast<std::size_t>(rows));
   Eigen::Map<Eigen::MatrixXd> B(scratch.coupling.data(), static_cast<Index>(m), rows);
   if (m > 0) {
     for (std::size_t a = 0; a < m; ++a) {
-      const Index i = c.normals[a].node;
-      const Vec3& n = rows_[a].second;
+      const Index i = rows_[a].node;
+      const Vec3& n = rows_[a].normal;
       for (std::size_t p = 0; p < np; ++p) {
         Vec3 r = Vec3::Zero();  // nᵀ Σ wₜ (F⁻¹)_{i, nodeₜ}, as a column
         for (int t = 0; t < 3; ++t)
@@ -393,8 +434,7 @@ bool CapacitanceSolver::compliance(const NodeCholesky& F, const Mat3& Q, const V
         B.block<1, 3>(static_cast<Index>(a), 3 * static_cast<Index>(p)) = (point_basis[p] * r).transpose();
       }
     }
-    const Eigen::Map<const Eigen::MatrixXd> L(dense_.data(), static_cast<Index>(m), static_cast<Index>(m));
-    L.triangularView<Eigen::Lower>().solveInPlace(B);
+    delassus_.lower().solveInPlace(B);
   }
   // Each block of the lower triangle: the weighted sum of F⁻¹'s blocks between the two points'
   // nodes, in their bases, less what the constraints hold.

@@ -20,6 +20,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "math/updatable_cholesky.hpp"
 #include "solve/node_cholesky.hpp"
 #include "toonfem/solve/constraints.hpp"
 
@@ -81,10 +82,23 @@ class CapacitanceSolver {
   // Scratch of one solve, kept for its storage.
   std::vector<int> slots_;
   std::vector<Vec3> normals_;
-  std::vector<const Real*> columns_;
-  std::vector<Real> residual_, dense_;  // the m constraints' residual (then λ) and Delassus matrix
-  std::vector<std::pair<Index, Vec3>> rows_;  // the last call's rows (node, normal in the factor's frame)
-  bool factored_ = false;                     // dense_ holds the Cholesky factor of the rows_' D
+  std::vector<Real> residual_, lambda_;  // the m constraints' residual (then λ), and λ in the factor's order
+  /// A row of the Delassus factor: its node, its normal in the factor's frame, and where its
+  /// inverse blocks are (the node's slot, or the shared factor's column block).
+  struct Row {
+    Index node;
+    Vec3 normal;
+    int slot;
+    const Real* column;
+  };
+  std::vector<Row> rows_;       // the Delassus factor's rows, in its order
+  std::vector<int> order_;      // per row of the last call: its row in rows_
+  UpdatableCholesky delassus_;  // of D between rows_
+  bool factored_ = false;       // delassus_ holds the factor of rows_' D
+  int updates_ = 0;             // rows removed or appended since it was factored afresh
+  std::vector<int> first_row_, next_;  // matching a call's rows to rows_: per node, then per row
+  std::vector<char> kept_;
+  std::vector<Real> entries_;   // a new row's entries of D
   Mat3 Q_last_ = Mat3::Zero();
   const NodeCholesky* factor_last_ = nullptr;
 };
