@@ -77,15 +77,10 @@ int CapacitanceSolver::slot(const NodeCholesky& F, Index k, NodeCholesky::Worksp
       if (node_of_slot_[t] >= 0) *block(t, s) = *block(s, t) = z[node_of_slot_[t]];
     return s;
   }
-  Eigen::Matrix<Real, Eigen::Dynamic, 3> X(3 * n, 3);
-  VecX e = VecX::Zero(3 * n), x;
-  for (int c = 0; c < 3; ++c) {
-    e[3 * k + c] = 1.0;
-    F.solve(e, x, w);
-    ++factor_solves_;
-    X.col(c) = x;
-    e[3 * k + c] = 0.0;
-  }
+  Eigen::Matrix<Real, Eigen::Dynamic, 3>& X = column_;
+  X.resize(3 * n, 3);
+  F.solve_node_block(k, X.data(), w);
+  ++factor_solves_;
   for (int t = 0; t < capacity_; ++t) {
     const Index j = node_of_slot_[t];
     if (j < 0) continue;

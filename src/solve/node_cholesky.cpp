@@ -405,6 +405,56 @@ void NodeCholesky::solve_unit(Index i, std::vector<Real>& out, Workspace& w) con
   for (Index k = 0; k < n_; ++k) out[k] = w.column[3 * k];
 }
 
+void NodeCholesky::solve_node_block(Index k, Real* X, Workspace& w) const {
+  // Per place in the elimination order, the node's x, y, z (padded to 4) for each of the three
+  // right-hand sides e₃ₖ, e₃ₖ₊₁, e₃ₖ₊₂: zero before k's place. The loops are solve_impl's block
+  // loops with every block's rows read once for the three.
+  w.y.assign(12 * static_cast<std::size_t>(n_) + 4, 0.0);
+  Real* base = w.y.data();
+  Real* y = base + (32 - reinterpret_cast<std::uintptr_t>(base) % 32) % 32 / sizeof(Real);
+  const auto Y = [&](Index r, int j) { return Eigen::Map<V4, Eigen::Aligned32>(y + 12 * r + 4 * j); };
+  using Map3 = Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>;
+  const auto row = [&](int e, int i) { return Eigen::Map<const V4>(&val_[12 * static_cast<std::size_t>(e) + 4 * i]); };
+  const Index start = static_cast<Index>(std::find(perm_.begin(), perm_.end(), k) - perm_.begin());
+  const int* rp = row_ptr_.data();
+  const int* cl = col_.data();
+  for (int j = 0; j < 3; ++j) Y(start, j)[j] = 1.0;
+  for (Index r = start; r < n_; ++r) {
+    V4 a[3][3];
+    for (auto& aj : a)
+      for (V4& ai : aj) ai.setZero();
+    for (int e = rp[r]; e < rp[r + 1] - 1; ++e) {
+      if (cl[e] < start) continue;
+      const V4 r0 = row(e, 0), r1 = row(e, 1), r2 = row(e, 2);
+      for (int j = 0; j < 3; ++j) {
+        const V4 yj = Y(cl[e], j);
+        a[j][0] += r0 * yj;
+        a[j][1] += r1 * yj;
+        a[j][2] += r2 * yj;
+      }
+    }
+    for (int j = 0; j < 3; ++j) {
+      const Vec3 rest = Y(r, j).head<3>().matrix() - Vec3(a[j][0].sum(), a[j][1].sum(), a[j][2].sum());
+      Y(r, j).head<3>() = (Map3(&diag_inv_[9 * r]) * rest).array();
+    }
+  }
+  for (Index r = n_ - 1; r >= 0; --r) {
+    Vec3 xr[3];
+    for (int j = 0; j < 3; ++j) {
+      xr[j] = Map3(&diag_inv_[9 * r]).transpose() * Y(r, j).head<3>().matrix();
+      Y(r, j).head<3>() = xr[j].array();
+    }
+    for (int e = rp[r]; e < rp[r + 1] - 1; ++e) {
+      const V4 r0 = row(e, 0), r1 = row(e, 1), r2 = row(e, 2);
+      for (int j = 0; j < 3; ++j) Y(cl[e], j) -= xr[j][0] * r0 + xr[j][1] * r1 + xr[j][2] * r2;
+    }
+  }
+  const std::size_t dofs = 3 * static_cast<std::size_t>(n_);
+  for (Index r = 0; r < n_; ++r)
+    for (int j = 0; j < 3; ++j)
+      for (int d = 0; d < 3; ++d) X[j * dofs + 3 * static_cast<std::size_t>(perm_[r]) + d] = Y(r, j)[d];
+}
+
 const Real* NodeCholesky::inverse_column(Index k, Workspace& w) const {
   if (!inverse_) return nullptr;
   std::call_once(inverse_->once[k], [&] {
@@ -412,6 +462,11 @@ const Real* NodeCholesky::inverse_column(Index k, Workspace& w) const {
     const Index dofs = 3 * n_;
     const bool scalar = structure_ == Structure::scalar;
     auto column = std::make_unique<Real[]>(scalar ? static_cast<std::size_t>(n_) : 3 * static_cast<std::size_t>(dofs));
+    if (!scalar) {
+      solve_node_block(k, column.get(), w);
+      inverse_->column[k] = std::move(column);
+      return;
+    }
     w.unit.setZero(dofs);
     for (int c = 0; c < (scalar ? 1 : 3); ++c) {
       w.unit[3 * k + c] = 1.0;

@@ -58,6 +58,11 @@ class NodeCholesky {
   void solve_single(const VecX& b, VecX& x, Workspace& w) const;
   /// Scalar structure only: the n-vector S⁻¹ eᵢ (column i of S⁻¹), for capacitance matrices.
   void solve_unit(Index i, std::vector<Real>& out, Workspace& w) const;
+  /// Block structure only: node k's column block of A⁻¹ (the 3n × 3 columns 3k … 3k + 2) into X,
+  /// column-major with leading dimension 3n. One pass over the factor for the three right-hand
+  /// sides at once, the forward one from k's place in the elimination order (the entries before
+  /// it are zero): about the cost of one solve, not three.
+  void solve_node_block(Index k, Real* X, Workspace& w) const;
 
   /// Node k's column block of A⁻¹ — block: the 3n × 3 columns 3k … 3k + 2, column-major (the
   /// solves of the three unit vectors); scalar: the n-vector S⁻¹ eₖ — computed on first use and kept

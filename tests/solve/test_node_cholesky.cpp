@@ -217,12 +217,12 @@ TEST(NodeCholesky, SharedInverseColumnsAreTheSolvesOfUnitVectorsComputedOnceForA
       for (int t = 1; t < 4; ++t) EXPECT_EQ(seen[t][k], seen[0][k]) << k;
       const Real* X = seen[0][k];
       ASSERT_NE(X, nullptr);
-      if (block) {
+      if (block) {  // found for the three unit vectors at once (solve_node_block): round-off apart
         for (int c = 0; c < 3; ++c) {
           VecX e = VecX::Zero(3 * n), x;
           e[3 * k + c] = 1;
           (*f)->solve(e, x, w);
-          for (Index i = 0; i < 3 * n; ++i) ASSERT_EQ(X[c * 3 * n + i], x[i]) << k << " " << c << " " << i;
+          for (Index i = 0; i < 3 * n; ++i) ASSERT_NEAR(X[c * 3 * n + i], x[i], 1e-13 * x.cwiseAbs().maxCoeff()) << k << " " << c << " " << i;
         }
       } else {
         std::vector<Real> z;
@@ -231,13 +231,25 @@ TEST(NodeCholesky, SharedInverseColumnsAreTheSolvesOfUnitVectorsComputedOnceForA
       }
     }
   }
-  // A large factor keeps no columns (its bodies cache the few they need).
+  // A large factor keeps no columns (its bodies cache the few they need, by solve_node_block:
+  // the three unit vectors' solves at once).
   auto big = test::sphere_model(0.5, 8000);
   auto f = NodeCholesky::factor(block_system(*big, 1e3), NodeCholesky::Structure::block);
   ASSERT_TRUE(f);
   EXPECT_FALSE((*f)->shares_inverse_columns());
   NodeCholesky::Workspace w;
   EXPECT_EQ((*f)->inverse_column(0, w), nullptr);
+  const Index nb = big->num_nodes();
+  std::vector<Real> X(9 * static_cast<std::size_t>(nb));
+  for (Index k : {Index(0), nb / 3, nb - 1}) {
+    (*f)->solve_node_block(k, X.data(), w);
+    for (int c = 0; c < 3; ++c) {
+      VecX e = VecX::Zero(3 * nb), x;
+      e[3 * k + c] = 1;
+      (*f)->solve(e, x, w);
+      for (Index i = 0; i < 3 * nb; ++i) ASSERT_NEAR(X[c * 3 * nb + i], x[i], 1e-13 * x.cwiseAbs().maxCoeff()) << k << " " << c << " " << i;
+    }
+  }
 }
 
 TEST(CapacitanceSolver, ContactSolvesMatchTheDenseSystemAsTheRightHandSideChangesAtAFewNodesOrAll) {
