@@ -224,6 +224,7 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     const std::size_t room = std::max<std::size_t>(m + m / 2, 24);
     residual_.reserve(room), lambda_.reserve(room), normals.reserve(room), slots.reserve(room), rows_.reserve(room),
         order_.reserve(room), kept_.reserve(room), next_.reserve(room), entries_.reserve(room), pushes_.reserve(room);
+    if (first_row_.size() < static_cast<std::size_t>(n)) first_row_.assign(n, -1);
   }
   residual_.resize(m);
   Eigen::Map<Eigen::VectorXd> residual(residual_.data(), static_cast<Index>(m));
@@ -276,7 +277,7 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
   order_.assign(m, -1);
   bool fresh = !(partial && factored_) || updates_ >= kMostUpdates;
   if (!fresh) {
-    if (first_row_.size() < static_cast<std::size_t>(n)) first_row_.assign(n, -1);
+    if (first_row_.size() < static_cast<std::size_t>(n)) first_row_.assign(n, -1);  // (the room above sizes it)
     next_.resize(rows_.size());
     for (int q = static_cast<int>(rows_.size()) - 1; q >= 0; --q) next_[q] = std::exchange(first_row_[rows_[q].node], q);
     kept_.assign(rows_.size(), 0);
