@@ -374,7 +374,7 @@ void ContactSolver::solve_obstacle_contacts(Index b) {
   // The passes read the contact nodes' velocities only (their impulses, their slip): a solver on
   // a factor gives just those, and the whole body is solved once the set and the friction stand;
   // that solve is the one that looks for nodes driven into an obstacle, as every solve does when
-  // the solver gives the whole body each time. A new contact starts the passes again.
+  // the solver gives the whole body each time. A new contact found there makes another pass (of the six).
   bool need_solve = add_new_contacts(b);
   bool rows_only = false;  // the last solve found the contact nodes' velocities only
   constexpr int kPasses = 6;

@@ -70,7 +70,7 @@ int CapacitanceSolver::slot(const NodeCholesky& F, Index k, NodeCholesky::Worksp
   const Index n = F.num_nodes();
   ++computed_;
   if (width_ == 1) {
-    std::vector<Real> z;
+    std::vector<Real>& z = unit_column_;
     F.solve_unit(k, z, w);
     ++factor_solves_;
     for (int t = 0; t < capacity_; ++t)
@@ -180,6 +180,7 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     // not solved again. The changes wait in pending_, and the constrained rows read v₀ through
     // the cached blocks, v₀ᵢ + Σₚ (F⁻¹)ᵢₚ Δbₚ: the one solve of the call is then the final one.
     changed_.clear();
+    changed_.reserve(kMostPending + 1);  // once
     bool cached = true;
     for (Index i = 0; i < n && cached && changed_.size() <= kMostPending; ++i)
       if (!(any_fixed && c.fixed_nodes[i]) && b.segment<3>(3 * i) != b_last_.segment<3>(3 * i)) {

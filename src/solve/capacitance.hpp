@@ -70,6 +70,7 @@ class CapacitanceSolver {
   std::unordered_map<Index, int> slot_of_;
   std::vector<Real> Z_;                ///< F⁻¹ blocks between cached nodes, capacity² × width
   Eigen::Matrix<Real, Eigen::Dynamic, 3> column_;  ///< slot(): a new node's column block (kept for its storage)
+  std::vector<Real> unit_column_;                   ///< the same for a scalar factor
   long calls_ = 0;
   int computed_ = 0;
   long factor_solves_ = 0;

@@ -7,6 +7,8 @@
 #include <cstdio>
 #include <future>
 #include <numeric>
+#include <stdexcept>
+#include <string>
 #include <thread>
 
 #ifdef TOONFEM_HAVE_CHOLMOD
@@ -223,6 +225,8 @@ Result<std::shared_ptr<const NodeCholesky>> NodeCholesky::factor(const SparseMat
   out->n_ = structure == Structure::block ? dofs / 3 : dofs;
   out->perm_.resize(out->n_);
   for (Index k = 0; k < out->n_; ++k) out->perm_[k] = structure == Structure::block ? f->dof_perm[3 * k] / 3 : f->dof_perm[k];
+  out->place_.resize(out->n_);
+  for (Index k = 0; k < out->n_; ++k) out->place_[out->perm_[k]] = k;
   if (!out->adopt_factor(dofs, f->col_ptr.data(), f->row_idx.data(), f->values.data()))
     return Error{"internal: the factor's node blocks are not aligned"};
   out->seconds_ = seconds_since(start);
@@ -415,7 +419,8 @@ void NodeCholesky::solve_node_block(Index k, Real* X, Workspace& w) const {
   const auto Y = [&](Index r, int j) { return Eigen::Map<V4, Eigen::Aligned32>(y + 12 * r + 4 * j); };
   using Map3 = Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>;
   const auto row = [&](int e, int i) { return Eigen::Map<const V4>(&val_[12 * static_cast<std::size_t>(e) + 4 * i]); };
-  const Index start = static_cast<Index>(std::find(perm_.begin(), perm_.end(), k) - perm_.begin());
+  if (k < 0 || k >= n_) throw std::out_of_range("NodeCholesky::solve_node_block: node " + std::to_string(k) + " of " + std::to_string(n_));
+  const Index start = place_[k];
   const int* rp = row_ptr_.data();
   const int* cl = col_.data();
   for (int j = 0; j < 3; ++j) Y(start, j)[j] = 1.0;

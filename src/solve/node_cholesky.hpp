@@ -88,6 +88,7 @@ class NodeCholesky {
   Structure structure_ = Structure::scalar;
   Index n_ = 0;
   std::vector<Index> perm_;        ///< perm_[k] = original node at position k
+  std::vector<Index> place_;       ///< place_[i] = position of node i (perm_'s inverse)
   std::vector<int> row_ptr_, col_; ///< L by node rows; each row's last entry is its diagonal
   std::vector<Real> val_;          ///< scalar: one value per entry; block: 12 (three rows of 3, each padded to 4)
   std::vector<int> below_ptr_, below_row_;  ///< scalar: L's columns below the diagonal (Lᵀ by rows)
