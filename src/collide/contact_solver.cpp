@@ -721,18 +721,24 @@ void ContactSolver::collide_bodies() {
   island_worst.assign(nb, 0);
   std::vector<char>& unsettled = work_.unsettled;  // per body: its island still needs rounds
   unsettled.assign(nb, 1);
-  std::vector<Index>& solved = work_.solved;  // the bodies a round re-solves
+  std::vector<Index>& solved = work_.solved;  // the bodies of the islands still unsettled
   solved = bodies;
-  const auto apply_impulses = [&] {
-    for (Index b : solved) scratch_[b].rhs = scratch_[b].rhs_free;
+  std::vector<char>& touched = work_.touched;
+  touched.assign(nb, 0);
+  std::vector<char>& moved = work_.moved;
+  detail::resize_with_room(moved, nc);
+  // Re-solves the bodies of `list` (flagged in `in_list`) with their contacts' impulses.
+  const auto apply_impulses_to = [&](const std::vector<Index>& list, const std::vector<char>& in_list) {
+    for (Index b : list) scratch_[b].rhs = scratch_[b].rhs_free;
     for (const BodyContact& c : contacts) {
-      if (!unsettled[c.body_a]) continue;  // both bodies of a contact are in one island
       const Vec3 J = c.impulse * c.normal + c.friction;
-      node(scratch_[c.body_a].rhs, c.node) += J;
-      for (int j = 0; j < 3; ++j) node(scratch_[c.body_b].rhs, c.triangle[j]) -= c.weights[j] * J;
+      if (in_list[c.body_a]) node(scratch_[c.body_a].rhs, c.node) += J;
+      if (in_list[c.body_b])
+        for (int j = 0; j < 3; ++j) node(scratch_[c.body_b].rhs, c.triangle[j]) -= c.weights[j] * J;
     }
-    executor_->parallel_for(static_cast<Index>(solved.size()), [&](Index k) { resolve_with_contact_impulses(solved[k]); });
+    executor_->parallel_for(static_cast<Index>(list.size()), [&](Index k) { resolve_with_contact_impulses(list[k]); });
   };
+  const auto apply_impulses = [&] { apply_impulses_to(solved, unsettled); };  // every body of the unsettled islands
   // The per-contact loops of the rounds run over fixed chunks of the contacts (each writes its own
   // entries); what they add up is summed in contact order afterwards.
   constexpr Index kContactGrain = 128;
@@ -742,6 +748,7 @@ void ContactSolver::collide_bodies() {
     });
   };
   constexpr Real kTolerance = 1e-3;  // m/s of relative normal velocity
+  constexpr Real kSettled = 0.5 * kTolerance;  // a secant round leaves a contact this close alone
   // Measures every contact of the islands still unsettled, settles those whose worst contact is
   // within the tolerance, and lists the bodies of the rest in `solved`; false when none is left.
   const auto measure = [&] {
@@ -772,25 +779,39 @@ void ContactSolver::collide_bodies() {
   times_.space_rounds = round;
   for (; round < settings_.solve_rounds && open; ++round, open = measure()) {
     for_contacts([&](std::size_t k) {
+      moved[k] = 0;
+      dft[k].setZero();
       if (!unsettled[contacts[k].body_a]) return delta[k] = 0, void();
+      BodyContact& c = contacts[k];
+      const Vec3 u = relative_velocity(c, view);
+      const Vec3 ut = u - c.normal.dot(u) * c.normal;
+      ut_before[k] = ut;
+      // A contact already within the tolerance, normal and tangential, is left as it is.
+      if (std::abs(need[k]) <= kSettled && ut.squaredNorm() <= kSettled * kSettled) return delta[k] = 0, void();
       const Real compliance = pair_state[pair_index[k]].compliance;
       const Real total = std::max<Real>(0, contacts[k].impulse + need[k] / compliance);
       delta[k] = total - contacts[k].impulse;
       contacts[k].impulse = total;
       // Coulomb friction inside the solves too: the tangential impulse that would stop the
       // relative sliding, limited to the friction cone μ J.
-      BodyContact& c = contacts[k];
-      const Vec3 u = relative_velocity(c, view);
-      const Vec3 ut = u - c.normal.dot(u) * c.normal;
       Vec3 jt = c.friction - ut / std::max(compliance, pair_state[pair_index[k]].tangential);
       const Real limit = settings_.friction * total;
       const bool sliding = jt.norm() > limit;
       if (sliding) jt *= limit / jt.norm();
-      ut_before[k] = ut;
       dft[k] = sliding ? Vec3::Zero() : Vec3(jt - c.friction);  // measured on the gripping contacts only
+      moved[k] = delta[k] != 0 || jt != c.friction;
       c.friction = jt;
     });
-    apply_impulses();
+    // Only the bodies with a contact the round changed are solved again: the others' velocities
+    // depend on their own contacts' impulses only (a settled corner of a large heap is not
+    // re-solved because its far side still moves).
+    work_.resolving.clear();
+    for (std::size_t k = 0; k < nc; ++k)
+      if (moved[k]) touched[contacts[k].body_a] = touched[contacts[k].body_b] = 1;
+    for (Index b : solved)
+      if (touched[b]) work_.resolving.push_back(b);
+    apply_impulses_to(work_.resolving, touched);
+    for (Index b : work_.resolving) touched[b] = 0;
     // The friction changes' own response: the Rayleigh quotient Σ Δu_t·ΔJ_t / Σ |ΔJ_t|² of each
     // pair's round. Updating every contact with the compliance of the pair's collective (sliding)
     // mode is a Jacobi step that does not converge where another mode is more compliant: the

@@ -319,6 +319,8 @@ class ContactSolver {
     std::vector<Index> slab_of, slab_order, slab_starts;  // per body its slab; the contacts slab by slab, then the seams
     std::vector<Real> slab_change;
     std::vector<char> paired, involved, unsettled;
+    std::vector<char> touched, moved;  // per body: a secant round changed one of its contacts; per contact: this round changed it
+    std::vector<Index> resolving;      // the bodies a round re-solves
     std::vector<std::size_t> pair_index;
     std::vector<PairState> pair_state;
     std::vector<std::pair<Real, Real>> secant;
