@@ -156,42 +156,34 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
       for (Index r = 0; r < dofs; ++r) out[r] += x0[r] * u[0] + x1[r] * u[1] + x2[r] * u[2];
     }
   };
-  if (!reuse && shared && partial) {
-    // The same system as the last call with a right-hand side changed at a few nodes (impulses of
-    // other bodies' contacts between the rounds of a step): v₀ moves by their columns.
+  if (!reuse && partial) {
+    // The same system as the last call with a right-hand side changed at a few nodes: v₀ is not
+    // solved again.
+    // - A factor that keeps its inverse columns (the impulses of other bodies' contacts between
+    //   the rounds of a step): v₀ moves by their columns. Worth it while the columns cost less
+    //   than a solve: 9n multiply-adds per node against 18 per entry of the block factor (3n and 6
+    //   for a scalar one).
+    // - One without (the friction pushes of the sliding contacts between the active-set passes),
+    //   at nodes with blocks cached: the changes wait in pending_, and the constrained rows read
+    //   v₀ through the cached blocks, v₀ᵢ + Σₚ (F⁻¹)ᵢₚ Δbₚ; the call's one solve is then its last.
+    const std::size_t most = shared ? static_cast<std::size_t>(2 * F.factor_entries() / std::max<Index>(n, 1)) : kMostPending - pending_.size();
     changed_.clear();
-    // Worth it while the columns cost less than a solve: 9n multiply-adds per node against 18
-    // per entry of the block factor (3n and 6 for a scalar one).
-    const std::size_t most = static_cast<std::size_t>(2 * F.factor_entries() / std::max<Index>(n, 1));
-    for (Index i = 0; i < n && changed_.size() <= most; ++i)
-      if (!(any_fixed && c.fixed_nodes[i]) && b.segment<3>(3 * i) != b_last_.segment<3>(3 * i)) changed_.push_back(i);
-    if (changed_.size() <= most) {
-      for (Index i : changed_) {
-        const Vec3 u = rotate(i, Vec3(b.segment<3>(3 * i)), true);
-        add_column(i, u - b_body_.segment<3>(3 * i), v0_);
-        b_body_.segment<3>(3 * i) = u;
-      }
-      reuse = true;
-    }
-  }
-  if (!reuse && !shared && partial) {
-    // A factor without kept columns, the right-hand side changed at a few nodes that have blocks
-    // cached (the friction pushes of the sliding contacts between the active-set passes): v₀ is
-    // not solved again. The changes wait in pending_, and the constrained rows read v₀ through
-    // the cached blocks, v₀ᵢ + Σₚ (F⁻¹)ᵢₚ Δbₚ: the one solve of the call is then the final one.
-    changed_.clear();
-    changed_.reserve(kMostPending + 1);  // once
+    changed_.reserve(shared ? 0 : kMostPending + 1);  // once
     bool cached = true;
-    for (Index i = 0; i < n && cached && changed_.size() <= kMostPending; ++i)
+    for (Index i = 0; i < n && cached && changed_.size() <= most; ++i)
       if (!(any_fixed && c.fixed_nodes[i]) && b.segment<3>(3 * i) != b_last_.segment<3>(3 * i)) {
-        cached = slot_of_.contains(i);
+        cached = shared || slot_of_.contains(i);
         changed_.push_back(i);
       }
-    if (cached && pending_.size() + changed_.size() <= kMostPending) {
-      pending_.reserve(kMostPending), pending_slots_.reserve(kMostPending);  // once
+    if (cached && changed_.size() <= most) {
+      if (!shared) pending_.reserve(kMostPending), pending_slots_.reserve(kMostPending);  // once
       for (Index i : changed_) {
         const Vec3 u = rotate(i, Vec3(b.segment<3>(3 * i)), true);
-        add_pending(i, u - b_body_.segment<3>(3 * i));
+        const Vec3 db = u - b_body_.segment<3>(3 * i);
+        if (shared)
+          add_column(i, db, v0_);
+        else
+          add_pending(i, db);
         b_body_.segment<3>(3 * i) = u;
       }
       reuse = true;
