@@ -216,7 +216,7 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     // contact count grows a little (a ball settling onto one more node) then allocates nothing.
     const std::size_t room = std::max<std::size_t>(m + m / 2, 24);
     residual_.reserve(room), lambda_.reserve(room), normals.reserve(room), slots.reserve(room), rows_.reserve(room),
-        order_.reserve(room), kept_.reserve(room), next_.reserve(room), entries_.reserve(room), pushes_.reserve(room);
+        order_.reserve(room), kept_.reserve(room), next_.reserve(room), entries_.reserve(room), nodes_.reserve(room);
     if (first_row_.size() < static_cast<std::size_t>(n)) first_row_.assign(n, -1);
   }
   residual_.resize(m);
@@ -236,20 +236,24 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     pending_slots_.push_back(it->second);
   }
   if (pending_slots_.size() < pending_.size()) solve_free();
-  for (std::size_t a = 0; a < m; ++a) {
-    const NormalConstraint& k = c.normals[a];
-    Vec3 v0 = v0_.segment<3>(3 * k.node);
+  using Block = Eigen::Map<const Mat3, 0, Eigen::OuterStride<>>;  // rows 3i … 3i + 2 of a node's columns
+  using RowBlock = Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>;  // a cached block
+  // The constrained nodes (a node's rows are together): v₀ at each, with the pending changes
+  // (F⁻¹ between the node and the changed one), then the rows' residuals.
+  nodes_.clear();
+  for (std::size_t a = 0; a < m;) {
+    const Index k = c.normals[a].node;
+    Vec3 v0 = v0_.segment<3>(3 * k);
     for (std::size_t p = 0; p < pending_.size(); ++p) {
-      const Real* Z = block(slots[a], pending_slots_[p]);  // (F⁻¹) between the row's node and the changed one
-      v0 += width_ == 1 ? Vec3(Z[0] * pending_[p].second) : Vec3(Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>(Z) * pending_[p].second);
+      const Real* Z = block(slots[a], pending_slots_[p]);
+      v0 += width_ == 1 ? Vec3(Z[0] * pending_[p].second) : Vec3(RowBlock(Z) * pending_[p].second);
     }
-    residual[a] = k.velocity - normals[a].dot(v0);
+    nodes_.push_back({a, v0, Vec3::Zero()});
+    for (; a < m && c.normals[a].node == k; ++a) residual[a] = c.normals[a].velocity - normals[a].dot(v0);
   }
   // D = C F⁻¹ Cᵀ between two rows: from the column blocks a small factor keeps for every body that
   // shares it (the computed inverse is symmetric up to round-off only, so both of its estimates of
   // a block enter: node j's column at row i and node i's column at row j), else from the cached blocks.
-  using Block = Eigen::Map<const Mat3, 0, Eigen::OuterStride<>>;  // rows 3i … 3i + 2 of a node's columns
-  using RowBlock = Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>;
   const auto entry = [&](const Row& r, const Row& t) -> Real {
     if (!shared) {
       const Real* Z = block(r.slot, t.slot);
@@ -328,44 +332,34 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     residual = D.ldlt().solve(Eigen::VectorXd(residual));
   }
   lambda = residual;  // in the constraints' order
-  // What the rows push each constrained node with (a node's rows are together): its first row, Cᵀλ there.
-  pushes_.clear();
-  for (std::size_t a = 0; a < m;) {
-    const std::size_t first = a;
-    Vec3 u = Vec3::Zero();
-    for (const Index k = c.normals[a].node; a < m && c.normals[a].node == k; ++a) u += lambda[a] * normals[a];
-    pushes_.emplace_back(first, u);
+  // What the rows push each constrained node with, Cᵀλ there.
+  for (std::size_t g = 0; g < nodes_.size(); ++g) {
+    const std::size_t end = g + 1 < nodes_.size() ? nodes_[g + 1].first : m;
+    for (std::size_t a = nodes_[g].first; a < end; ++a) nodes_[g].push += lambda[a] * normals[a];
   }
   CallScratch& scratch = call_scratch(F);
   VecX& vb = scratch.vb;
   if (rows_only) {
     // The constrained nodes' velocities only, v₀ + F⁻¹ Cᵀλ there from the blocks at hand: no
     // solve, and v's other entries stay as they were.
-    using Block = Eigen::Map<const Mat3, 0, Eigen::OuterStride<>>;
-    using RowBlock = Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>;
     const auto apply_block = [&](std::size_t a, std::size_t b2, const Vec3& u) -> Vec3 {  // (F⁻¹) between rows a's and b2's nodes, times u
       if (!shared) return width_ == 1 ? Vec3(*block(slots[a], slots[b2]) * u) : Vec3(RowBlock(block(slots[a], slots[b2])) * u);
       const Index i = c.normals[a].node;
       const Real* X = F.inverse_column(c.normals[b2].node, w);
       return width_ == 1 ? Vec3(X[i] * u) : Vec3(Block(X + 3 * i, Eigen::OuterStride<>(dofs)) * u);
     };
-    for (const auto& [a, unused] : pushes_) {
-      const Index i = c.normals[a].node;
-      Vec3 vi = v0_.segment<3>(3 * i);
-      for (std::size_t p = 0; p < pending_.size(); ++p) {
-        const Real* Z = block(slots[a], pending_slots_[p]);
-        vi += width_ == 1 ? Vec3(Z[0] * pending_[p].second) : Vec3(RowBlock(Z) * pending_[p].second);
-      }
-      for (const auto& [b2, u] : pushes_) vi += apply_block(a, b2, u);
-      v.segment<3>(3 * i) = rotate(i, vi, false);
+    for (const ConstrainedNode& g : nodes_) {
+      Vec3 vi = g.v0;
+      for (const ConstrainedNode& h : nodes_) vi += apply_block(g.first, h.first, h.push);
+      v.segment<3>(3 * c.normals[g.first].node) = rotate(c.normals[g.first].node, vi, false);
     }
   } else if (shared) {
     vb = v0_;  // v = v₀ + F⁻¹ Cᵀλ, from the constrained nodes' columns
-    for (const auto& [a, u] : pushes_) add_column(c.normals[a].node, u, vb);
+    for (const ConstrainedNode& g : nodes_) add_column(c.normals[g.first].node, g.push, vb);
   } else {
     VecX& rhs = scratch.rhs;
     rhs = b_body_;
-    for (const auto& [a, u] : pushes_) rhs.segment<3>(3 * c.normals[a].node) += u;
+    for (const ConstrainedNode& g : nodes_) rhs.segment<3>(3 * c.normals[g.first].node) += g.push;
     F.solve(rhs, vb, w);
     ++factor_solves_;
   }

@@ -80,7 +80,12 @@ class CapacitanceSolver {
   /// F⁻¹ (b_body_ − Σ Δb) at every node, and reads Σ (F⁻¹)ᵢₚ Δbₚ more at a cached node i.
   std::vector<std::pair<Index, Vec3>> pending_;
   std::vector<int> pending_slots_;
-  std::vector<std::pair<std::size_t, Vec3>> pushes_;  ///< per constrained node: its first row, Cᵀλ there
+  struct ConstrainedNode {
+    std::size_t first;  // its first row (a node's rows are together)
+    Vec3 v0;            // v₀ there, pending changes included
+    Vec3 push;          // Cᵀλ there
+  };
+  std::vector<ConstrainedNode> nodes_;  ///< of the last call
   // Scratch of one solve, kept for its storage.
   std::vector<int> slots_;
   std::vector<Vec3> normals_;
