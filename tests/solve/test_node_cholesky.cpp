@@ -48,6 +48,33 @@ SparseMatrix block_system(const RestModel& rest, Real c) {
   return A;
 }
 
+/// The dense 3n × 3n matrix Q F Qᵀ of a factored system A (block, or scalar S with F = S ⊗ I₃),
+/// Q the same rotation at every node.
+Eigen::MatrixXd rotated_dense(const SparseMatrix& A, bool block, const Mat3& Q) {
+  Eigen::MatrixXd F = Eigen::MatrixXd(A);
+  if (!block) F = Eigen::kroneckerProduct(F, Mat3::Identity()).eval();
+  const Index dofs = F.rows();
+  Eigen::MatrixXd Qb = Eigen::MatrixXd::Zero(dofs, dofs);
+  for (Index i = 0; i < dofs / 3; ++i) Qb.block<3, 3>(3 * i, 3 * i) = Q;
+  return Qb * F * Qb.transpose();
+}
+
+/// (v, λ) of G v = b + Cᵀλ, C v = c, from the dense saddle-point system (LU): the reference for
+/// the capacitance solves.
+VecX saddle_point_solution(const Eigen::MatrixXd& G, const VecX& b, const VelocityConstraints& c) {
+  const Index dofs = G.rows(), m = static_cast<Index>(c.normals.size());
+  Eigen::MatrixXd K = Eigen::MatrixXd::Zero(dofs + m, dofs + m);
+  VecX r = VecX::Zero(dofs + m);
+  K.topLeftCorner(dofs, dofs) = G;
+  r.head(dofs) = b;
+  for (Index a = 0; a < m; ++a) {
+    K.block<3, 1>(3 * c.normals[a].node, dofs + a) = -c.normals[a].normal;
+    K.block<1, 3>(dofs + a, 3 * c.normals[a].node) = c.normals[a].normal.transpose();
+    r[dofs + a] = c.normals[a].velocity;
+  }
+  return K.partialPivLu().solve(r);
+}
+
 // Factorisations run from several threads at once (bodies of different rest models factor at
 // their first step on the world's thread pool) give exactly the factor of a lone call: calls into
 // CHOLMOD from two threads at once gave wrong factors before they were serialised.
@@ -270,11 +297,7 @@ TEST(CapacitanceSolver, ContactSolvesMatchTheDenseSystemAsTheRightHandSideChange
       auto f = NodeCholesky::factor(A, structure);
       ASSERT_TRUE(f) << f.error().message();
       ++paths[(*f)->shares_inverse_columns()];
-      Eigen::MatrixXd F = Eigen::MatrixXd(A);
-      if (!block) F = Eigen::kroneckerProduct(F, Mat3::Identity()).eval();
-      Eigen::MatrixXd Qb = Eigen::MatrixXd::Zero(3 * n, 3 * n);
-      for (Index i = 0; i < n; ++i) Qb.block<3, 3>(3 * i, 3 * i) = Q;
-      const Eigen::MatrixXd G = Qb * F * Qb.transpose();
+      const Eigen::MatrixXd G = rotated_dense(A, block, Q);
       detail::CapacitanceSolver solver;
       NodeCholesky::Workspace w;
       VecX b = test::random_perturbation(3 * n, 1.0, rng), v;
@@ -297,16 +320,7 @@ TEST(CapacitanceSolver, ContactSolvesMatchTheDenseSystemAsTheRightHandSideChange
         std::vector<Real> impulses;
         solver.solve(**f, Q, b, c, v, &impulses, w);
         const Index m = static_cast<Index>(c.normals.size());
-        Eigen::MatrixXd K = Eigen::MatrixXd::Zero(3 * n + m, 3 * n + m);
-        VecX r = VecX::Zero(3 * n + m);
-        K.topLeftCorner(3 * n, 3 * n) = G;
-        r.head(3 * n) = b;
-        for (Index a = 0; a < m; ++a) {
-          K.block<3, 1>(3 * c.normals[a].node, 3 * n + a) = -c.normals[a].normal;
-          K.block<1, 3>(3 * n + a, 3 * c.normals[a].node) = c.normals[a].normal.transpose();
-          r[3 * n + a] = c.normals[a].velocity;
-        }
-        const VecX ref = K.partialPivLu().solve(r);
+        const VecX ref = saddle_point_solution(G, b, c);
         EXPECT_LT((v - ref.head(3 * n)).norm(), 1e-9 * ref.head(3 * n).norm()) << tets << " " << block << " call " << call;
         ASSERT_EQ(impulses.size(), static_cast<std::size_t>(m));
         for (Index a = 0; a < m; ++a) EXPECT_NEAR(impulses[a], ref[3 * n + a], 1e-8 * ref.tail(m).cwiseAbs().maxCoeff()) << a;
@@ -335,24 +349,8 @@ TEST(CapacitanceSolver, ActiveSetPassesFindTheContactNodesVelocitiesWithoutSolvi
       auto f = NodeCholesky::factor(A, structure);
       ASSERT_TRUE(f) << f.error().message();
       ++paths[(*f)->shares_inverse_columns()];
-      Eigen::MatrixXd F = Eigen::MatrixXd(A);
-      if (!block) F = Eigen::kroneckerProduct(F, Mat3::Identity()).eval();
-      Eigen::MatrixXd Qb = Eigen::MatrixXd::Zero(3 * n, 3 * n);
-      for (Index i = 0; i < n; ++i) Qb.block<3, 3>(3 * i, 3 * i) = Q;
-      const Eigen::MatrixXd G = Qb * F * Qb.transpose();
-      const auto reference = [&](const VecX& b, const VelocityConstraints& c) -> VecX {
-        const Index m = static_cast<Index>(c.normals.size());
-        Eigen::MatrixXd K = Eigen::MatrixXd::Zero(3 * n + m, 3 * n + m);
-        VecX r = VecX::Zero(3 * n + m);
-        K.topLeftCorner(3 * n, 3 * n) = G;
-        r.head(3 * n) = b;
-        for (Index a = 0; a < m; ++a) {
-          K.block<3, 1>(3 * c.normals[a].node, 3 * n + a) = -c.normals[a].normal;
-          K.block<1, 3>(3 * n + a, 3 * c.normals[a].node) = c.normals[a].normal.transpose();
-          r[3 * n + a] = c.normals[a].velocity;
-        }
-        return K.partialPivLu().solve(r).head(3 * n);
-      };
+      const Eigen::MatrixXd G = rotated_dense(A, block, Q);
+      const auto reference = [&](const VecX& b, const VelocityConstraints& c) -> VecX { return saddle_point_solution(G, b, c).head(3 * n); };
       // Six contact nodes on the body's lowest side, each with its frame and its state.
       std::vector<Index> nodes;
       for (Index i = 0; i < n && nodes.size() < 6; ++i)
