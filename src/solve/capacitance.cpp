@@ -16,6 +16,39 @@ constexpr std::size_t kMostPending = 64;
 constexpr int kMostUpdates = 64;
 }
 
+namespace {
+
+// Scratch of one call (nothing in it outlives the call), per thread and body size
+// (thread_scratch): as members of each body's solver these held 7 MB in a 1000-ball pile.
+struct ConstrainedNode {
+  std::size_t first;  // its first row (a node's rows are together)
+  Vec3 v0;            // v₀ there, pending changes included
+  Vec3 push;          // Cᵀλ there
+};
+
+struct CallScratch {
+  VecX vb, rhs;
+  std::vector<std::array<const Real*, 3>> point_columns;  // compliance(): per point, its nodes' inverse columns
+  std::vector<Mat3> point_basis;                          // per point, its basis in the factor's frame
+  std::vector<Real> coupling;                             // the constraint rows' coupling to the contact rows, m × rows
+  // solve_rotated():
+  std::vector<Index> changed;          // nodes whose right-hand side changed since the last call
+  std::vector<int> pending_slots;      // the pending changes' slots
+  std::vector<int> slots;              // per row: its node's slot
+  std::vector<Vec3> normals;           // per row: its normal in the factor's frame
+  std::vector<Real> residual, lambda;  // the rows' residual (then λ), and λ in the Delassus factor's order
+  std::vector<ConstrainedNode> nodes;  // the constrained nodes, in row order
+  std::vector<int> first_row, next;    // matching the rows to the kept factor's: per node (−1 between calls), per row
+  std::vector<char> kept;              // per row of the kept factor: matched
+  std::vector<Real> entries;           // a new row's entries of D
+  Eigen::Matrix<Real, Eigen::Dynamic, 3> column;  // slot(): a new node's column block
+  std::vector<Real> unit_column;                  // the same for a scalar factor
+};
+
+CallScratch& call_scratch(const NodeCholesky& F) { return thread_scratch<CallScratch>(F.num_nodes()); }
+
+}  // namespace
+
 void CapacitanceSolver::reset() {
   capacity_ = 0;
   pending_.clear();
@@ -70,14 +103,14 @@ int CapacitanceSolver::slot(const NodeCholesky& F, Index k, NodeCholesky::Worksp
   const Index n = F.num_nodes();
   ++computed_;
   if (width_ == 1) {
-    std::vector<Real>& z = unit_column_;
+    std::vector<Real>& z = call_scratch(F).unit_column;
     F.solve_unit(k, z, w);
     ++factor_solves_;
     for (int t = 0; t < capacity_; ++t)
       if (node_of_slot_[t] >= 0) *block(t, s) = *block(s, t) = z[node_of_slot_[t]];
     return s;
   }
-  Eigen::Matrix<Real, Eigen::Dynamic, 3>& X = column_;
+  Eigen::Matrix<Real, Eigen::Dynamic, 3>& X = call_scratch(F).column;
   X.resize(3 * n, 3);
   F.solve_node_block(k, X.data(), w);
   ++factor_solves_;
@@ -111,20 +144,6 @@ void CapacitanceSolver::solve(const NodeCholesky& F, const std::vector<Mat3>& Q,
                 false, false, false, b, c, v, impulses, w);
 }
 
-namespace {
-
-// Scratch of one call (nothing in it outlives the call), per thread and body size
-// (thread_scratch): as members of each body's solver these held 7 MB in a 1000-ball pile.
-struct CallScratch {
-  VecX vb, rhs;
-  std::vector<std::array<const Real*, 3>> point_columns;  // compliance(): per point, its nodes' inverse columns
-  std::vector<Mat3> point_basis;                          // per point, its basis in the factor's frame
-  std::vector<Real> coupling;                             // the constraint rows' coupling to the contact rows, m × rows
-};
-
-CallScratch& call_scratch(const NodeCholesky& F) { return thread_scratch<CallScratch>(F.num_nodes()); }
-
-}  // namespace
 
 template <class Rotate>
 void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, bool partial, bool rows_only, const VecX& b,
@@ -140,6 +159,7 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
   }
   ++calls_;
   const Index n = F.num_nodes();
+  CallScratch& scratch = call_scratch(F);
   const bool any_fixed = c.any_fixed();
   const bool shared = F.shares_inverse_columns();
   // F⁻¹ (eₖ ⊗ u), node k's column block applied to u, added to y (a shared small factor's kept
@@ -167,17 +187,17 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     //   at nodes with blocks cached: the changes wait in pending_, and the constrained rows read
     //   v₀ through the cached blocks, v₀ᵢ + Σₚ (F⁻¹)ᵢₚ Δbₚ; the call's one solve is then its last.
     const std::size_t most = shared ? static_cast<std::size_t>(2 * F.factor_entries() / std::max<Index>(n, 1)) : kMostPending - pending_.size();
-    changed_.clear();
-    changed_.reserve(shared ? 0 : kMostPending + 1);  // once
+    scratch.changed.clear();
+    scratch.changed.reserve(shared ? 0 : kMostPending + 1);  // once
     bool cached = true;
-    for (Index i = 0; i < n && cached && changed_.size() <= most; ++i)
+    for (Index i = 0; i < n && cached && scratch.changed.size() <= most; ++i)
       if (!(any_fixed && c.fixed_nodes[i]) && b.segment<3>(3 * i) != b_last_.segment<3>(3 * i)) {
         cached = shared || slot_of_.contains(i);
-        changed_.push_back(i);
+        scratch.changed.push_back(i);
       }
-    if (cached && changed_.size() <= most) {
-      if (!shared) pending_.reserve(kMostPending), pending_slots_.reserve(kMostPending);  // once
-      for (Index i : changed_) {
+    if (cached && scratch.changed.size() <= most) {
+      if (!shared) pending_.reserve(kMostPending), scratch.pending_slots.reserve(kMostPending);  // once
+      for (Index i : scratch.changed) {
         const Vec3 u = rotate(i, Vec3(b.segment<3>(3 * i)), true);
         const Vec3 db = u - b_body_.segment<3>(3 * i);
         if (shared)
@@ -209,18 +229,22 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     for (Index i = 0; i < n; ++i) v.segment<3>(3 * i) = rotate(i, Vec3(v0_.segment<3>(3 * i)), false);
     return;
   }
-  std::vector<int>& slots = slots_;
-  std::vector<Vec3>& normals = normals_;  // in the factor's frame
-  if (residual_.capacity() < m) {
-    // Room for half as many rows again (at least 24) in every per-row buffer at once: a body whose
-    // contact count grows a little (a ball settling onto one more node) then allocates nothing.
-    const std::size_t room = std::max<std::size_t>(m + m / 2, 24);
-    residual_.reserve(room), lambda_.reserve(room), normals.reserve(room), slots.reserve(room), rows_.reserve(room),
-        order_.reserve(room), kept_.reserve(room), next_.reserve(room), entries_.reserve(room), nodes_.reserve(room);
-    if (first_row_.size() < static_cast<std::size_t>(n)) first_row_.assign(n, -1);
+  std::vector<int>& slots = scratch.slots;
+  std::vector<Vec3>& normals = scratch.normals;  // in the factor's frame
+  // Room for half as many rows again (at least 24) in every per-row buffer at once: a body whose
+  // contact count grows a little (a ball settling onto one more node) then allocates nothing. The
+  // call's scratch is the thread's (per body size), and holds the kept factor's rows too, which
+  // another thread may have left longer.
+  const auto room = [](std::size_t rows) { return std::max<std::size_t>(rows + rows / 2, 24); };
+  if (const std::size_t need = std::max(m, rows_.size()); scratch.residual.capacity() < need) {
+    const std::size_t r = room(need);
+    scratch.residual.reserve(r), scratch.lambda.reserve(r), normals.reserve(r), slots.reserve(r), scratch.kept.reserve(r),
+        scratch.next.reserve(r), scratch.entries.reserve(r), scratch.nodes.reserve(r);
+    if (scratch.first_row.size() < static_cast<std::size_t>(n)) scratch.first_row.assign(n, -1);
   }
-  residual_.resize(m);
-  Eigen::Map<Eigen::VectorXd> residual(residual_.data(), static_cast<Index>(m));
+  if (rows_.capacity() < m) rows_.reserve(room(m)), order_.reserve(room(m));
+  scratch.residual.resize(m);
+  Eigen::Map<Eigen::VectorXd> residual(scratch.residual.data(), static_cast<Index>(m));
   slots.resize(shared ? 0 : m);
   normals.resize(m);
   for (std::size_t a = 0; a < m; ++a) {
@@ -229,26 +253,26 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     normals[a] = rotate(k.node, k.normal, true);
   }
   // The pending changes' blocks: a new constrained node's slot may have taken a pending node's.
-  pending_slots_.clear();
+  scratch.pending_slots.clear();
   for (const auto& [i, db] : pending_) {
     const auto it = slot_of_.find(i);
     if (it == slot_of_.end()) break;
-    pending_slots_.push_back(it->second);
+    scratch.pending_slots.push_back(it->second);
   }
-  if (pending_slots_.size() < pending_.size()) solve_free();
+  if (scratch.pending_slots.size() < pending_.size()) solve_free();
   using Block = Eigen::Map<const Mat3, 0, Eigen::OuterStride<>>;  // rows 3i … 3i + 2 of a node's columns
   using RowBlock = Eigen::Map<const Eigen::Matrix<Real, 3, 3, Eigen::RowMajor>>;  // a cached block
   // The constrained nodes (a node's rows are together): v₀ at each, with the pending changes
   // (F⁻¹ between the node and the changed one), then the rows' residuals.
-  nodes_.clear();
+  scratch.nodes.clear();
   for (std::size_t a = 0; a < m;) {
     const Index k = c.normals[a].node;
     Vec3 v0 = v0_.segment<3>(3 * k);
     for (std::size_t p = 0; p < pending_.size(); ++p) {
-      const Real* Z = block(slots[a], pending_slots_[p]);
+      const Real* Z = block(slots[a], scratch.pending_slots[p]);
       v0 += width_ == 1 ? Vec3(Z[0] * pending_[p].second) : Vec3(RowBlock(Z) * pending_[p].second);
     }
-    nodes_.push_back({a, v0, Vec3::Zero()});
+    scratch.nodes.push_back({a, v0, Vec3::Zero()});
     for (; a < m && c.normals[a].node == k; ++a) residual[a] = c.normals[a].velocity - normals[a].dot(v0);
   }
   // D = C F⁻¹ Cᵀ between two rows: from the column blocks a small factor keeps for every body that
@@ -274,38 +298,38 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
   order_.assign(m, -1);
   bool fresh = !(partial && factored_) || updates_ >= kMostUpdates;
   if (!fresh) {
-    if (first_row_.size() < static_cast<std::size_t>(n)) first_row_.assign(n, -1);  // (the room above sizes it)
-    next_.resize(rows_.size());
-    for (int q = static_cast<int>(rows_.size()) - 1; q >= 0; --q) next_[q] = std::exchange(first_row_[rows_[q].node], q);
-    kept_.assign(rows_.size(), 0);
+    if (scratch.first_row.size() < static_cast<std::size_t>(n)) scratch.first_row.assign(n, -1);  // (the room above sizes it)
+    scratch.next.resize(rows_.size());
+    for (int q = static_cast<int>(rows_.size()) - 1; q >= 0; --q) scratch.next[q] = std::exchange(scratch.first_row[rows_[q].node], q);
+    scratch.kept.assign(rows_.size(), 0);
     for (std::size_t a = 0; a < m; ++a)
-      for (int q = first_row_[c.normals[a].node]; q >= 0; q = next_[q])
-        if (!kept_[q] && rows_[q].normal == normals[a]) {
-          order_[a] = q, kept_[q] = 1;
+      for (int q = scratch.first_row[c.normals[a].node]; q >= 0; q = scratch.next[q])
+        if (!scratch.kept[q] && rows_[q].normal == normals[a]) {
+          order_[a] = q, scratch.kept[q] = 1;
           if (!shared) rows_[q].slot = slots[a];
           break;
         }
-    for (const Row& r : rows_) first_row_[r.node] = -1;
-    const std::size_t removed = static_cast<std::size_t>(std::count(kept_.begin(), kept_.end(), 0));
+    for (const Row& r : rows_) scratch.first_row[r.node] = -1;
+    const std::size_t removed = static_cast<std::size_t>(std::count(scratch.kept.begin(), scratch.kept.end(), 0));
     const std::size_t added = static_cast<std::size_t>(std::count(order_.begin(), order_.end(), -1));
     fresh = removed + added > std::max<std::size_t>(4, m / 4);
     if (!fresh) {
-      // next_ now maps an old row to its place once the removed ones are gone.
-      for (std::size_t q = 0, to = 0; q < rows_.size(); ++q) next_[q] = kept_[q] ? static_cast<int>(to++) : -1;
+      // scratch.next now maps an old row to its place once the removed ones are gone.
+      for (std::size_t q = 0, to = 0; q < rows_.size(); ++q) scratch.next[q] = scratch.kept[q] ? static_cast<int>(to++) : -1;
       for (int q = static_cast<int>(rows_.size()) - 1; q >= 0; --q)
-        if (!kept_[q]) delassus_.remove(q);
+        if (!scratch.kept[q]) delassus_.remove(q);
       std::size_t to = 0;
       for (std::size_t q = 0; q < rows_.size(); ++q)
-        if (kept_[q]) rows_[to++] = rows_[q];
+        if (scratch.kept[q]) rows_[to++] = rows_[q];
       rows_.resize(to);
       for (int& q : order_)
-        if (q >= 0) q = next_[q];
+        if (q >= 0) q = scratch.next[q];
       for (std::size_t a = 0; a < m && !fresh; ++a) {
         if (order_[a] >= 0) continue;
         const Row r = row_of(a);
-        entries_.resize(rows_.size());
-        for (std::size_t q = 0; q < rows_.size(); ++q) entries_[q] = entry(r, rows_[q]);
-        if (!delassus_.append(entries_.data(), entry(r, r))) fresh = true;  // round-off: factored afresh below
+        scratch.entries.resize(rows_.size());
+        for (std::size_t q = 0; q < rows_.size(); ++q) scratch.entries[q] = entry(r, rows_[q]);
+        if (!delassus_.append(scratch.entries.data(), entry(r, r))) fresh = true;  // round-off: factored afresh below
         order_[a] = static_cast<int>(rows_.size());
         rows_.push_back(r);
       }
@@ -319,8 +343,8 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     factored_ = delassus_.factor(static_cast<int>(m), [&](int i, int j) { return entry(rows_[i], rows_[j]); });
     updates_ = 0;
   }
-  lambda_.resize(m);
-  Eigen::Map<Eigen::VectorXd> lambda(lambda_.data(), static_cast<Index>(m));
+  scratch.lambda.resize(m);
+  Eigen::Map<Eigen::VectorXd> lambda(scratch.lambda.data(), static_cast<Index>(m));
   if (factored_) {
     for (std::size_t a = 0; a < m; ++a) lambda[order_[a]] = residual[a];
     delassus_.solve(lambda.data());
@@ -333,11 +357,10 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
   }
   lambda = residual;  // in the constraints' order
   // What the rows push each constrained node with, Cᵀλ there.
-  for (std::size_t g = 0; g < nodes_.size(); ++g) {
-    const std::size_t end = g + 1 < nodes_.size() ? nodes_[g + 1].first : m;
-    for (std::size_t a = nodes_[g].first; a < end; ++a) nodes_[g].push += lambda[a] * normals[a];
+  for (std::size_t g = 0; g < scratch.nodes.size(); ++g) {
+    const std::size_t end = g + 1 < scratch.nodes.size() ? scratch.nodes[g + 1].first : m;
+    for (std::size_t a = scratch.nodes[g].first; a < end; ++a) scratch.nodes[g].push += lambda[a] * normals[a];
   }
-  CallScratch& scratch = call_scratch(F);
   VecX& vb = scratch.vb;
   if (rows_only) {
     // The constrained nodes' velocities only, v₀ + F⁻¹ Cᵀλ there from the blocks at hand: no
@@ -348,18 +371,18 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
       const Real* X = F.inverse_column(c.normals[b2].node, w);
       return width_ == 1 ? Vec3(X[i] * u) : Vec3(Block(X + 3 * i, Eigen::OuterStride<>(dofs)) * u);
     };
-    for (const ConstrainedNode& g : nodes_) {
+    for (const ConstrainedNode& g : scratch.nodes) {
       Vec3 vi = g.v0;
-      for (const ConstrainedNode& h : nodes_) vi += apply_block(g.first, h.first, h.push);
+      for (const ConstrainedNode& h : scratch.nodes) vi += apply_block(g.first, h.first, h.push);
       v.segment<3>(3 * c.normals[g.first].node) = rotate(c.normals[g.first].node, vi, false);
     }
   } else if (shared) {
     vb = v0_;  // v = v₀ + F⁻¹ Cᵀλ, from the constrained nodes' columns
-    for (const ConstrainedNode& g : nodes_) add_column(c.normals[g.first].node, g.push, vb);
+    for (const ConstrainedNode& g : scratch.nodes) add_column(c.normals[g.first].node, g.push, vb);
   } else {
     VecX& rhs = scratch.rhs;
     rhs = b_body_;
-    for (const ConstrainedNode& g : nodes_) rhs.segment<3>(3 * c.normals[g.first].node) += g.push;
+    for (const ConstrainedNode& g : scratch.nodes) rhs.segment<3>(3 * c.normals[g.first].node) += g.push;
     F.solve(rhs, vb, w);
     ++factor_solves_;
   }

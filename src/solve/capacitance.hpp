@@ -69,27 +69,13 @@ class CapacitanceSolver {
   std::vector<long> last_used_;
   std::unordered_map<Index, int> slot_of_;
   std::vector<Real> Z_;                ///< F⁻¹ blocks between cached nodes, capacity² × width
-  Eigen::Matrix<Real, Eigen::Dynamic, 3> column_;  ///< slot(): a new node's column block (kept for its storage)
-  std::vector<Real> unit_column_;                   ///< the same for a scalar factor
   long calls_ = 0;
   int computed_ = 0;
   long factor_solves_ = 0;
   VecX b_body_, v0_, b_last_;
-  std::vector<Index> changed_;         ///< nodes whose right-hand side changed since the last call
   /// Changes of the (rotated) right-hand side at cached nodes that v₀ does not hold yet: v₀ is
   /// F⁻¹ (b_body_ − Σ Δb) at every node, and reads Σ (F⁻¹)ᵢₚ Δbₚ more at a cached node i.
   std::vector<std::pair<Index, Vec3>> pending_;
-  std::vector<int> pending_slots_;
-  struct ConstrainedNode {
-    std::size_t first;  // its first row (a node's rows are together)
-    Vec3 v0;            // v₀ there, pending changes included
-    Vec3 push;          // Cᵀλ there
-  };
-  std::vector<ConstrainedNode> nodes_;  ///< of the last call
-  // Scratch of one solve, kept for its storage.
-  std::vector<int> slots_;
-  std::vector<Vec3> normals_;
-  std::vector<Real> residual_, lambda_;  // the m constraints' residual (then λ), and λ in the factor's order
   /// A row of the Delassus factor: its node, its normal in the factor's frame, and where its
   /// inverse blocks are (the node's slot, or the shared factor's column block).
   struct Row {
@@ -103,9 +89,6 @@ class CapacitanceSolver {
   UpdatableCholesky delassus_;  // of D between rows_
   bool factored_ = false;       // delassus_ holds the factor of rows_' D
   int updates_ = 0;             // rows removed or appended since it was factored afresh
-  std::vector<int> first_row_, next_;  // matching a call's rows to rows_: per node, then per row
-  std::vector<char> kept_;
-  std::vector<Real> entries_;   // a new row's entries of D
   Mat3 Q_last_ = Mat3::Zero();
   const NodeCholesky* factor_last_ = nullptr;
 };
