@@ -25,17 +25,17 @@ void prepare_contact_body(ContactBody& body) {
   const auto& tris = body.tree->triangles();
   body.triangle_normal.resize(tris.size());
   body.triangle_velocity.resize(tris.size());
-  body.vertex_normal.assign(static_cast<std::size_t>(body.x->size() / 3), Vec3::Zero());
+  body.vertex_normal.assign(static_cast<std::size_t>(body.x->size() / 3), Eigen::Vector3f::Zero());
   for (std::size_t t = 0; t < tris.size(); ++t) {
     const Tri& tri = tris[t];
     const Vec3 a = node(*body.x, tri[0]), b = node(*body.x, tri[1]), c = node(*body.x, tri[2]);
     const Vec3 area = (b - a).cross(c - a);  // twice the area, along the normal (triangle_normal's)
     const Real twice_area = area.norm();
     body.triangle_normal[t] = twice_area > 0 ? Vec3(area / twice_area) : Vec3::Zero();
-    body.triangle_velocity[t] = (node(*body.v, tri[0]) + node(*body.v, tri[1]) + node(*body.v, tri[2])) / 3;
-    for (int k = 0; k < 3; ++k) body.vertex_normal[tri[k]] += area;
+    body.triangle_velocity[t] = ((node(*body.v, tri[0]) + node(*body.v, tri[1]) + node(*body.v, tri[2])) / 3).cast<float>();
+    for (int k = 0; k < 3; ++k) body.vertex_normal[tri[k]] += area.cast<float>();
   }
-  for (Vec3& n : body.vertex_normal)
+  for (Eigen::Vector3f& n : body.vertex_normal)
     if (!n.isZero(0)) n.normalize();
 }
 
@@ -156,7 +156,7 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
     const Vec3 p0 = node(xa, i);
     if ((p0 - region.center).squaredNorm() > reach * reach) continue;
     const Vec3 vi = node(va, i);
-    const Vec3& na = A.vertex_normal[i];
+    const Vec3 na = A.vertex_normal[i].cast<Real>();
     BodyContact best;
     bool found = false;
     // The nearest point of b's triangles in reach: a node over an edge or a vertex of b (coarse
@@ -186,7 +186,7 @@ void node_side_contacts(Index a, const ContactBody& A, Index b, const ContactBod
         const Vec3 P0 = node(xb, tri[0]);
         const Real s0 = n.dot(p0 - P0);
         if (s0 < -depth_limit) continue;  // far behind: another part of b
-        const Vec3 d = h * (vi - B.triangle_velocity[t]);
+        const Vec3 d = h * (vi - B.triangle_velocity[t].cast<Real>());
         const Real nd = n.dot(d);
         if (!found && s0 * s0 < nearest_distance) {  // the plane is no farther than the triangle
           const TrianglePoint cp = closest_point_on_triangle(p0, P0, node(xb, tri[1]), node(xb, tri[2]));

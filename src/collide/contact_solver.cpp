@@ -624,7 +624,7 @@ void ContactSolver::collide_bodies() {
   executor_->parallel_for(nb, [&](Index b) {
     if (!paired[b]) return;
     prepare_contact_body(view[b]);
-    scratch_[b].v_narrow = scratch_[b].v_new;
+    scratch_[b].v_narrow = scratch_[b].v_new.cast<float>();
   });
   // Narrow phase per pair in parallel, response in pair order.
   for (const auto& f : find_pair_contacts(pairs, margins, view)) body_contacts_.insert(body_contacts_.end(), f.begin(), f.end());
@@ -1152,7 +1152,7 @@ void ContactSolver::redetect_body_contacts(const std::vector<std::pair<Index, In
   executor_->parallel_for(nb, [&](Index b) {
     if (!paired[b]) return;
     const Scratch& s = scratch_[b];
-    change[b] = h_ * std::sqrt((s.v_new - s.v_narrow).reshaped(3, s.v_new.size() / 3).colwise().squaredNorm().maxCoeff());
+    change[b] = h_ * std::sqrt((s.v_new - s.v_narrow.cast<Real>()).reshaped(3, s.v_new.size() / 3).colwise().squaredNorm().maxCoeff());
     if (change[b] > kRedetectMotion) prepare_contact_body(view[b]);
   });
   std::vector<std::pair<Index, Index>>& again_pairs = work_.again_pairs;

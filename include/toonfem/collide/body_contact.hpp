@@ -49,10 +49,15 @@ struct ContactBody {
   const std::vector<char>* fixed = nullptr;
   const SphereTree* tree = nullptr;
   /// Per tree triangle at x: unit normal and the mean velocity of its nodes (set by
-  /// prepare_contact_body; the narrow phase reads them many times).
-  std::vector<Vec3> triangle_normal, triangle_velocity;
-  /// Per node: the unit area-weighted normal of the tree triangles around it (zero off the surface).
-  std::vector<Vec3> vertex_normal;
+  /// prepare_contact_body; the narrow phase reads them many times). The velocity is rounded to
+  /// single precision: it only sets how far a node moves against the face within the step (1e-7
+  /// of it, against a contact skin of 1e-4 m), and a 1000-ball pile holds 80 of them per ball.
+  std::vector<Vec3> triangle_normal;
+  std::vector<Eigen::Vector3f> triangle_velocity;
+  /// Per node: the unit area-weighted normal of the tree triangles around it (zero off the
+  /// surface), rounded to single precision: it only tells which faces a node can touch (facing,
+  /// side-on), never a contact's normal.
+  std::vector<Eigen::Vector3f> vertex_normal;
 };
 
 /// Fills the body's per-triangle normals and velocities and its vertex normals from x and v.

@@ -147,7 +147,7 @@ class ContactSolver {
     std::vector<Real> solve_impulses;  // of the last solve, per velocity row
     VelocityConstraints constraints;   // the rows of the last solve (contact_constraints)
     bool warm_supported = false;  // this step's first solve had last step's body contact impulses
-    VecX v_narrow;                // v_new the body–body narrow phase predicted with
+    Eigen::VectorXf v_narrow;     // v_new the body–body narrow phase predicted with (rounded: it is compared with kRedetectMotion only)
     // The bound on friction impulses (friction_limit), set once per step: the rigid motion of
     // M⁻¹ rhs_free (its centre and inertia); bounded is false for a pinned body, or one near no
     // obstacle with friction (no bound).
