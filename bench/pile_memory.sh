@@ -2,7 +2,7 @@
 # Resident memory of a pile of N balls (80 tets, global solver, poured into a box, as the pile
 # benchmark's) run for a second by `toonfem run --no-render`, against the binary alone and a run of
 # one step (the memory of the world as built, before contacts):
-#   bench/pile_memory.sh [N=1000]      (after scripts/setup.sh; docs/benchmarks.md has a run)
+#   bench/pile_memory.sh [N=1000]      (after scripts/setup.sh; bench/run.sh runs it; docs/benchmarks.md has a run)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 n=${1:-1000}
@@ -35,5 +35,9 @@ rss() { /usr/bin/time -v "$@" 2>&1 >/dev/null | grep 'Maximum resident' | grep -
 base=$(rss $toonfem --version)
 first=$(rss $toonfem run "$dir/pile$n.json" --no-render --duration 0.0166667 --out "$dir/out" -q)
 run=$(rss $toonfem run "$dir/pile$n.json" --no-render --out "$dir/out" -q)
-echo "pile of $n balls, 1 s: $((run / 1024)) MB resident; the binary alone: $((base / 1024)) MB; the scene: $(((run - base) / n)) KB per ball" \
+echo "pile of $n balls, 1 s: $((run / 1024)) MB resident ($run KB); the binary alone: $((base / 1024)) MB; the scene: $(((run - base) / n)) KB per ball" \
   "($(((first - base) / n)) KB per ball after the first step)"
+if [ "$n" = 1000 ]; then
+  if [ "$run" -le 65536 ]; then verdict=met; else verdict="NOT met"; fi
+  echo "target (issue 10): a 1000-ball pile's run <= 64 MiB (65536 KB) resident: $verdict"
+fi

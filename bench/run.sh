@@ -18,5 +18,6 @@ fi
 if [ "${TOONFEM_BENCH_ONLY:-}" != core ]; then
   build/release/bench/toonfem_bench --benchmark_min_time=0.5 "$@"
   build/release/bench/toonfem_bench_collision
+  bench/pile_memory.sh 1000
 fi
 build/release/bench/toonfem_bench_solver_core $peer
