@@ -19,7 +19,8 @@ constexpr int kMostUpdates = 64;
 namespace {
 
 // Scratch of one call (nothing in it outlives the call), per thread and body size
-// (thread_scratch): as members of each body's solver these held 7 MB in a 1000-ball pile.
+// (thread_scratch): as members of each body's solver the right-hand sides held 7 MB in a
+// 1000-ball pile, and the per-row buffers another 1.6 MB.
 struct ConstrainedNode {
   std::size_t first;  // its first row (a node's rows are together)
   Vec3 v0;            // v₀ there, pending changes included
@@ -143,7 +144,6 @@ void CapacitanceSolver::solve(const NodeCholesky& F, const std::vector<Mat3>& Q,
   solve_rotated(F, [&](Index i, const Vec3& u, bool transposed) { return transposed ? Vec3(Q[i].transpose() * u) : Vec3(Q[i] * u); },
                 false, false, false, b, c, v, impulses, w);
 }
-
 
 template <class Rotate>
 void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotate, bool reuse, bool partial, bool rows_only, const VecX& b,
@@ -314,7 +314,7 @@ void CapacitanceSolver::solve_rotated(const NodeCholesky& F, const Rotate& rotat
     const std::size_t added = static_cast<std::size_t>(std::count(order_.begin(), order_.end(), -1));
     fresh = removed + added > std::max<std::size_t>(4, m / 4);
     if (!fresh) {
-      // scratch.next now maps an old row to its place once the removed ones are gone.
+      // next now maps an old row to its place once the removed ones are gone.
       for (std::size_t q = 0, to = 0; q < rows_.size(); ++q) scratch.next[q] = scratch.kept[q] ? static_cast<int>(to++) : -1;
       for (int q = static_cast<int>(rows_.size()) - 1; q >= 0; --q)
         if (!scratch.kept[q]) delassus_.remove(q);
