@@ -485,9 +485,12 @@ class SplitSolver final : public DeformableSolver {
       // A correction that made it worse (a violent step the rest stiffness does not describe):
       // back to the best iterate. One that helped little: stop there (the decisions keep a margin,
       // so round-off — a body moving at 50 m/s instead of resting — does not tip them).
+      // (A first pass has no iterate before it: a non-finite residual, from a NaN force, stops there.)
       if (!(res < best)) {
-        v = best_v_, f_last_ = best_f_;
-        if (impulses) *impulses = best_impulses_;
+        if (corrected) {
+          v = best_v_, f_last_ = best_f_;
+          if (impulses) *impulses = best_impulses_;
+        }
         break;
       }
       if (res > 0.5 * best) break;
