@@ -172,6 +172,7 @@ StepStatus World::step() {
   StepStatus status;
   solves_.assign(nb, SolveReport{});
   failures_.assign(nb, std::string());
+  problems_.assign(nb, StepCode::ok);
   const auto t0 = std::chrono::steady_clock::now();
   if (steps_ == 0) contact_.refit_all();  // bodies placed after they were added
   merged_events_ = false;  // the squash of this step reads the last (sub-)step's events
@@ -439,7 +440,7 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
   const Index nb = num_bodies();
   const auto on = [&](Index b) { return active.empty() || active[b] != 0; };
   for (Index b = 0; b < nb; ++b)
-    if (on(b)) failures_[b].clear();
+    if (on(b)) failures_[b].clear(), problems_[b] = StepCode::ok;
   contact_.begin_step(obstacles_, time_, h, steps_, executor_.get(), active);
 
   {  // 1. external forces: the step's start kept (for a non-finite body's restore) and drags;
@@ -573,21 +574,21 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
         body.x += h * c.v_new;
         body.v = c.v_keep;
       }
+      // The state's checks (scans of x and v), per body in parallel; the kind of failure is told
+      // before a restore makes the state finite again.
+      if (!failures_[b].empty()) problems_[b] = StepCode::solver_failed;
+      else if (failures_[b] = state_problem(body); !failures_[b].empty())
+        problems_[b] = body.finite() ? StepCode::out_of_bounds : StepCode::non_finite;
     });
     for (Index b = 0; b < nb; ++b) {
       if (!on(b)) continue;
       Body& body = *bodies_[b];
       const SolveReport& r = solves_[b] = contact_.body_step(b).report;
-      const std::string bad = !failures_[b].empty() ? failures_[b] : state_problem(body);
+      const std::string& bad = failures_[b];
       if (!bad.empty()) {
         body.x = scratch_[b].x_prev;
         body.v = scratch_[b].v_prev;
-        if (!status.failed()) {
-          const StepCode code = !failures_[b].empty() ? StepCode::solver_failed
-                                : body.finite()        ? StepCode::out_of_bounds
-                                                       : StepCode::non_finite;
-          status = {code, b, "body '" + body.name() + "' " + bad + "; its state was restored"};
-        }
+        if (!status.failed()) status = {problems_[b], b, "body '" + body.name() + "' " + bad + "; its state was restored"};
       } else if (!r.converged && status.ok()) {
         status = {StepCode::not_converged, b,
                   "body '" + body.name() + "': the solver stopped at relative residual " + std::to_string(r.relative_residual) +

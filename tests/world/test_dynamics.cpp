@@ -2,6 +2,7 @@
 // recovery from a crushed state, determinism.
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <numbers>
 #include <random>
 
@@ -191,6 +192,71 @@ SlopeRun slide_on_slope(SolverKind solver, Real theta, Real mu) {
     if (n == steps / 2) v_half = box.com_velocity().dot(downhill);
   }
   return {(box.center_of_mass() - start).dot(downhill), (box.com_velocity().dot(downhill) - v_half) / 0.5};
+}
+
+// A body whose step would leave the world's speed bound, or become non-finite (a NaN user force),
+// is put back to its state before the step, and the status names it and the reason; the other
+// bodies step on. The state checks run per body on the executor's threads: the same for 1 and 2.
+TEST_P(Dynamics, ABodyThatWouldBreakABoundOrBecomeNonFiniteIsRestoredAndNamed) {
+  for (int threads : {1, 2}) {
+    WorldSettings settings;
+    settings.gravity = Vec3::Zero();
+    settings.max_speed = 5;
+    World world(settings, make_thread_pool_executor(threads));
+    const auto ball = test::sphere_model(0.3, 156);
+    Body& calm = world.add_body("calm", ball, solver());
+    Body& fast = world.add_body("fast", ball, solver());
+    Body& broken = world.add_body("broken", ball, solver());
+    calm.place(Mat3::Identity(), Vec3(0, 0, 0));
+    fast.place(Mat3::Identity(), Vec3(2, 0, 0));
+    broken.place(Mat3::Identity(), Vec3(4, 0, 0));
+    calm.set_rigid_velocity(Vec3(1, 0, 0), Vec3::Zero());
+    fast.set_rigid_velocity(Vec3(0, 8, 0), Vec3::Zero());  // above the speed bound
+    const VecX fast_x = fast.x, fast_v = fast.v, broken_x = broken.x, broken_v = broken.v, calm_x = calm.x;
+    broken.user_force.setZero(3 * broken.num_nodes());
+    broken.user_force(4) = std::numeric_limits<Real>::quiet_NaN();
+    const StepStatus s = world.step();
+    EXPECT_TRUE(s.failed());
+    EXPECT_EQ(s.code, StepCode::out_of_bounds) << s.message;  // the first body that failed
+    EXPECT_EQ(s.body, 1);
+    EXPECT_NE(s.message.find("'fast'"), std::string::npos) << s.message;
+    EXPECT_NE(s.message.find("speed bound"), std::string::npos) << s.message;
+    EXPECT_EQ(fast.x, fast_x);
+    EXPECT_EQ(fast.v, fast_v);
+    EXPECT_EQ(broken.x, broken_x) << "restored, finite";
+    EXPECT_EQ(broken.v, broken_v);
+    EXPECT_TRUE(broken.finite());
+    EXPECT_NEAR((calm.center_of_mass() - ball->rest_com).x(), world.settings().time_step, 1e-9) << "the calm body stepped";
+    EXPECT_NE(calm.x, calm_x);
+    // With the fast body slowed down, the NaN force is what fails the step.
+    fast.set_rigid_velocity(Vec3::Zero(), Vec3::Zero());
+    const StepStatus t = world.step();
+    EXPECT_EQ(t.code, StepCode::non_finite) << t.message;
+    EXPECT_EQ(t.body, 2);
+    EXPECT_NE(t.message.find("'broken'"), std::string::npos) << t.message;
+    EXPECT_EQ(broken.x, broken_x);
+    EXPECT_TRUE(broken.finite());
+  }
+  // The same in contact: a ball with a NaN force resting on another on the ground.
+  for (int threads : {1, 2}) {
+    World world(WorldSettings{}, make_thread_pool_executor(threads));
+    world.add_plane(GroundPlane{});
+    const auto ball = test::sphere_model(0.3, 156);
+    Body& lower = world.add_body("lower", ball, solver());
+    Body& upper = world.add_body("upper", ball, solver());
+    lower.place(Mat3::Identity(), Vec3(0, 0.3, 0));
+    upper.place(Mat3::Identity(), Vec3(0.05, 0.9, 0));
+    for (int n = 0; n < 40; ++n) ASSERT_FALSE(world.step().failed()) << "landing, step " << n;
+    const VecX upper_x = upper.x;
+    upper.user_force.setZero(3 * upper.num_nodes());
+    upper.user_force(1) = std::numeric_limits<Real>::quiet_NaN();
+    for (int n = 0; n < 3; ++n) {
+      const StepStatus s = world.step();
+      EXPECT_EQ(s.code, StepCode::non_finite) << s.message;
+      EXPECT_TRUE(lower.finite() && upper.finite());
+    }
+    EXPECT_EQ(upper.x, upper_x);
+  }
 }
 
 TEST_P(Dynamics, ABoxSticksOnASlopeBelowItsFrictionAngleAndSlidesAtCoulombsRateAbove) {

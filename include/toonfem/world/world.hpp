@@ -255,7 +255,8 @@ class World {
   };
   std::vector<Scratch> scratch_;
   std::vector<SolveReport> solves_;
-  std::vector<std::string> failures_;               // per body: why its solver could not be prepared
+  std::vector<std::string> failures_;               // per body: why its solver could not be prepared, or its state is bad
+  std::vector<StepCode> problems_;                  // per body: what failures_ says (solver_failed, out_of_bounds, non_finite)
   std::vector<const DeformableSolver*> configured_;  // per body: the solver configure_solver() set up
   std::vector<std::pair<Index, Index>> deep_pairs_;  // pairs being separated (separate_deep_overlaps), sorted
   std::vector<int> substeps_;                       // per body: the sub-steps of this (or, while planning, the last) step
