@@ -926,25 +926,28 @@ bool ContactSolver::solve_in_contact_space(const std::vector<ContactBody>& view)
     return Mat3(Eigen::Map<const Eigen::Matrix3f>(work_.space_compliance.data() + s.space_packed + PackedCompliance::block(j, j)).cast<Real>());
   };
   detail::resize_with_room(work_.diag, nc), detail::resize_with_room(work_.space_rows, nc);
-  for (std::size_t k = 0; k < nc; ++k) {
-    const BodyContact& c = contacts[k];
-    if (!unsettled[c.body_a]) continue;
-    work_.u0[k] = work_.basis[k] * relative_velocity(c, view);
-    work_.lambda[k] = work_.basis[k] * (c.impulse * c.normal + c.friction);
-    const Mat3 W = diagonal_block(scratch_[c.body_a], work_.slot_a[k]) + diagonal_block(scratch_[c.body_b], work_.slot_b[k]);
-    work_.diag[k] = W;
-    // What a relaxation of the contact needs of W, found once: the sweeps are a chain in which
-    // each contact waits for the one before, and a division or a square root in it is felt.
-    SpaceRow& row = work_.space_rows[k];
-    // A contact whose points the obstacles hold on both sides (every node sticking) has no
-    // compliance along its normal, or none across it: it takes no impulse, or no friction.
-    row.inverse_normal = W(0, 0) > 1e-12 * W.trace() ? 1 / W(0, 0) : 0;
-    row.target = contact_target(c, h_, settings_);
-    row.coupling = W.block<2, 1>(1, 0);
-    const Eigen::Matrix<Real, 2, 2> Wt = W.block<2, 2>(1, 1);
-    row.tangential_inverse = Wt.determinant() > 1e-12 * W.trace() * W.trace() ? Eigen::Matrix<Real, 2, 2>(Wt.inverse())
-                                                                            : Eigen::Matrix<Real, 2, 2>::Zero();
-  }
+  // Each contact's rows, over fixed chunks of the contacts (each writes its own entries).
+  for_chunks(executor_, static_cast<Index>(nc), 128, [&](Index begin, Index end, Index) {
+    for (auto k = static_cast<std::size_t>(begin); k < static_cast<std::size_t>(end); ++k) {
+      const BodyContact& c = contacts[k];
+      if (!unsettled[c.body_a]) continue;
+      work_.u0[k] = work_.basis[k] * relative_velocity(c, view);
+      work_.lambda[k] = work_.basis[k] * (c.impulse * c.normal + c.friction);
+      const Mat3 W = diagonal_block(scratch_[c.body_a], work_.slot_a[k]) + diagonal_block(scratch_[c.body_b], work_.slot_b[k]);
+      work_.diag[k] = W;
+      // What a relaxation of the contact needs of W, found once: the sweeps are a chain in which
+      // each contact waits for the one before, and a division or a square root in it is felt.
+      SpaceRow& row = work_.space_rows[k];
+      // A contact whose points the obstacles hold on both sides (every node sticking) has no
+      // compliance along its normal, or none across it: it takes no impulse, or no friction.
+      row.inverse_normal = W(0, 0) > 1e-12 * W.trace() ? 1 / W(0, 0) : 0;
+      row.target = contact_target(c, h_, settings_);
+      row.coupling = W.block<2, 1>(1, 0);
+      const Eigen::Matrix<Real, 2, 2> Wt = W.block<2, 2>(1, 1);
+      row.tangential_inverse = Wt.determinant() > 1e-12 * W.trace() * W.trace() ? Eigen::Matrix<Real, 2, 2>(Wt.inverse())
+                                                                              : Eigen::Matrix<Real, 2, 2>::Zero();
+    }
+  });
   // Projected Gauss–Seidel, each island on its own (they share no body: in parallel, and
   // deterministic) in contact order: the normal impulse towards the contact's target, then
   // friction towards sticking, inside the cone μ λₙ. A dozen sweeps at most: a heap's impulses
