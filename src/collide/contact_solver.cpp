@@ -727,18 +727,31 @@ void ContactSolver::collide_bodies() {
   touched.assign(nb, 0);
   std::vector<char>& moved = work_.moved;
   detail::resize_with_room(moved, nc);
-  // Re-solves the bodies of `list` (flagged in `in_list`) with their contacts' impulses.
-  const auto apply_impulses_to = [&](const std::vector<Index>& list, const std::vector<char>& in_list) {
-    for (Index b : list) scratch_[b].rhs = scratch_[b].rhs_free;
-    for (const BodyContact& c : contacts) {
-      const Vec3 J = c.impulse * c.normal + c.friction;
-      if (in_list[c.body_a]) node(scratch_[c.body_a].rhs, c.node) += J;
-      if (in_list[c.body_b])
-        for (int j = 0; j < 3; ++j) node(scratch_[c.body_b].rhs, c.triangle[j]) -= c.weights[j] * J;
-    }
-    executor_->parallel_for(static_cast<Index>(list.size()), [&](Index k) { resolve_with_contact_impulses(list[k]); });
+  // Each body's sides of the contacts, items 2k (it is contact k's body_a) and 2k + 1 (its body_b)
+  // in contact order: a body gathers its own impulses, in the order a loop over the contacts
+  // would add them, so the re-solves' right-hand sides are set in parallel.
+  std::vector<Index>&side_starts = work_.side_starts, &sides = work_.sides;
+  detail::group_by_key(
+      static_cast<Index>(2 * nc), nb,
+      [&](Index i) { return i % 2 ? contacts[static_cast<std::size_t>(i / 2)].body_b : contacts[static_cast<std::size_t>(i / 2)].body_a; },
+      side_starts, sides);
+  // Re-solves the bodies of `list` with their contacts' impulses.
+  const auto apply_impulses_to = [&](const std::vector<Index>& list) {
+    executor_->parallel_for(static_cast<Index>(list.size()), [&](Index q) {
+      const Index b = list[q];
+      VecX& rhs = scratch_[b].rhs;
+      rhs = scratch_[b].rhs_free;
+      for (Index j = side_starts[b]; j < side_starts[b + 1]; ++j) {
+        const BodyContact& c = contacts[static_cast<std::size_t>(sides[j] / 2)];
+        const Vec3 J = c.impulse * c.normal + c.friction;
+        if (sides[j] % 2 == 0) node(rhs, c.node) += J;
+        else
+          for (int t = 0; t < 3; ++t) node(rhs, c.triangle[t]) -= c.weights[t] * J;
+      }
+      resolve_with_contact_impulses(b);
+    });
   };
-  const auto apply_impulses = [&] { apply_impulses_to(solved, unsettled); };  // every body of the unsettled islands
+  const auto apply_impulses = [&] { apply_impulses_to(solved); };  // every body of the unsettled islands
   // The per-contact loops of the rounds run over fixed chunks of the contacts (each writes its own
   // entries); what they add up is summed in contact order afterwards.
   constexpr Index kContactGrain = 128;
@@ -810,7 +823,7 @@ void ContactSolver::collide_bodies() {
       if (moved[k]) touched[contacts[k].body_a] = touched[contacts[k].body_b] = 1;
     for (Index b : solved)
       if (touched[b]) work_.resolving.push_back(b);
-    apply_impulses_to(work_.resolving, touched);
+    apply_impulses_to(work_.resolving);
     for (Index b : work_.resolving) touched[b] = 0;
     // The friction changes' own response: the Rayleigh quotient Σ Δu_t·ΔJ_t / Σ |ΔJ_t|² of each
     // pair's round. Updating every contact with the compliance of the pair's collective (sliding)

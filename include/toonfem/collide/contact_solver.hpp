@@ -315,6 +315,7 @@ class ContactSolver {
     std::vector<Vec3> u0, lambda;             // per contact, in its basis: relative velocity before, impulse
     std::vector<std::pair<Index, Index>> by_island;  // (island, contact) of the unsettled contacts, sorted
     std::vector<Index> island_starts;
+    std::vector<Index> side_starts, sides;    // per body, its sides of the contacts (2k: body_a of contact k, 2k + 1: body_b)
     std::vector<std::pair<Real, Index>> slab_bodies;  // a large island's bodies, by their centre along its longest extent
     std::vector<Index> slab_of, slab_order, slab_starts;  // per body its slab; the contacts slab by slab, then the seams
     std::vector<Real> slab_change;
