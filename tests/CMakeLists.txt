@@ -16,6 +16,7 @@ set(toonfem_test_sources
   world/test_energy_monitor.cpp
   world/test_fast_impacts.cpp
   world/test_sleep.cpp
+  world/test_step_input.cpp
   io/test_mesh_io.cpp
   io/test_output_folder.cpp
   scene/test_scene.cpp

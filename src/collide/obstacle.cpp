@@ -72,10 +72,18 @@ Pose Obstacle::pose_at(Real t) const {
   return p;
 }
 
+namespace {
+/// Finite, orthonormal to 1e-6 and proper.
+bool is_rotation(const Mat3& R) {
+  return R.allFinite() && (R.transpose() * R - Mat3::Identity()).cwiseAbs().maxCoeff() < 1e-6 && R.determinant() > 0;
+}
+}  // namespace
+
 Status validate(const Obstacle& o) {
   if (!(o.friction >= 0) || !std::isfinite(o.friction)) return Error{"friction must be ≥ 0", "", 0, "friction"};
   if (!(o.restitution >= 0 && o.restitution <= 1)) return Error{"restitution must be in [0, 1]", "", 0, "restitution"};
   if (!o.pose.position.allFinite() || !o.pose.rotation.allFinite()) return Error{"pose must be finite", "", 0, "position"};
+  if (!is_rotation(o.pose.rotation)) return Error{"pose rotation must be a rotation (orthonormal, determinant 1)", "", 0, "rotation"};
   struct V {
     Status operator()(const PlaneShape& p) const {
       if (!p.normal.allFinite() || std::abs(p.normal.norm() - 1) > 1e-9) return Error{"plane normal must be a unit vector", "", 0, "normal"};
@@ -103,9 +111,10 @@ Status validate(const Obstacle& o) {
   if (auto s = std::visit(V{}, o.shape); !s) return s;
   for (std::size_t k = 0; k < o.motion.keyframes.size(); ++k) {
     const Keyframe& f = o.motion.keyframes[k];
-    const std::string field = "motion.keyframes[" + std::to_string(k) + "]";
-    if (!std::isfinite(f.t) || !f.position.allFinite()) return Error{"keyframe must be finite", "", 0, field};
-    if (k > 0 && !(f.t > o.motion.keyframes[k - 1].t)) return Error{"keyframe times must increase", "", 0, field + ".t"};
+    const auto field = [&] { return "motion.keyframes[" + std::to_string(k) + "]"; };  // built only for an error
+    if (!std::isfinite(f.t) || !f.position.allFinite()) return Error{"keyframe must be finite", "", 0, field()};
+    if (!is_rotation(f.rotation)) return Error{"keyframe rotation must be a rotation (orthonormal, determinant 1)", "", 0, field() + ".rotation"};
+    if (k > 0 && !(f.t > o.motion.keyframes[k - 1].t)) return Error{"keyframe times must increase", "", 0, field() + ".t"};
   }
   if (!o.motion.velocity.allFinite() || !o.motion.angular_velocity.allFinite())
     return Error{"motion must be finite", "", 0, "motion"};

@@ -2,6 +2,8 @@
 #include "toonfem/control/goal_shapes.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <string>
 
 #include "toonfem/control/deformation_control.hpp"
 
@@ -16,9 +18,24 @@ GoalPose scaled_pose(const RestModel& rest, Real time, const Vec3& scale) {
   return pose;
 }
 
+Status validate(const GoalShapes& goals, Index num_nodes) {
+  if (!(goals.strength >= 0 && goals.strength <= 1)) return Error{"must be in [0, 1]", "", 0, "strength"};
+  for (std::size_t k = 0; k < goals.poses.size(); ++k) {
+    const GoalPose& pose = goals.poses[k];
+    const auto field = [&](const char* name) { return "poses[" + std::to_string(k) + "]." + name; };
+    if (!std::isfinite(pose.time)) return Error{"must be a finite time in s", "", 0, field("time")};
+    if (k > 0 && !(pose.time > goals.poses[k - 1].time)) return Error{"pose times must increase", "", 0, field("time")};
+    if (pose.targets.size() != 3 * num_nodes)
+      return Error{"has " + std::to_string(pose.targets.size()) + " entries, not " + std::to_string(3 * num_nodes) + " (3 per node)", "", 0,
+                   field("targets")};
+    if (!pose.targets.allFinite()) return Error{"must be finite", "", 0, field("targets")};
+  }
+  return Ok{};
+}
+
 VecX goal_targets(const GoalShapes& goals, Real t) {
   const std::vector<GoalPose>& p = goals.poses;
-  if (t <= p.front().time) return p.front().targets;
+  if (!(t > p.front().time)) return p.front().targets;
   if (t >= p.back().time) return p.back().targets;
   const auto next = std::upper_bound(p.begin(), p.end(), t, [](Real time, const GoalPose& k) { return time < k.time; });
   const GoalPose& a = *(next - 1);

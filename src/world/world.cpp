@@ -89,6 +89,7 @@ const char* to_string(StepCode code) {
     case StepCode::out_of_bounds: return "out_of_bounds";
     case StepCode::solver_failed: return "solver_failed";
     case StepCode::energy_growth: return "energy_growth";
+    case StepCode::invalid_input: return "invalid_input";
   }
   return "?";
 }
@@ -165,7 +166,39 @@ Body& World::add_body(std::string name, std::shared_ptr<const RestModel> rest, c
   return *bodies_.back();
 }
 
+StepStatus World::input_problem() const {
+  // Messages are built only for a problem found: the check runs every step, without allocating.
+  const auto bad = [](Index b, std::string what) { return StepStatus{StepCode::invalid_input, b, std::move(what) + "; nothing was stepped"}; };
+  if (auto st = validate(settings_); !st) return bad(-1, "world settings: " + st.error().message());
+  if (!std::isfinite(time_)) return bad(-1, "the world's time is not finite");
+  for (const Obstacle& o : obstacles_)
+    if (auto st = validate(o); !st) return bad(-1, "obstacle '" + o.name + "': " + st.error().message());
+  for (Index b = 0; b < num_bodies(); ++b) {
+    const Body& body = *bodies_[b];
+    const auto who = [&] { return "body '" + body.name() + "': "; };
+    const Index n = body.num_nodes(), tets = body.rest().num_tets();
+    const auto wrong_size = [&](const char* field, Eigen::Index size, const std::string& want) {
+      return bad(b, who() + field + " has " + std::to_string(size) + " entries, not " + want);
+    };
+    const auto three_n = [&] { return std::to_string(3 * n) + " (3 per node)"; };
+    if (body.x.size() != 3 * n) return wrong_size("x", body.x.size(), three_n());
+    if (body.v.size() != 3 * n) return wrong_size("v", body.v.size(), three_n());
+    if (body.user_force.size() != 0 && body.user_force.size() != 3 * n)
+      return wrong_size("user_force", body.user_force.size(), "0 or " + three_n());
+    if (static_cast<Index>(body.fixed.size()) != n)
+      return wrong_size("fixed", static_cast<Eigen::Index>(body.fixed.size()), std::to_string(n) + " (1 per node)");
+    if (const auto c = static_cast<Index>(body.control_strain.size()); c > 1 && c != tets)
+      return wrong_size("control_strain", c, "0, 1 or " + std::to_string(tets) + " (1 per tet)");
+    if (auto st = validate(body.solver_settings()); !st) return bad(b, who() + "solver: " + st.error().message());
+    if (body.squash_stretch)
+      if (auto st = validate(*body.squash_stretch); !st) return bad(b, who() + "squash_stretch: " + st.error().message());
+    if (auto st = validate(body.goals, n); !st) return bad(b, who() + "goals: " + st.error().message());
+  }
+  return {};
+}
+
 StepStatus World::step() {
+  if (StepStatus st = input_problem(); !st.ok()) return st;
   const Real h = settings_.time_step;
   const Index nb = num_bodies();
   StepProfile prof;
@@ -534,7 +567,8 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
         VecX f;
       };
       VecX& f_ext = detail::thread_scratch<ExternalScratch>(body.x.size()).f;
-      f_ext = body.user_force;
+      if (body.user_force.size() > 0) f_ext = body.user_force;
+      else f_ext.setZero(body.x.size());  // (empty: no user forces)
       for (Index i = 0; i < body.num_nodes(); ++i) node(f_ext, i) += body.rest().mass[i] * g;
       c.rhs = s.f_in + f_ext;
       if (s.f_control.size() > 0) c.rhs += s.f_control;

@@ -29,7 +29,11 @@ struct GoalShapes {
 /// The affine pose diag(scale) about the rest centre of mass.
 GoalPose scaled_pose(const RestModel& rest, Real time, const Vec3& scale);
 
-/// The targets at time t.
+/// Poses with finite, strictly increasing times and finite targets of 3 per node (num_nodes);
+/// strength in [0, 1].
+Status validate(const GoalShapes& goals, Index num_nodes);
+
+/// The targets at time t (before the first pose, or t not a number: the first pose's).
 VecX goal_targets(const GoalShapes& goals, Real t);
 
 /// strength × ξ(X̂(t)), one strain per element.

@@ -42,7 +42,7 @@ class Body {
 
   VecX x;                        ///< positions, 3N, m
   VecX v;                        ///< velocities, 3N, m/s
-  VecX user_force;               ///< external forces added every step (drags, scripts), 3N, N
+  VecX user_force;               ///< external forces added every step (drags, scripts), 3N, N (empty: none)
   std::vector<char> fixed;       ///< per node: 1 = pinned (velocity held at zero)
   /// Deformation control (control/deformation_control.hpp): one Voigt strain per element in its
   /// rest frame, or one for all; empty = none, and the step is exactly plain FEM.

@@ -100,13 +100,15 @@ struct StepProfile {
   StepProfile scaled(double factor) const;
 };
 
-/// ok; not_converged: a solve missed its tolerance and had no fallback (the step is kept);
+/// ok; invalid_input: the world's settings, an obstacle or a body's state do not hold together
+/// (a vector of the wrong size, a setting its validate() rejects): nothing was stepped;
+/// not_converged: a solve missed its tolerance and had no fallback (the step is kept);
 /// non_finite, out_of_bounds (past max_coordinate or max_speed), solver_failed (a system could not
 /// be factored): the body was restored to its state before the step and the run should stop;
 /// energy_growth: a body's energy grew without an external source (no drag, control, moving
 /// obstacle or other body touching it) over the last steps (world/energy_monitor.hpp): reported,
 /// the step is kept.
-enum class StepCode { ok, not_converged, non_finite, out_of_bounds, solver_failed, energy_growth };
+enum class StepCode { ok, not_converged, non_finite, out_of_bounds, solver_failed, energy_growth, invalid_input };
 const char* to_string(StepCode code);
 
 struct StepStatus {
@@ -153,7 +155,10 @@ class World {
   const SphereTree& sphere_tree(Index i) const { return contact_.tree(i); }
 
   /// Advances every body by h = settings().time_step. A body whose state would become non-finite
-  /// is restored to its state before the step and the status says which.
+  /// is restored to its state before the step and the status says which. Checked first, and not
+  /// stepped if it fails (status invalid_input, naming what): the settings, the time, the
+  /// obstacles, and each body's x, v, user_force, fixed and control_strain sizes, solver,
+  /// squash-and-stretch and goal settings.
   StepStatus step();
 
   const StepProfile& last_profile() const { return profile_; }
@@ -237,6 +242,8 @@ class World {
   void separate_deep_overlaps();
   /// Why body b's state cannot be kept (non-finite, out of bounds), or empty.
   std::string state_problem(const Body& body) const;
+  /// What step() refuses to step (see there), or ok.
+  StepStatus input_problem() const;
   /// Deepest node of body i's surface (every node with all_nodes: bodies started on top of each
   /// other have their surfaces on each other's) inside body j's closed surface, m (0 if none or j
   /// is open).
