@@ -1,6 +1,6 @@
 // Surfaces through assimp, in a child process (import_isolated): every mesh of the scene merged,
 // node transforms applied (aiProcess_PreTransformVertices), polygons triangulated, coincident
-// vertices joined.
+// vertices welded (by exact position, merged_surface).
 #include <assimp/cimport.h>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
@@ -38,8 +38,11 @@ namespace toonfem::io {
 
 namespace {
 
-constexpr unsigned kImportFlags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices |
-                                  aiProcess_FindDegenerates | aiProcess_SortByPType;
+// No aiProcess_JoinIdenticalVertices: its tolerance is absolute, and it joined two corners of a
+// cube 1e-7 m across (the surface left kept gmsh busy for minutes). merged_surface welds by exact
+// position instead.
+constexpr unsigned kImportFlags =
+    aiProcess_Triangulate | aiProcess_PreTransformVertices | aiProcess_FindDegenerates | aiProcess_SortByPType;
 
 /// One triangle mesh of an imported file, as the importer's child process sends it back.
 struct RawMesh {

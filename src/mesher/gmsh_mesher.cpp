@@ -253,10 +253,23 @@ Result<TetMesh> tetrahedralize_surface(const SurfaceMesh& s, const Tetrahedraliz
   const Real volume = std::abs(enclosed_volume(s));
   if (!(volume > 0)) return Error{"the surface encloses no volume"};
 
+  // Meshed in a frame where the surface is one unit across, about its centre: gmsh's tolerances
+  // are absolute (a closed cube 1e-7 m across kept its surface classification busy for minutes).
   SurfaceMesh input = s;
+  const Vec3 lo = s.vertices.rowwise().minCoeff(), hi = s.vertices.rowwise().maxCoeff();
+  const Vec3 centre = 0.5 * (lo + hi);
+  const Real extent = (hi - lo).maxCoeff();
+  if (!(extent > 0) || !std::isfinite(extent)) return Error{"the surface has no extent"};
+  input.vertices = (s.vertices.colwise() - centre) / extent;
   while (input.triangles.size() < 2000) input = subdivide(input);
+  const auto to_world = [&](Result<TetMesh> mesh, TetrahedralizeReport* rep) -> Result<TetMesh> {
+    if (!mesh) return mesh;
+    mesh->nodes = (extent * mesh->nodes).colwise() + centre;
+    if (rep) rep->mesh_size *= extent;
+    return mesh;
+  };
 
-  if (!opt.isolate) return mesh_to_target(input, opt, report);
+  if (!opt.isolate) return to_world(mesh_to_target(input, opt, report), report);
 
   // In a child process: gmsh can loop forever or abort on inputs it cannot handle; the parent
   // gives it opt.timeout_s, then kills it, and returns an error instead of hanging or crashing.
@@ -290,7 +303,7 @@ Result<TetMesh> tetrahedralize_surface(const SurfaceMesh& s, const Tetrahedraliz
   }
   if (end == ChildEnd::cancelled) return Error{"stopped while gmsh was meshing"};
   if (!WIFEXITED(status) || bytes.empty()) return Error{"gmsh crashed on this surface"};
-  return deserialise(bytes, report);
+  return to_world(deserialise(bytes, report), report);
 }
 
 }  // namespace toonfem::mesher

@@ -862,6 +862,12 @@ Result<std::unique_ptr<World>> build_world(const Scene& scene, const Tetrahedral
       auto mesh = body_mesh(spec, tetrahedralize);
       if (!mesh) return mesh.take_error().at_field(where);
       TetMesh scaled = spec.scale == 1.0 ? std::move(*mesh) : transformed(*mesh, spec.scale * Mat3::Identity(), Vec3::Zero());
+      // A mesh file's body is held to the sizes a primitive's are (a cube 1e-7 m across fell on
+      // the ground and left at the speed bound).
+      if (const Real across = (scaled.nodes.rowwise().maxCoeff() - scaled.nodes.rowwise().minCoeff()).maxCoeff(); !(across >= kMinSize))
+        return Error{"the body is " + figure(across) + " m across, below the smallest size, " + figure(kMinSize) +
+                         " m (\"scale\" enlarges it)",
+                     spec.mesh, 0, where + ".mesh"};
       auto model = RestModel::create(std::move(scaled), spec.material);
       if (!model) return model.take_error().at_field(where);
       rest = *model;

@@ -210,6 +210,18 @@ TEST_F(MeshIo, SurfacesReadThroughAssimp) {
   EXPECT_EQ(st->num_vertices(), 4);  // joined
   EXPECT_NEAR(enclosed_volume(*st), 1.0 / 6, 1e-6);
 
+  // Any size: assimp's joining of vertices, whose tolerance is absolute, joined two corners of a
+  // box 1e-7 m across (it is not used; the reader welds by exact position).
+  for (const Real size : {1e-7, 1e-3, 1e5}) {
+    const SurfaceMesh tiny{size * box->nodes, box->boundary};
+    ASSERT_TRUE(io::write_obj(tiny, path("sized.obj")).ok());
+    auto read = io::read_surface(path("sized.obj"));
+    ASSERT_TRUE(read.ok()) << read.error().message();
+    EXPECT_EQ(read->num_vertices(), 8) << size;
+    EXPECT_EQ(read->triangles.size(), 12u) << size;
+    EXPECT_NEAR(enclosed_volume(*read) / (6 * size * size * size), 1.0, 1e-6) << size;
+  }
+
   EXPECT_FALSE(io::read_surface(path("nope.obj")).ok());
   auto garbage = io::read_surface(file("garbage.ply", "this is not a ply file\n"));
   ASSERT_FALSE(garbage.ok());

@@ -46,6 +46,27 @@ TEST(Tetrahedralize, SphereSurfaceToThePapersCount) {
   EXPECT_NEAR(Real(mesh->num_tets()) / 107, 1.0, 0.25);
 }
 
+// gmsh's tolerances are absolute: the surface is meshed one unit across and scaled back, so a
+// box's tets are the same at any size (a closed cube 1e-7 m across kept gmsh busy for minutes).
+TEST(Tetrahedralize, TheSameMeshAtAnySize) {
+  auto box = make_box_mesh_cells(Vec3::Ones(), {1, 1, 1});
+  mesher::TetrahedralizeOptions opt;
+  opt.target_tets = 300;
+  opt.timeout_s = 60;
+  Index tets = -1;
+  for (const Real size : {1e-7, 1.0, 1e4}) {
+    const SurfaceMesh s{(size * box->nodes).colwise() + Vec3(3 * size, 0, 0), box->boundary};
+    auto mesh = mesher::tetrahedralize_surface(s, opt);
+    ASSERT_TRUE(mesh.ok()) << size << ": " << mesh.error().message();
+    if (tets < 0) tets = mesh->num_tets();
+    EXPECT_EQ(mesh->num_tets(), tets) << size;
+    const MeshQuality q = mesh_quality(*mesh);
+    EXPECT_EQ(q.inverted, 0) << size;
+    EXPECT_NEAR(q.volume / (size * size * size), 1.0, 1e-6) << size;
+    EXPECT_NEAR(mesh->nodes.row(0).minCoeff() / size, s.vertices.row(0).minCoeff() / size, 1e-6) << size << ": where the surface is";
+  }
+}
+
 TEST(Tetrahedralize, OpenSurfaceIsRejectedWithAReason) {
   auto box = make_box_mesh_cells(Vec3::Ones(), {1, 1, 1});
   SurfaceMesh open{box->nodes, box->boundary};

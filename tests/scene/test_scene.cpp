@@ -5,10 +5,13 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <tuple>
 #include <nlohmann/json.hpp>
 
 #include "toonfem/control/squash_stretch_settings.hpp"
 #include "toonfem/scene/run.hpp"
+#include "toonfem/mesh/primitives.hpp"
+#include "toonfem/io/mesh_io.hpp"
 
 namespace toonfem {
 namespace {
@@ -234,6 +237,36 @@ TEST(Scene, MissingMeshFileIsAnInputError) {
   auto world = build_world(*scene);
   ASSERT_FALSE(world.ok());
   EXPECT_NE(world.error().file.find("does_not_exist.msh"), std::string::npos) << world.error().message();
+}
+
+TEST(Scene, AMeshBodyBelowTheSmallestSizeIsAnErrorNamingTheMesh) {
+  const fs::path dir = fs::temp_directory_path() / "toonfem_scene_tiny";
+  fs::create_directories(dir);
+  auto box = make_box_mesh_cells(Vec3::Ones(), {1, 1, 1});
+  ASSERT_TRUE(box.ok());
+  for (const auto& [size, scale, ok] : {std::tuple{1e-7, 1.0, false}, std::tuple{1e-7, 100.0, true}, std::tuple{1.0, 1e-7, false}}) {
+    TetMesh m = *box;
+    m.nodes *= size;
+    ASSERT_TRUE(io::write_tet_mesh(m, (dir / "tiny.msh").string()).ok());
+    auto j = base();
+    j["bodies"][0].erase("primitive");
+    j["bodies"][0]["mesh"] = "tiny.msh";
+    j["bodies"][0]["scale"] = scale;
+    auto scene = parse_scene(j.dump(), "t.json", dir.string());
+    if (!scene) {  // a scale below the smallest size is the scene's own error
+      EXPECT_FALSE(ok);
+      EXPECT_NE(scene.error().field.find("scale"), std::string::npos) << scene.error().message();
+      continue;
+    }
+    auto world = build_world(*scene);
+    EXPECT_EQ(world.ok(), ok) << size << " × " << scale << (world ? "" : ": " + world.error().message());
+    if (!world) {
+      EXPECT_NE(world.error().reason.find("below the smallest size"), std::string::npos) << world.error().message();
+      EXPECT_EQ(world.error().field, "bodies[0].mesh");
+      EXPECT_NE(world.error().file.find("tiny.msh"), std::string::npos);
+    }
+  }
+  fs::remove_all(dir);
 }
 
 TEST(Scene, FixedBoxPinsNodesAndEmptyBoxIsAnError) {
