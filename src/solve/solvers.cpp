@@ -462,7 +462,7 @@ class SplitSolver final : public DeformableSolver {
     const Real target = std::max(tolerance * scale_, settings_.pcg.absolute_tolerance * std::sqrt(rest_->total_mass));
     int passes = 1;
     bool converged = false, corrected = false;
-    Real best = std::numeric_limits<Real>::infinity();
+    Real best = std::numeric_limits<Real>::infinity(), final_residual = 0;
     for (;;) {
       split_.local_step(v, f_last_, settings_.rotation);
       // R(v) = rhs + h (f(v) − f₀) − A v; after a local–global pass A v is the pass's right-hand
@@ -478,6 +478,7 @@ class SplitSolver final : public DeformableSolver {
       residual_ = residual_full_;
       c.project(residual_);
       const Real res = mass_norm_inv(residual_);
+      final_residual = res;
       if (res <= target) {
         converged = true;
         break;
@@ -490,6 +491,7 @@ class SplitSolver final : public DeformableSolver {
         if (corrected) {
           v = best_v_, f_last_ = best_f_;
           if (impulses) *impulses = best_impulses_;
+          final_residual = best;
         }
         break;
       }
@@ -518,6 +520,9 @@ class SplitSolver final : public DeformableSolver {
     finish(rhs, c, v);
     r.iterations = passes;
     r.converged = converged;
+    // On the scale split_tolerance is of (the impulse the step distributes, or the absolute floor
+    // where that is larger): converged is relative_residual ≤ split_tolerance.
+    r.relative_residual = target > 0 ? tolerance * final_residual / target : 0;
     pending_.move_into(r);
     return r;
   }

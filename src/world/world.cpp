@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <numbers>
 #include <set>
@@ -624,9 +625,10 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
         body.v = scratch_[b].v_prev;
         if (!status.failed()) status = {problems_[b], b, "body '" + body.name() + "' " + bad + "; its state was restored"};
       } else if (!r.converged && status.ok()) {
-        status = {StepCode::not_converged, b,
-                  "body '" + body.name() + "': the solver stopped at relative residual " + std::to_string(r.relative_residual) +
-                      " (no direct fallback for it)"};
+        char text[160];
+        std::snprintf(text, sizeof text, "': the %s solver stopped at relative residual %.3g after %d iterations (no direct fallback for it)",
+                      std::string(to_string(body.solver().kind())).c_str(), r.relative_residual, r.iterations);
+        status = {StepCode::not_converged, b, "body '" + body.name() + text};
       }
       prof.iterations += r.iterations;
       prof.solves += r.solves;

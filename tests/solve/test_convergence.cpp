@@ -5,6 +5,9 @@
 // majorises the co-rotated stiffness (what makes its passes descend).
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
+
 #include <functional>
 #include <random>
 
@@ -109,7 +112,30 @@ TEST(Convergence, APcgThatCannotConvergeInItsCapIsSolvedDirectlyAndSaysSo) {
     EXPECT_FALSE(r.converged);
     EXPECT_FALSE(r.direct);
     EXPECT_NE(kept.message.find("beam"), std::string::npos) << kept.message;
+    EXPECT_GT(r.relative_residual, capped.pcg.tolerance);
+    EXPECT_EQ(kept.message.find("residual 0 "), std::string::npos) << kept.message;
   }
+}
+
+// The split solver's passes report where they stopped: its residual against the impulse the step
+// distributes (the scale of split_tolerance), in the report and in the step's message.
+TEST(Convergence, ASplitStepAtItsPassCapReportsItsResidual) {
+  const CantileverStep beam;
+  SolverSettings capped{SolverKind::split};
+  capped.split_iterations = 2;
+  capped.split_tolerance = 1e-6;
+  SolveReport r;
+  VecX v;
+  const StepStatus st = beam.step(capped, &v, &r);
+  EXPECT_EQ(st.code, StepCode::not_converged) << st.message;
+  EXPECT_FALSE(r.converged);
+  EXPECT_LE(r.iterations, 2);
+  EXPECT_GT(r.relative_residual, capped.split_tolerance);
+  EXPECT_TRUE(std::isfinite(r.relative_residual));
+  char shown[32];
+  std::snprintf(shown, sizeof shown, "%.3g", r.relative_residual);
+  EXPECT_NE(st.message.find(std::string("relative residual ") + shown), std::string::npos) << st.message;
+  EXPECT_NE(st.message.find("split"), std::string::npos) << st.message;
 }
 
 /// Static tip deflection of the 1 m × 0.1 m × 0.1 m steel-stiff cantilever of the issue
