@@ -200,10 +200,24 @@ Result<TetMesh> make_box_mesh(const Vec3& size, Index target_tets) {
     return Error{"at most " + std::to_string(kMaxPrimitiveTets) + " tets", "", 0, "tets"};
   if (!(size.minCoeff() > 0) || !size.allFinite())
     return Error{"box size must be positive in every direction", "", 0, "size"};
-  // Cubical cells of edge c: 6 · V / c³ = target.
-  const Real c = std::cbrt(6.0 * size.prod() / target_tets);
+  // Cubical cells of edge c, 6 · Π (sᵢ / c) = target, over the axes longer than a cell; an axis
+  // thinner than that is one cell thick and the others share the count (a 1e4 × 1e-6 × 1e4 m slab
+  // asked for 6 tets made 2154 × 1 × 2154 cells).
+  std::array<bool, 3> thin{false, false, false};
+  Real c = 0;
+  for (int round = 0; round < 3; ++round) {
+    Real product = 1;
+    int free = 0;
+    for (int a = 0; a < 3; ++a)
+      if (!thin[a]) product *= size[a], ++free;
+    c = std::pow(6.0 * product / target_tets, 1.0 / free);
+    bool changed = false;
+    for (int a = 0; a < 3; ++a)
+      if (!thin[a] && size[a] < 0.5 * c && free > 1) thin[a] = changed = true, --free;  // (rounds to no cell)
+    if (!changed) break;
+  }
   std::array<Index, 3> n;
-  for (int a = 0; a < 3; ++a) n[a] = std::max<Index>(1, static_cast<Index>(std::lround(size[a] / c)));
+  for (int a = 0; a < 3; ++a) n[a] = thin[a] ? 1 : std::max<Index>(1, static_cast<Index>(std::lround(size[a] / c)));
   return make_box_mesh_cells(size, n);
 }
 

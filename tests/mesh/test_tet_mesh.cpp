@@ -66,6 +66,19 @@ TEST(Primitives, BoxIsWatertightWithExactVolume) {
   EXPECT_NEAR(enclosed_volume(s), 1.0, 1e-12);
 }
 
+// A slab thinner than a cell is one cell thick and the other axes share the count: asked for 6
+// tets, a 1e4 × 1e-6 × 1e4 m slab made 2154 × 1 × 2154 cells and failed for "too many tets".
+TEST(Primitives, AThinBoxMakesAboutTheTetsAskedFor) {
+  for (const auto& [size, target] : {std::pair{Vec3(1e4, 1e-6, 1e4), Index(6)}, {Vec3(1e4, 1e-6, 1e4), Index(600)},
+                                     {Vec3(1, 1e-3, 1e-3), Index(60)}, {Vec3(2, 1, 0.5), Index(1000)}}) {
+    auto box = make_box_mesh(size, target);
+    ASSERT_TRUE(box.ok()) << size.transpose() << ": " << box.error().message();
+    EXPECT_LE(box->num_tets(), 3 * target) << size.transpose();
+    EXPECT_GE(box->num_tets(), target / 3) << size.transpose();
+    EXPECT_NEAR(mesh_quality(*box).volume / size.prod(), 1.0, 1e-9);
+  }
+}
+
 class SphereCounts : public ::testing::TestWithParam<Index> {};
 
 TEST_P(SphereCounts, SphereIsConformingAndRound) {
