@@ -28,6 +28,11 @@ CLI::Validator finite_in(double lo, double hi) {
       "NUMBER in [" + CLI::detail::to_string(lo) + ", " + CLI::detail::to_string(hi) + "]");
 }
 
+/// A path option given as "" is a mistake, not "use the default" (it was, silently).
+CLI::Validator non_empty_path() {
+  return CLI::Validator([](std::string& text) -> std::string { return text.empty() ? "an empty path" : std::string(); }, "PATH");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -39,7 +44,9 @@ int main(int argc, char** argv) {
   MeshArgs mesh;
   auto* mesh_cmd = app.add_subcommand("mesh", "Tetrahedralise a surface (OBJ/PLY/STL/OFF/glTF) or convert a tet mesh");
   mesh_cmd->add_option("input", mesh.input, "surface or tet mesh (.node/.ele/.msh/.vtk)")->required();
-  mesh_cmd->add_option("-o,--output", mesh.output, "output tet mesh; its extension picks the format (.msh, .node, .vtk)")->required();
+  mesh_cmd->add_option("-o,--output", mesh.output, "output tet mesh; its extension picks the format (.msh, .node, .vtk)")
+      ->required()
+      ->check(non_empty_path());
   mesh_cmd->add_option("--tets", mesh.tets, "target number of tetrahedra (surfaces; result within ±25%)")
       ->check(CLI::Range(4L, static_cast<long>(toonfem::kMaxPrimitiveTets)));  // as the scene's "tets"
   mesh_cmd->add_option("--timeout", mesh.timeout_s, "seconds gmsh may take before it is stopped")->check(finite_in(1.0, 86400.0));
@@ -55,7 +62,7 @@ int main(int argc, char** argv) {
   RunArgs run;
   auto* run_cmd = app.add_subcommand("run", "Simulate a scene headless and write stats.json, traces and final nodes");
   run_cmd->add_option("scene", run.scene, "scene file (JSON)")->required();
-  run_cmd->add_option("--out", run.out, "output folder (default out/<scene name>)");
+  run_cmd->add_option("--out", run.out, "output folder (default out/<scene name>)")->check(non_empty_path());
   run_cmd->add_option("--duration", run.duration, "simulated time in seconds (overrides the scene; the scene key's rules apply)")
       ->check(finite_in(1e-9, 1e12));
   run_cmd->add_option("--solver", run.solver, "override every body's solver")->check(CLI::IsMember({"element", "global", "hybrid", "split"}));

@@ -477,6 +477,15 @@ TEST(Cli, BadInputsAreErrorsNamingThemNeverCrashes) {
   expect_error("run " + (work() / "folder.json").string(), "is a directory");
   expect_error("info " + (work() / "folder.msh").string(), "is a directory");
   expect_error("mesh " + (work() / "folder.msh").string() + " -o " + (work() / "f.vtk").string(), "is a directory");
+  // An empty output path is a mistake, not the default folder.
+  const std::string ball = write("ball.json", "{\"bodies\": [{\"name\": \"a\", " + sphere + "}]}");
+  expect_error("run " + ball + " --out \"\"", "--out: an empty path");
+  expect_error("mesh " + nan_obj + " -o \"\"", "an empty path");
+  // A mesh body below the smallest size (1e-6 m across): an error naming the mesh, not a body that
+  // falls on the ground and leaves at the speed bound.
+  write("tiny.node", "4 3 0 0\n0 0 0 0\n1 1e-7 0 0\n2 0 1e-7 0\n3 0 0 1e-7\n");
+  write("tiny.ele", "1 4 0\n0 0 1 2 3\n");
+  expect_error("run " + write("tiny_scene.json", R"({"bodies": [{"name": "a", "mesh": "tiny.node"}]})"), "below the smallest size");
 }
 
 TEST(Cli, BadNamesAreRefusedBeforeAnythingIsWritten) {
