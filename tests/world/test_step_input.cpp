@@ -4,6 +4,7 @@
 // once mended, the next step runs.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <functional>
 #include <limits>
 #include <string>
@@ -76,7 +77,9 @@ TEST(StepInput, EachBrokenInputIsRefusedNamedAndLeavesTheWorldAsItWas) {
     EXPECT_EQ(s.body, c.body);
     EXPECT_NE(s.message.find(c.what), std::string::npos) << s.message;
     EXPECT_EQ(a.x, a_x) << "nothing was stepped";
-    if (std::isfinite(t)) EXPECT_EQ(world.time(), t);
+    if (std::isfinite(t)) {
+      EXPECT_EQ(world.time(), t);
+    }
     EXPECT_STREQ(to_string(s.code), "invalid_input");
     c.mend_it(world, b);
     const StepStatus mended = world.step();
