@@ -253,8 +253,10 @@ Result<TetMesh> tetrahedralize_surface(const SurfaceMesh& s, const Tetrahedraliz
   const Real volume = std::abs(enclosed_volume(s));
   if (!(volume > 0)) return Error{"the surface encloses no volume"};
 
-  // Meshed in a frame where the surface is one unit across, about its centre: gmsh's tolerances
-  // are absolute (a closed cube 1e-7 m across kept its surface classification busy for minutes).
+  // Meshed in a frame where the surface is one unit across, about its centre, then scaled back:
+  // gmsh's tolerances are absolute. Unscaled, a box 1e-12 m across asked for 300 tets gave 193, and
+  // boxes of 1e-9 to 1e-7 m took 2–4 times as long; scaled, every size from 1e-12 to 1e9 m gives
+  // the same 301 tets.
   SurfaceMesh input = s;
   const Vec3 lo = s.vertices.rowwise().minCoeff(), hi = s.vertices.rowwise().maxCoeff();
   const Vec3 centre = 0.5 * (lo + hi);

@@ -47,14 +47,15 @@ TEST(Tetrahedralize, SphereSurfaceToThePapersCount) {
 }
 
 // gmsh's tolerances are absolute: the surface is meshed one unit across and scaled back, so a
-// box's tets are the same at any size (a closed cube 1e-7 m across kept gmsh busy for minutes).
+// box's tets are the same at any size (unscaled, a box 1e-12 m across came out with 193 tets
+// where the others had about 300).
 TEST(Tetrahedralize, TheSameMeshAtAnySize) {
   auto box = make_box_mesh_cells(Vec3::Ones(), {1, 1, 1});
   mesher::TetrahedralizeOptions opt;
   opt.target_tets = 300;
   opt.timeout_s = 60;
   Index tets = -1;
-  for (const Real size : {1e-7, 1.0, 1e4}) {
+  for (const Real size : {1e-12, 1e-7, 1.0, 1e4}) {
     const SurfaceMesh s{(size * box->nodes).colwise() + Vec3(3 * size, 0, 0), box->boundary};
     auto mesh = mesher::tetrahedralize_surface(s, opt);
     ASSERT_TRUE(mesh.ok()) << size << ": " << mesh.error().message();
