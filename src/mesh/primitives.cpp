@@ -200,9 +200,9 @@ Result<TetMesh> make_box_mesh(const Vec3& size, Index target_tets) {
     return Error{"at most " + std::to_string(kMaxPrimitiveTets) + " tets", "", 0, "tets"};
   if (!(size.minCoeff() > 0) || !size.allFinite())
     return Error{"box size must be positive in every direction", "", 0, "size"};
-  // Cubical cells of edge c, 6 · Π (sᵢ / c) = target, over the axes longer than a cell; an axis
-  // thinner than that is one cell thick and the others share the count (a 1e4 × 1e-6 × 1e4 m slab
-  // asked for 6 tets made 2154 × 1 × 2154 cells).
+  // Cubical cells of edge c, 6 · Π (sᵢ / c) = target, over the axes that hold at least half a
+  // cell; a thinner axis (it would round to no cell) is one cell thick and the others share the
+  // count (a 1e4 × 1e-6 × 1e4 m slab asked for 6 tets made 2154 × 1 × 2154 cells).
   std::array<bool, 3> thin{false, false, false};
   Real c = 0;
   for (int round = 0; round < 3; ++round) {
@@ -213,7 +213,7 @@ Result<TetMesh> make_box_mesh(const Vec3& size, Index target_tets) {
     c = std::pow(6.0 * product / target_tets, 1.0 / free);
     bool changed = false;
     for (int a = 0; a < 3; ++a)
-      if (!thin[a] && size[a] < 0.5 * c && free > 1) thin[a] = changed = true, --free;  // (rounds to no cell)
+      if (!thin[a] && size[a] < 0.5 * c && free > 1) thin[a] = changed = true, --free;
     if (!changed) break;
   }
   std::array<Index, 3> n;
