@@ -166,6 +166,7 @@ Result<Material> parse_material(ObjectReader r) {
   TRY(r.number("stiffness_damping", m.stiffness_damping, -kMaxDamping, kMaxDamping));
   TRY(r.finish());
   if (auto s = validate(m); !s) return r.err(s.error().field, s.error().reason);
+  if (m.density < kMinDensity) return r.err("density", "must be at least " + figure(kMinDensity) + " kg/m³ (air is 1.2)");
   return m;
 }
 

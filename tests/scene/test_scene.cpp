@@ -103,6 +103,8 @@ TEST(Scene, BadValuesAreErrorsNamingTheField) {
   EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["material"]["poisson_ratio"] = 0.7; }).field,
             "bodies[0].material.poisson_ratio");
   EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["material"]["density"] = -3; }).field, "bodies[0].material.density");
+  // Too light to factor against its stiffness (it failed as "not positive definite" mid-run).
+  EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["material"]["density"] = 1e-12; }).field, "bodies[0].material.density");
   EXPECT_EQ(field_of([](auto& j) { j["time_step"] = 0; }).field, "time_step");
   EXPECT_EQ(field_of([](auto& j) { j["duration"] = "long"; }).field, "duration");
   EXPECT_EQ(field_of([](auto& j) { j["bodies"][0]["solver"] = "magic"; }).field, "bodies[0].solver");

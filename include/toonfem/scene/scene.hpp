@@ -102,6 +102,9 @@ inline constexpr Real kMaxAcceleration = 1e4;    ///< m/s²: |gravity|
 inline constexpr Real kMinSize = 1e-6, kMaxSize = 1e4;  ///< m: radii and box sizes; also the range of `scale`
 inline constexpr Real kMaxYoungModulus = 1e13;   ///< Pa (diamond: 1.2e12)
 inline constexpr Real kMaxDensity = 1e5;         ///< kg/m³ (osmium: 2.3e4)
+/// kg/m³ (air: 1.2; aerogel: 1–2): below it the mass matrix vanishes against the stiffness and the
+/// step's system cannot be factored (1e-12 kg/m³ failed as "not positive definite").
+inline constexpr Real kMinDensity = 1e-2;
 inline constexpr Real kMaxDamping = 1e4;         ///< 1/s (mass) and s (stiffness)
 inline constexpr long kMaxSteps = 100'000'000;   ///< duration / time_step
 inline constexpr std::size_t kMaxNameLength = 64;
