@@ -418,6 +418,7 @@ class SplitSolver final : public DeformableSolver {
     f = f0_;
     f_last_ = f0_;
     first_solve_ = true;
+    recovering_ = split_.fitted_inverted();
   }
   SolveReport solve_constrained(const VecX& rhs, VecX& v, const VelocityConstraints& c, std::vector<Real>* impulses, SolveScope scope) override {
     // The step solves R(v) = rhs + h (f(v) − f₀) − A v = 0 (split_system.hpp), f(v) the local step's
@@ -437,25 +438,21 @@ class SplitSolver final : public DeformableSolver {
     // Correction passes need the contacts as constraints of the nonlinear solve; the contact
     // phase's active set releases and adds them from the impulses of one linear solve, and fed
     // corrected (residual) impulses it lets stiff balls on the ground shake (E ≥ 1e7 Pa). A body
-    // touching an obstacle makes one local–global pass per solve; free and pinned bodies, and
-    // bodies that only touch other bodies, iterate.
+    // touching an obstacle makes one local–global pass per solve (more in its first solve while
+    // they undo inverted elements: recovery_passes); free and pinned bodies, and bodies that only
+    // touch other bodies, iterate.
     const bool iterate = max_passes > 1 && tolerance > 0 && c.normals.empty();
-    if (!iterate) {  // local–global only: one pass per solve, re-solves keeping the last fit
+    if (!iterate) {  // local–global passes only, re-solves keeping the last fit
+      const bool recover = first && recovering_ > 0 && scope == SolveScope::all_nodes && max_passes > 1 && tolerance > 0;
+      if (recover) scale_ = impulse_scale(rhs, c, v);
       rhs_k_ = rhs + h_ * (f_last_ - f0_);
       r.constrained_nodes_only = split_.global_step(rhs_k_, c, v, impulses, scope);
+      r.iterations = recover ? recovery_passes(rhs, c, v, impulses) : 1;
       finish(rhs, c, v);
-      r.iterations = 1;
       pending_.move_into(r);
       return r;
     }
-    if (first) {
-      // The scale, as PCG's: ‖rhs − M v_w‖_M⁻¹ with v_w the world's warm start vₙ + h M⁻¹ f_ext: the
-      // impulse the solve distributes (at rest, the weight's support), invariant to the body's speed.
-      scratch_ = rhs;
-      for (Index i = 0; i < rest_->num_nodes(); ++i) node(scratch_, i) -= rest_->mass[i] * node(v, i);
-      c.project(scratch_);
-      scale_ = mass_norm_inv(scratch_);
-    }
+    if (first) scale_ = impulse_scale(rhs, c, v);
     // The local–global pass from the last fit (f_last = f₀ on the first solve): v = A⁻¹ (rhs + h (f_last − f₀)).
     rhs_k_ = rhs + h_ * (f_last_ - f0_);
     split_.global_step(rhs_k_, c, v, impulses);
@@ -536,6 +533,55 @@ class SplitSolver final : public DeformableSolver {
   void reset_rotations(const Mat3& R) override { split_.reset_rotations(R); }
 
  private:
+  /// A body in contact whose first fit has inverted elements goes on with local–global passes in
+  /// its first solve, under the same contacts, while each pass leaves fewer elements inverted and
+  /// the residual R(v) = h (f(v) − f_fit) (A v is the pass's right-hand side on the free nodes) is
+  /// above the tolerance and falling; v is the first pass's on entry. A pass that leaves as many or
+  /// more inverted is undone: the contact rows are equalities here, and where they hold an inverted
+  /// tet's nodes on the ground, passes only crush its neighbours (a ball dropped with h = 1 s went
+  /// from 8 inverted tets to 27). One pass per solve, as the other bodies in contact make, is slow
+  /// to undo a violent impact: the same drop of the bunny, on a trajectory that a change to
+  /// friction's stop test gave it, kept tets inverted for 15 steps. Returns the passes made.
+  int recovery_passes(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses) {
+    const Real target = std::max(settings_.split_tolerance * scale_, settings_.pcg.absolute_tolerance * std::sqrt(rest_->total_mass));
+    int passes = 1;
+    Real best = std::numeric_limits<Real>::infinity();
+    Index fewest = recovering_;
+    for (;;) {
+      best_f_ = f_last_;  // the fit v was solved with
+      split_.local_step(v, f_last_, settings_.rotation);
+      const Index inverted = split_.fitted_inverted();
+      if (inverted >= fewest) {  // no better than the iterate before: back to it and its fit
+        f_last_ = best_f_;
+        if (passes > 1) {
+          v = best_v_;
+          if (impulses) *impulses = best_impulses_;
+          --passes;
+        }
+        return passes;
+      }
+      fewest = inverted;
+      residual_ = h_ * (f_last_ - best_f_);
+      c.project(residual_);
+      const Real res = mass_norm_inv(residual_);
+      if (inverted == 0 || res <= target || !(res < best) || passes >= settings_.split_iterations) return passes;
+      best = res;
+      best_v_ = v;
+      if (impulses) best_impulses_ = *impulses;
+      rhs_k_ = rhs + h_ * (f_last_ - f0_);
+      split_.global_step(rhs_k_, c, v, impulses);
+      ++passes;
+    }
+  }
+  /// The scale split_tolerance is of, as PCG's: ‖rhs − M v_w‖_M⁻¹ with v_w the world's warm start
+  /// vₙ + h M⁻¹ f_ext (v on a step's first solve): the impulse the solve distributes (at rest, the
+  /// weight's support), invariant to the body's speed.
+  Real impulse_scale(const VecX& rhs, const VelocityConstraints& c, const VecX& v) {
+    scratch_ = rhs;
+    for (Index i = 0; i < rest_->num_nodes(); ++i) node(scratch_, i) -= rest_->mass[i] * node(v, i);
+    c.project(scratch_);
+    return mass_norm_inv(scratch_);
+  }
   /// ‖w‖_M⁻¹ = √(Σ wᵢ²/mᵢ).
   Real mass_norm_inv(const VecX& w) const {
     Real s = 0;
@@ -580,6 +626,7 @@ class SplitSolver final : public DeformableSolver {
   VelocityConstraints c_zero_;
   std::vector<Real> best_impulses_;
   bool first_solve_ = true;
+  Index recovering_ = 0;  ///< how many inverted elements the step's first local step fitted
   bool pinned_any_ = false;
   PendingFactors pending_;
 };

@@ -65,12 +65,14 @@ void SplitSystem::local_step(const VecX& v, VecX& f, const RotationExtraction& s
     xk_.segment(3 * begin, 3 * (end - begin)) = xn_.segment(3 * begin, 3 * (end - begin)) + h_ * v.segment(3 * begin, 3 * (end - begin));
   });
   corners_.resize(static_cast<std::size_t>(12 * kLanes) * lanes_.num_blocks);
+  inverted_.resize(lanes_.num_blocks);
   const Real mu = rest_.mu, lambda = rest_.lambda, w = w_, beta = beta_;
   for_chunks(ex_, lanes_.num_blocks, kBlockGrain, [&](Index begin, Index end, Index) {
     Vec3L P[4];
     for (Index b = begin; b < end; ++b) {
       gather_corners(lanes_, b, xk_.data(), P);
       const Mat3L F = deformation_gradient(lanes_, b, P);
+      inverted_[b] = static_cast<Index>(((determinant(F) < 0) && (lanes_.volume[b] > 0)).count());
       Lane trace_c = Lane::Zero();
       Mat3L T;
       if (control_) T = control_target(*control_, lanes_, b, trace_c);

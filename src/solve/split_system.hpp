@@ -30,6 +30,7 @@
 // sits exactly at its static equilibrium).
 #pragma once
 
+#include <numeric>
 #include <vector>
 
 #include "fem/element_lanes.hpp"
@@ -55,6 +56,8 @@ class SplitSystem {
   void begin_step(const VecX& x, const VecX& v, const std::vector<Vec6>* control);
   /// f(x, v) of the header for the iterate x = xₙ + h v (the local step), into f (3N).
   void local_step(const VecX& v, VecX& f, const RotationExtraction& settings);
+  /// How many inverted elements (det F < 0) the last local step fitted.
+  Index fitted_inverted() const { return std::accumulate(inverted_.begin(), inverted_.end(), Index(0)); }
   /// v = A⁻¹ (rhs + Cᵀλ) under the constraints (capacitance on the factor); impulses per normal
   /// constraint. With SolveScope::constrained_nodes and contact rows, v only at the constrained
   /// nodes (then true).
@@ -86,6 +89,7 @@ class SplitSystem {
   VecX xn_, xk_;
   const std::vector<Vec6>* control_ = nullptr;
   std::vector<Real> corners_;
+  std::vector<Index> inverted_;  ///< per block: how many of its lanes the last local step found inverted
   mutable Eigen::Matrix<Real, Eigen::Dynamic, 3> LX_;  ///< apply()'s L Xᵀ, kept for its storage
   NodeCholesky::Workspace work_;
   CapacitanceSolver contacts_;

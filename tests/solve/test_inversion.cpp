@@ -135,9 +135,11 @@ TEST_P(InversionAtOneSecond, ABodyDroppedWithATimeStepOfOneSecondEndsWithNoInver
   body.place(Mat3::Identity(), Vec3(0, 0.8 - lowest, 0));  // its lowest point 0.8 m above the ground
   body.set_rigid_velocity(Vec3::Zero(), Vec3(0, 2, 3));
   Real worst = 1;
+  int last_inverted = 0;  // the last step (1 to 10) that ended with an inverted tet, 0 for none
   for (int n = 0; n < 10; ++n) {
     EXPECT_FALSE(world.step().failed());
     worst = std::min(worst, body.min_volume_ratio());
+    if (body.min_volume_ratio() < -1e-5) last_inverted = n + 1;
   }
   // Flat: within 1e-5 of its rest volume of zero, either sign (a tet pressed flat on the ground
   // whose nodes the step's exact turn of the body lifted by a tenth of a millimetre). Inverted:
@@ -151,10 +153,15 @@ TEST_P(InversionAtOneSecond, ABodyDroppedWithATimeStepOfOneSecondEndsWithNoInver
     inverted += ratio < -kFlat;
     flat += std::abs(ratio) <= kFlat;
   }
-  std::printf("%s, %s, h = 1 s: smallest volume ratio %.3g at the end (worst %.3g during the run), %d inverted, %d flat tets, "
-              "lowest point %.3f m\n",
-              name, std::string(to_string(kind)).c_str(), body.min_volume_ratio(), worst, int(inverted), int(flat), body.bounds().min().y());
+  std::printf("%s, %s, h = 1 s: smallest volume ratio %.3g at the end (worst %.3g during the run, inverted tets until step %d of 10), "
+              "%d inverted, %d flat tets, lowest point %.3f m\n",
+              name, std::string(to_string(kind)).c_str(), body.min_volume_ratio(), worst, last_inverted, int(inverted), int(flat),
+              body.bounds().min().y());
   EXPECT_TRUE(body.finite());
+  // Recovered within the first half of the run, not just by its end: split makes one local–global
+  // pass per solve in contact, and on another trajectory (a change to friction's stop test) the
+  // bunny kept tets inverted for 15 steps until bodies with inverted tets made passes of their own.
+  EXPECT_LE(last_inverted, 5) << "tets still inverted after 5 s";
   EXPECT_EQ(inverted, 0) << "an inverted tet at the end";
   EXPECT_GE(body.min_volume_ratio(), -kFlat);
 }
