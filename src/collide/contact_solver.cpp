@@ -468,34 +468,40 @@ bool ContactSolver::update_friction(Index b, Scratch::Hit& hit) const {
     if (jt <= bound * (1 + kRim)) return false;
     hit.sticking = false;  // leaves the cone: slides, pushed back along the grip
     hit.friction = hit.tangential * (push / jt);
-    hit.secant_ready = false;
+    // The sticking pass is the secant's first point: no slip under the whole grip.
+    hit.last_slip.setZero(), hit.last_push = hit.tangential, hit.secant_ready = true;
     return true;
   }
   const Vec3 ut = slip(b, c);
   const Real ut_norm = ut.norm();
   const Real m = bodies_[b]->rest().mass[c.node];
-  // The slip's scale below which it counts as stopped: what the friction impulse changes in it.
-  const Real stopped = 1e-6 + kRim * bound / m;
   const bool pushing = !hit.friction.isZero(0);
-  if (ut_norm <= stopped || (pushing && ut.dot(hit.friction) > 0)) {
-    hit.sticking = true;  // the friction stopped the slip or overshot: it grips
-    hit.friction.setZero();
-    hit.secant_ready = false;
-    return true;
-  }
-  // Against what direction to push: the slip the node would have without this push, u_t − w f,
-  // with w its tangential compliance. Once the passes agree the slip is along it, as Coulomb's law
-  // has it; but where the push itself set most of a small slip (a rim node of a resting body's
-  // patch), pushing against the slip of the last pass made the direction swing by up to 1.2 rad
-  // per pass, and the node slid, reversed, stuck and slid again until the passes ran out. The
-  // compliance is the node's own 1 / m (the most it can be: the body around it holds it) until
-  // two passes of a step give a secant of slip against push, kept for the contact's later steps.
+  // The node's tangential compliance w (slip per unit push): its own 1 / m (the most it can be:
+  // the body around it holds it) until two passes of a step give a secant of slip against push,
+  // kept for the contact's later steps. A contact that has just left its cone has one already,
+  // from its sticking pass (no slip under the whole grip) and this one.
   if (pushing && hit.secant_ready) {
     const Vec3 df = hit.friction - hit.last_push;
     const Real d2 = df.squaredNorm();
     if (d2 > 1e-12 * hit.friction.squaredNorm()) hit.compliance = std::clamp(df.dot(ut - hit.last_slip) / d2, Real(0), 1 / m);
   }
   const Real w = hit.compliance >= 0 ? hit.compliance : 1 / m;
+  // The slip's scale below which it counts as stopped: what the friction impulse changes in it, a
+  // hundredth of w μλ. (With 1 / m for w, a stiff body's contact just outside its cone, whose slip
+  // is the grip it lacks times a compliance far below 1 / m, counted as stopped, stuck, left its
+  // cone again, and so on until the passes ran out: a rolling ball's lone contact at E = 1e7.)
+  const Real stopped = 1e-6 + kRim * bound * w;
+  if (ut_norm <= stopped || (pushing && ut.dot(hit.friction) > 0)) {
+    hit.sticking = true;  // the friction stopped the slip or overshot: it grips
+    hit.friction.setZero();
+    hit.secant_ready = false;
+    return true;
+  }
+  // Against what direction to push: the slip the node would have without this push, u_t − w f.
+  // Once the passes agree the slip is along it, as Coulomb's law has it; but where the push itself
+  // set most of a small slip (a rim node of a resting body's patch), pushing against the slip of
+  // the last pass made the direction swing by up to 1.2 rad per pass, and the node slid, reversed,
+  // stuck and slid again until the passes ran out.
   hit.last_slip = ut, hit.last_push = hit.friction, hit.secant_ready = pushing;
   Vec3 free = pushing ? Vec3(ut - w * hit.friction) : ut;
   if (!(free.norm() > 0)) free = ut;
