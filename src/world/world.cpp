@@ -23,6 +23,13 @@
 namespace toonfem {
 namespace {
 
+/// A number as a message shows it: %g (1e+06, not 1000000.000000).
+std::string figure(Real v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", v);
+  return text;
+}
+
 /// A sphere around a body's current nodes: centred on their bounding box, through the farthest
 /// (its sphere tree is refit at the end of a step, not when the body is placed). On a ball it is
 /// the ball, where the box's own sphere is √3 times wider (three times the pairs in a pile).
@@ -511,7 +518,7 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
       if (!on(b)) return;
       Body& body = *bodies_[b];
       configure_solver(b);
-      if (auto st = body.solver().prepare(h, body.fixed); !st) failures_[b] = st.error().reason;
+      if (auto st = body.solver().prepare(h, body.fixed); !st) failures_[b] = solver_failure(body, h, st.error().reason);
       contact_.body_step(b).skip = !failures_[b].empty();
     });
   }
@@ -660,15 +667,24 @@ void World::configure_solver(Index b) {
   configured_[b] = &solver;
 }
 
+std::string World::solver_failure(const Body& body, Real h, const std::string& reason) {
+  // A factorisation fails where, in double precision, the mass is lost against the stiffness:
+  // the material and the step say how far off they are.
+  const Material& m = body.rest().material;
+  char numbers[160];
+  std::snprintf(numbers, sizeof numbers, "young_modulus %.3g Pa, density %.3g kg/m³, time step %.3g s", m.young_modulus, m.density, h);
+  return "could not set up its solver (" + reason + "): too stiff or too light for the time step? (" + numbers + ")";
+}
+
 std::string World::state_problem(const Body& body) const {
   if (!body.finite()) return "became non-finite";
   const auto bounds = body.bounds();
   if (bounds.min().cwiseAbs().maxCoeff() > settings_.max_coordinate || bounds.max().cwiseAbs().maxCoeff() > settings_.max_coordinate)
-    return "left the world bounds (|coordinate| > " + std::to_string(settings_.max_coordinate) + " m)";
+    return "left the world bounds (|coordinate| > " + figure(settings_.max_coordinate) + " m)";
   Real vmax = 0;
   for (Index i = 0; i < body.num_nodes(); ++i) vmax = std::max(vmax, Vec3(node(body.v, i)).squaredNorm());
   if (std::sqrt(vmax) > settings_.max_speed)
-    return "moved faster than the world's speed bound (" + std::to_string(settings_.max_speed) + " m/s)";
+    return "moved faster than the world's speed bound (" + figure(settings_.max_speed) + " m/s)";
   return {};
 }
 

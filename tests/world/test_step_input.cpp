@@ -88,6 +88,28 @@ TEST(StepInput, EachBrokenInputIsRefusedNamedAndLeavesTheWorldAsItWas) {
   }
 }
 
+TEST(StepInput, ABodyTooStiffToFactorFailsNamingItsMaterialAndTheStep) {
+  // E = 1e20 Pa (diamond: 1.2e12): at h = 1/60 s the mass is lost against the stiffness in double
+  // precision, and the factorisation of the element and split solvers fails.
+  for (const SolverKind kind : {SolverKind::element, SolverKind::split}) {
+    SCOPED_TRACE(to_string(kind));
+    Material m;
+    m.young_modulus = 1e20;
+    World world;
+    world.add_plane(GroundPlane{});
+    Body& b = world.add_body("stiff", test::sphere_model(0.5, 300, m), SolverSettings{kind});
+    b.place(Mat3::Identity(), Vec3(0, 1, 0));
+    const VecX x = b.x;
+    const StepStatus s = world.step();
+    EXPECT_EQ(s.code, StepCode::solver_failed) << s.message;
+    EXPECT_EQ(s.body, 0);
+    for (const char* word : {"body 'stiff'", "could not set up its solver", "positive definite", "young_modulus 1e+20 Pa",
+                             "density 1e+03 kg/m³", "time step 0.0167 s"})
+      EXPECT_NE(s.message.find(word), std::string::npos) << word << " in: " << s.message;
+    EXPECT_EQ(b.x, x) << "its state was restored";
+  }
+}
+
 TEST(StepInput, GoalTargetsAtATimeThatIsNotANumberAreTheFirstPoses) {
   const auto rest = test::sphere_model(0.3, 156);
   GoalShapes goals;
