@@ -318,7 +318,9 @@ TEST_P(BodyContactSolvers, ContactEventsBeginPersistAndEnd) {
         EXPECT_GT(ev.nodes, 0);
       }
       if (seen_a.empty() || seen_a.back() != ev.stage) seen_a.push_back(ev.stage);
-      if (ev.stage == ContactStage::begin) EXPECT_GT(ev.approach_speed, 3);
+      if (ev.stage == ContactStage::begin) {
+        EXPECT_GT(ev.approach_speed, 3);
+      }
     }
   }
   ASSERT_GE(seen_a.size(), 2u);
@@ -385,7 +387,9 @@ TEST_P(BodyContactSolvers, ABallSquashesOnABodyListedInSquashWithAndNotOnOthers)
       smallest = std::min(smallest, ball.squash_state.current);
     }
     EXPECT_EQ(squashed, listed);
-    if (listed) EXPECT_LT(smallest, 0.9);
+    if (listed) {
+      EXPECT_LT(smallest, 0.9);
+    }
   }
 }
 
@@ -765,8 +769,9 @@ TEST(BodyContact, ANodeSlidingOverATurningFaceEndsOnTheFaceAsItIsAtTheEndOfTheSt
     const Vec3 after = ma[0] * va.head<3>() + vb.segment<3>(0) + vb.segment<3>(3) + vb.segment<3>(6);
     EXPECT_LT((after - momentum).norm(), 1e-12 * momentum.norm()) << "spin " << spin;
     EXPECT_GT(c.impulse, 0);
-    if (spin == 0)  // a face that does not turn: exactly the start plane's landing
+    if (spin == 0) {  // a face that does not turn: exactly the start plane's landing
       EXPECT_NEAR(relative_normal_velocity(c, bodies), contact_target(c, h, settings), 1e-12);
+    }
   }
 }
 

@@ -229,7 +229,7 @@ TEST_P(ObstacleSolvers, ABoxAtRestOnAFrictionGroundIsSolvedOncePerStep) {
   // leaves its cone by more than a hundredth of μ λ before it slides, as a slip counts as stopped
   // below a hundredth of what its friction changes (a thousandth was within round-off: an AVX2
   // build took 1.28 solves per step with hybrid at ν = 0.45).
-  for (const auto [cells, nu] : {std::pair<Index, Real>{2, 0.3}, {4, 0.3}, {4, 0.45}}) {
+  for (const auto& [cells, nu] : {std::pair<Index, Real>{2, 0.3}, {4, 0.3}, {4, 0.45}}) {
     Material m;
     m.young_modulus = 1e7;
     m.poisson_ratio = nu;
@@ -245,7 +245,9 @@ TEST_P(ObstacleSolvers, ABoxAtRestOnAFrictionGroundIsSolvedOncePerStep) {
     std::printf("%s, %ld cells, nu %.2f: %.3f solves per step at rest\n", std::string(to_string(GetParam())).c_str(), long(cells), nu, per_step);
     // (Not the split solver: its passes stop at a tolerance of 1e-2, and its rim contacts still
     // flip on that; it takes 2.7 to 6 solves a step here, 5.8 to 6 before.)
-    if (GetParam() != SolverKind::split) EXPECT_LE(per_step, 1.2) << cells << " cells, nu " << nu;
+    if (GetParam() != SolverKind::split) {
+      EXPECT_LE(per_step, 1.2) << cells << " cells, nu " << nu;
+    }
     Real fastest = 0;
     for (Index i = 0; i < box.num_nodes(); ++i) fastest = std::max(fastest, Vec3(node(box.v, i)).norm());
     EXPECT_LT(fastest, 1e-5) << cells << " cells, nu " << nu;

@@ -50,7 +50,7 @@ TEST_F(Headless, ABodyIsDrawnWhereTheCameraSeesItAndTheBackgroundElsewhere) {
   const std::uint8_t* centre = img.pixel(cx, 120 + 15);  // below the highlight, inside the silhouette
   EXPECT_FALSE(near_color(centre, frame.background_top, 2));
   EXPECT_TRUE(near_color(centre, render::palette_color(0), 40)) << int(centre[0]) << " " << int(centre[1]) << " " << int(centre[2]);
-  for (const auto [x, y] : {std::pair{5, 5}, std::pair{60, 120}, std::pair{160, 20}, std::pair{315, 235}})
+  for (const auto& [x, y] : {std::pair{5, 5}, std::pair{60, 120}, std::pair{160, 20}, std::pair{315, 235}})
     EXPECT_TRUE(near_color(img.pixel(x, y), frame.background_top, 1)) << x << "," << y;
   // Its image spans about 2 · 0.5 / 5 / tan(20°) · 120 ≈ 66 px across: an outline pixel just
   // outside the silhouette is dark, one well outside is background.
@@ -103,7 +103,9 @@ TEST(Embedding, EmbeddedVerticesFollowTheTetsExactly) {
   // Normals are unit and point outwards on the sphere.
   const Matrix3X n = vertex_normals(surface.vertices, surface.triangles);
   for (Index i = 0; i < n.cols(); ++i)
-    if (n.col(i).norm() > 0) EXPECT_GT(n.col(i).dot(surface.vertices.col(i).normalized()), 0.95);
+    if (n.col(i).norm() > 0) {
+      EXPECT_GT(n.col(i).dot(surface.vertices.col(i).normalized()), 0.95);
+    }
 }
 
 TEST(Exports, EveryExportIsReadBackAndMatchesTheSimulation) {
