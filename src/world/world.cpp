@@ -668,12 +668,13 @@ void World::configure_solver(Index b) {
 }
 
 std::string World::solver_failure(const Body& body, Real h, const std::string& reason) {
-  // A factorisation fails where, in double precision, the mass is lost against the stiffness:
-  // the material and the step say how far off they are.
+  // A factorisation that finds its matrix not positive definite has lost, in double precision,
+  // the mass against the stiffness: the material and the step say how far off they are.
   const Material& m = body.rest().material;
   char numbers[160];
   std::snprintf(numbers, sizeof numbers, "young_modulus %.3g Pa, density %.3g kg/m³, time step %.3g s", m.young_modulus, m.density, h);
-  return "could not set up its solver (" + reason + "): too stiff or too light for the time step? (" + numbers + ")";
+  const bool definite = reason.find("positive definite") != std::string::npos;
+  return "could not set up its solver (" + reason + ")" + (definite ? ": too stiff or too light for the time step? (" : " (") + numbers + ")";
 }
 
 std::string World::state_problem(const Body& body) const {
