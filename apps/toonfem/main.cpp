@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
   RunArgs run;
   auto* run_cmd = app.add_subcommand("run", "Simulate a scene headless and write stats.json, traces and final nodes");
   run_cmd->add_option("scene", run.scene, "scene file (JSON)")->required();
-  run_cmd->add_option("--out", run.out, "output folder (default out/<scene name>)")->check(non_empty_path());
+  run_cmd->add_option("-o,--out", run.out, "output folder (default out/<scene name>)")->check(non_empty_path());
   run_cmd->add_option("--duration", run.duration, "simulated time in seconds (overrides the scene; the scene key's rules apply)")
       ->check(finite_in(1e-9, 1e12));
   run_cmd->add_option("--solver", run.solver, "override every body's solver")->check(CLI::IsMember({"element", "global", "hybrid", "split"}));

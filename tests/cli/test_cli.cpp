@@ -84,6 +84,16 @@ TEST(Cli, RunsTheDefaultSceneAndWritesItsOutputs) {
   EXPECT_EQ(count, j["bodies"][0]["nodes"].get<long>());
 }
 
+TEST(Cli, RunTakesDashOAsItsOutputFolder) {
+  // As `mesh -o` names its output: `run -o DIR` is `run --out DIR`.
+  const fs::path out = work() / "drop_o";
+  fs::remove_all(out);
+  const Output o = run("run " + std::string(TOONFEM_SOURCE_DIR) + "/scenes/drop.json --duration 0.1 -q --no-render -o " + out.string());
+  ASSERT_EQ(o.code, 0) << o.text;
+  EXPECT_TRUE(fs::exists(out / "stats.json"));
+  EXPECT_EQ(run("run " + std::string(TOONFEM_SOURCE_DIR) + "/scenes/drop.json -o \"\"").code, 2);
+}
+
 TEST(Cli, ABodyAtRestSleepsUnlessTold) {
   const std::string scene = write("rest.json", R"({
     "name": "rest", "duration": 2.0,
