@@ -5,6 +5,7 @@
 #include "math/storage.hpp"
 #include "solve/global_rotation_system.hpp"
 #include "world/energy_monitor.hpp"
+#include "world/failure_message.hpp"
 #include "world/sleep.hpp"
 #include "toonfem/control/body_control.hpp"
 #include "toonfem/control/deformation_control.hpp"
@@ -518,7 +519,7 @@ void World::advance(std::span<const char> active, Real h, StepProfile& prof, Ste
       if (!on(b)) return;
       Body& body = *bodies_[b];
       configure_solver(b);
-      if (auto st = body.solver().prepare(h, body.fixed); !st) failures_[b] = solver_failure(body, h, st.error().reason);
+      if (auto st = body.solver().prepare(h, body.fixed); !st) failures_[b] = detail::solver_setup_failure(body.rest().material, h, st.error().reason);
       contact_.body_step(b).skip = !failures_[b].empty();
     });
   }
@@ -665,16 +666,6 @@ void World::configure_solver(Index b) {
   solver.set_executor(executor_.get());
   if (settings_.factor_progress) solver.set_factor_progress(settings_.factor_progress, "body '" + bodies_[b]->name() + "'");
   configured_[b] = &solver;
-}
-
-std::string World::solver_failure(const Body& body, Real h, const std::string& reason) {
-  // A factorisation that finds its matrix not positive definite has lost, in double precision,
-  // the mass against the stiffness: the material and the step say how far off they are.
-  const Material& m = body.rest().material;
-  char numbers[160];
-  std::snprintf(numbers, sizeof numbers, "young_modulus %.3g Pa, density %.3g kg/m³, time step %.3g s", m.young_modulus, m.density, h);
-  const bool definite = reason.find("positive definite") != std::string::npos;
-  return "could not set up its solver (" + reason + ")" + (definite ? ": too stiff or too light for the time step? (" : " (") + numbers + ")";
 }
 
 std::string World::state_problem(const Body& body) const {

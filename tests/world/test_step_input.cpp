@@ -12,6 +12,7 @@
 #include "test_util.hpp"
 #include "toonfem/control/goal_shapes.hpp"
 #include "toonfem/world/world.hpp"
+#include "world/failure_message.hpp"
 
 namespace toonfem {
 namespace {
@@ -88,26 +89,48 @@ TEST(StepInput, EachBrokenInputIsRefusedNamedAndLeavesTheWorldAsItWas) {
   }
 }
 
-TEST(StepInput, ABodyTooStiffToFactorFailsNamingItsMaterialAndTheStep) {
-  // E = 1e20 Pa (diamond: 1.2e12): at h = 1/60 s the mass is lost against the stiffness in double
-  // precision, and the factorisation of the element and split solvers fails.
-  for (const SolverKind kind : {SolverKind::element, SolverKind::split}) {
-    SCOPED_TRACE(to_string(kind));
-    Material m;
-    m.young_modulus = 1e20;
-    World world;
-    world.add_plane(GroundPlane{});
-    Body& b = world.add_body("stiff", test::sphere_model(0.5, 300, m), SolverSettings{kind});
-    b.place(Mat3::Identity(), Vec3(0, 1, 0));
-    const VecX x = b.x;
-    const StepStatus s = world.step();
-    EXPECT_EQ(s.code, StepCode::solver_failed) << s.message;
-    EXPECT_EQ(s.body, 0);
-    for (const char* word : {"body 'stiff'", "could not set up its solver", "positive definite", "young_modulus 1e+20 Pa",
-                             "density 1e+03 kg/m³", "time step 0.0167 s"})
-      EXPECT_NE(s.message.find(word), std::string::npos) << word << " in: " << s.message;
-    EXPECT_EQ(b.x, x) << "its state was restored";
-  }
+TEST(StepInput, ASolverThatCannotBeSetUpIsNamedWithItsMaterialAndTheStep) {
+  Material m;
+  m.young_modulus = 1e20;
+  const std::string definite = detail::solver_setup_failure(m, 1.0 / 60, "the matrix is not positive definite (CHOLMOD status 1)");
+  for (const char* word : {"could not set up its solver (the matrix is not positive definite (CHOLMOD status 1))",
+                           "too stiff or too light for the time step?", "young_modulus 1e+20 Pa", "density 1e+03 kg/m³", "time step 0.0167 s"})
+    EXPECT_NE(definite.find(word), std::string::npos) << word << " in: " << definite;
+  const std::string other = detail::solver_setup_failure(m, 1.0 / 60, "ordering the node graph failed (CHOLMOD status -2)");
+  EXPECT_EQ(other.find("too stiff"), std::string::npos) << other;
+  EXPECT_NE(other.find("young_modulus 1e+20 Pa"), std::string::npos) << other;
+}
+
+TEST(StepInput, AMaterialFarStifferThanDiamondFailsNamedOrRunsNeverCrashes) {
+  // E = 1e20 and 1e24 Pa (diamond: 1.2e12): at h = 1/60 s the mass is at or below round-off
+  // against the stiffness, and whether a factorisation finds its matrix not positive definite
+  // depends on the machine's round-off (on this one, element and split fail at 1e20). Every
+  // outcome is a status: the step runs, or it fails naming the body, its material and the step
+  // with the body's state restored.
+  for (const Real E : {1e20, 1e24})
+    for (const SolverKind kind : test::kAllSolvers) {
+      SCOPED_TRACE(std::string(to_string(kind)) + " at E = " + std::to_string(E));
+      Material m;
+      m.young_modulus = E;
+      World world;
+      world.add_plane(GroundPlane{});
+      Body& b = world.add_body("stiff", test::sphere_model(0.5, 300, m), SolverSettings{kind});
+      b.place(Mat3::Identity(), Vec3(0, 1, 0));
+      for (int n = 0; n < 3; ++n) {
+        const VecX x = b.x;
+        const StepStatus s = world.step();
+        EXPECT_TRUE(b.finite());
+        if (!s.failed()) continue;
+        EXPECT_EQ(s.body, 0);
+        EXPECT_NE(s.message.find("body 'stiff'"), std::string::npos) << s.message;
+        if (s.code == StepCode::solver_failed) {
+          EXPECT_NE(s.message.find("could not set up its solver"), std::string::npos) << s.message;
+          EXPECT_NE(s.message.find("young_modulus"), std::string::npos) << s.message;
+        }
+        EXPECT_EQ(b.x, x) << "its state was restored";
+        break;
+      }
+    }
 }
 
 TEST(StepInput, GoalTargetsAtATimeThatIsNotANumberAreTheFirstPoses) {

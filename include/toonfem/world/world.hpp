@@ -242,8 +242,6 @@ class World {
   void separate_deep_overlaps();
   /// Why body b's state cannot be kept (non-finite, out of bounds), or empty.
   std::string state_problem(const Body& body) const;
-  /// Why a body's solver could not be prepared for step h: the solver's reason, with its material.
-  static std::string solver_failure(const Body& body, Real h, const std::string& reason);
   /// What step() refuses to step (see there), or ok.
   StepStatus input_problem() const;
   /// Deepest node of body i's surface (every node with all_nodes: bodies started on top of each
