@@ -298,11 +298,7 @@ Result<TetMesh> tetrahedralize_surface(const SurfaceMesh& s, const Tetrahedraliz
   int status = 0;
   while (::waitpid(child, &status, 0) < 0 && errno == EINTR) {
   }
-  if (end == ChildEnd::timed_out) {
-    char s[64];
-    std::snprintf(s, sizeof s, "%g", opt.timeout_s);
-    return Error{"gmsh did not finish within " + std::string(s) + " s (stopped)"};
-  }
+  if (end == ChildEnd::timed_out) return Error{"gmsh did not finish within " + figure(opt.timeout_s) + " s (stopped)"};
   if (end == ChildEnd::cancelled) return Error{"stopped while gmsh was meshing"};
   if (!WIFEXITED(status) || bytes.empty()) return Error{"gmsh crashed on this surface"};
   return to_world(deserialise(bytes, report), report);

@@ -20,13 +20,6 @@ namespace {
 
 using json = nlohmann::json;
 
-/// A number as a message shows it: 1e+05, 0.25.
-std::string figure(Real v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
-
 /// Coordinates read from a mesh file obey the scene's bound too (a file is as easy to mistype).
 Status within_coordinate_bound(const Matrix3X& points, const std::string& file) {
   if (points.size() > 0 && !(points.cwiseAbs().maxCoeff() <= kMaxCoordinate))

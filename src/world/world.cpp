@@ -24,13 +24,6 @@
 namespace toonfem {
 namespace {
 
-/// A number as a message shows it: %g (1e+06, not 1000000.000000).
-std::string figure(Real v) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%g", v);
-  return text;
-}
-
 /// A sphere around a body's current nodes: centred on their bounding box, through the farthest
 /// (its sphere tree is refit at the end of a step, not when the body is placed). On a ball it is
 /// the ball, where the box's own sphere is √3 times wider (three times the pairs in a pile).

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cassert>
+#include <cstdio>
 #include <optional>
 #include <string>
 #include <utility>
@@ -52,6 +53,13 @@ class [[nodiscard]] Result {
  private:
   std::variant<T, Error> v_;
 };
+
+/// A number as a message shows it: %g (1e+05, 0.25; not 100000.000000).
+inline std::string figure(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", v);
+  return text;
+}
 
 /// Result of an operation with no value.
 struct Ok {};
