@@ -456,7 +456,7 @@ class SplitSolver final : public DeformableSolver {
     // The local–global pass from the last fit (f_last = f₀ on the first solve): v = A⁻¹ (rhs + h (f_last − f₀)).
     rhs_k_ = rhs + h_ * (f_last_ - f0_);
     split_.global_step(rhs_k_, c, v, impulses);
-    const Real target = std::max(tolerance * scale_, settings_.pcg.absolute_tolerance * std::sqrt(rest_->total_mass));
+    const Real target = residual_target();
     int passes = 1;
     bool converged = false, corrected = false;
     Real best = std::numeric_limits<Real>::infinity(), final_residual = 0;
@@ -543,7 +543,7 @@ class SplitSolver final : public DeformableSolver {
   /// to undo a violent impact: the same drop of the bunny, on a trajectory that a change to
   /// friction's stop test gave it, kept tets inverted for 15 steps. Returns the passes made.
   int recovery_passes(const VecX& rhs, const VelocityConstraints& c, VecX& v, std::vector<Real>* impulses) {
-    const Real target = std::max(settings_.split_tolerance * scale_, settings_.pcg.absolute_tolerance * std::sqrt(rest_->total_mass));
+    const Real target = residual_target();
     int passes = 1;
     Real best = std::numeric_limits<Real>::infinity();
     Index fewest = recovering_;
@@ -581,6 +581,11 @@ class SplitSolver final : public DeformableSolver {
     for (Index i = 0; i < rest_->num_nodes(); ++i) node(scratch_, i) -= rest_->mass[i] * node(v, i);
     c.project(scratch_);
     return mass_norm_inv(scratch_);
+  }
+  /// The residual a step's solves aim for: split_tolerance of the impulse scale, or the absolute
+  /// floor where that is larger.
+  Real residual_target() const {
+    return std::max(settings_.split_tolerance * scale_, settings_.pcg.absolute_tolerance * std::sqrt(rest_->total_mass));
   }
   /// ‖w‖_M⁻¹ = √(Σ wᵢ²/mᵢ).
   Real mass_norm_inv(const VecX& w) const {
